@@ -1,0 +1,116 @@
+"""The Problem contract: what every co-design problem offers the rest of coopt.
+
+A problem is a design space (sample, mutate, optionally cross over, validate),
+a complexity measure, and one or more *views* through which learners train a
+controller for a design. Designs are plain JSON-able dicts so they can travel
+in tasks, live in SQLite and be written to Parquet without custom codecs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+Design = dict[str, Any]
+
+
+class InvalidDesign(ValueError):
+    """A design that breaks the problem's rules; the message says which rule."""
+
+
+@dataclass(frozen=True)
+class Complexity:
+    """The study's complexity measure plus the problem's other measures.
+
+    ``value`` is the number of independently controlled joints or actuators
+    (the study's measure); ``detail`` holds other counts (modules, links...).
+    """
+
+    value: int
+    detail: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """Outcome of one simulated episode.
+
+    ``steps`` is counted in the problem's step unit (what the ledger charges);
+    ``physics_steps`` is the raw number of physics solver steps taken.
+    A failed episode (NaN, runaway velocities) carries the problem's penalty
+    fitness and a reason, so the run can go on and the row can be flagged.
+    """
+
+    fitness: float
+    steps: int
+    physics_steps: int
+    failed: bool = False
+    reason: str | None = None
+
+
+class Problem(ABC):
+    """A co-design problem: design space, complexity and defaults.
+
+    ``default_quantity`` is how much optimisation a controller gets per design
+    (the knob the study's "budget per design" reduces), ``default_length`` the
+    episode length in steps. ``failure_fitness`` is the documented penalty for
+    a design whose simulation blows up.
+    """
+
+    name: ClassVar[str]
+    default_quantity: ClassVar[int]
+    default_length: ClassVar[int]
+    quantity_unit: ClassVar[str]
+    step_unit: ClassVar[str]
+    failure_fitness: ClassVar[float]
+
+    @abstractmethod
+    def sample_design(self, rng: np.random.Generator) -> Design:
+        """A random valid design."""
+
+    @abstractmethod
+    def mutate(self, design: Design, rng: np.random.Generator) -> Design:
+        """A mutated copy of ``design`` (the input is never modified)."""
+
+    def crossover(self, a: Design, b: Design, rng: np.random.Generator) -> Design:
+        """A child of ``a`` and ``b``; problems without crossover raise."""
+        raise NotImplementedError(f"problem {self.name!r} has no crossover")
+
+    @abstractmethod
+    def validate(self, design: Design) -> None:
+        """Raise :class:`InvalidDesign` naming the broken rule, else return."""
+
+    def is_valid(self, design: Design) -> bool:
+        try:
+            self.validate(design)
+        except InvalidDesign:
+            return False
+        return True
+
+    @abstractmethod
+    def complexity(self, design: Design) -> Complexity:
+        """The study's complexity of ``design`` and the problem's other counts."""
+
+    def design_key(self, design: Design) -> str:
+        """A stable hash of the design, used for uniqueness checks."""
+        blob = json.dumps(design, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+class ParametricProblem(Problem):
+    """The view for parametric controllers (CMA-ES, DE over sinusoid parameters).
+
+    Controller parameters are a flat vector in [0, 1]^n_params(design).
+    """
+
+    @abstractmethod
+    def n_params(self, design: Design) -> int:
+        """Number of controller parameters for ``design``."""
+
+    @abstractmethod
+    def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
+        """Simulate ``length`` steps of ``design`` driven by ``params``."""

@@ -1,0 +1,1 @@
+"""The coordinator: the only writer of state (registry, step ledger, evaluation log)."""
