@@ -1,0 +1,196 @@
+"""Drives one experiment's runs: plans tasks, charges the ledger, commits rows.
+
+The engine is the coordinator's bookkeeping for one experiment. It never
+simulates; it asks each run's scheduler for tasks, reserves their steps,
+takes results back, and writes the committed rows with their settlements.
+
+Resuming is replay: the schedulers are rebuilt from the spec and fed the
+results already stored, in the order they ask for them, so they reach the
+very state they had; only tasks without a stored result are dispatched
+again, with the same ids and seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from envs.registry import make_problem
+from services.spec import Experiment, RunConfig
+from services.store import ExperimentStore
+from strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
+from strategies.search import make_search
+from workers.protocol import Progress, Result, Task
+
+log = logging.getLogger(__name__)
+
+Listener = Callable[[str, dict[str, Any]], None]
+
+
+@dataclass
+class RunState:
+    config: RunConfig
+    scheduler: RunScheduler
+    committed: int = 0
+    designs: int = 0
+    best: dict[str, float] = field(default_factory=dict)
+    finished: bool = False
+
+
+class ExperimentEngine:
+    def __init__(self, experiment: Experiment, store: ExperimentStore, listener: Listener | None = None) -> None:
+        self.experiment = experiment
+        self.store = store
+        self.listener = listener or (lambda kind, data: None)
+        spec = experiment.spec
+        self.problem = make_problem(spec.problem, experiment.problem_params)
+        self.runs: list[RunState] = [self._new_run(config) for config in experiment.runs]
+        self._stored = store.results()
+        self._logged = store.committed_task_ids()
+        self._in_flight: dict[str, tuple[RunState, str]] = {}
+        self._turn = 0
+
+    def _new_run(self, config: RunConfig) -> RunState:
+        self.store.open_run(config.run_id, config.index, self.experiment.spec.total_steps)
+        search = make_search(
+            self.experiment.search,
+            self.problem,
+            np.random.default_rng(derive_seed(config.seed, 0)),
+            self.experiment.search_params,
+        )
+        scheduler = RunScheduler(
+            config.strategy,
+            search,
+            self.experiment.spec.total_steps,
+            config.search_allowance,
+            config.retrain_allowance,
+            config.seed,
+        )
+        return RunState(config, scheduler)
+
+    @property
+    def done(self) -> bool:
+        return all(run.finished for run in self.runs)
+
+    @property
+    def in_flight(self) -> int:
+        return len(self._in_flight)
+
+    def next_task(self) -> Task | None:
+        """A task from the next run in turn that has one (round robin keeps runs level)."""
+        for _ in range(len(self.runs)):
+            run = self.runs[self._turn % len(self.runs)]
+            self._turn += 1
+            if not run.finished:
+                task = self._next_for(run)
+                if task is not None:
+                    return task
+        return None
+
+    def on_progress(self, progress: Progress) -> None:
+        run, _ = self._in_flight[progress.task_id]
+        self.listener("progress", {"run_id": run.config.run_id, **progress.__dict__})
+
+    def on_result(self, result: Result) -> None:
+        run, key = self._in_flight.pop(result.task_id)
+        self.store.save_result(run.config.run_id, result)
+        self.listener("result", {"run_id": run.config.run_id, "task_id": result.task_id, "fitness": result.fitness})
+        self._accept(run, key, result)
+
+    def _next_for(self, run: RunState) -> Task | None:
+        while True:
+            planned = run.scheduler.next_task()
+            if planned is None:
+                self._finish_if_done(run)
+                return None
+            task = self._task(run, planned)
+            self.store.reserve(run.config.run_id, task.task_id, task.phase, task.allowance)
+            stored = self._stored.pop(task.task_id, None)
+            if stored is not None:  # replaying a resumed run
+                self._accept(run, planned.key, stored)
+                continue
+            self._in_flight[task.task_id] = (run, planned.key)
+            self.listener("task_started", {"run_id": run.config.run_id, "task_id": task.task_id, "phase": task.phase})
+            return task
+
+    def _task_id(self, run: RunState, key: str) -> str:
+        return f"{self.experiment.name}/{run.config.run_id}/{key}"
+
+    def _task(self, run: RunState, planned: PlannedTask) -> Task:
+        return Task(
+            task_id=self._task_id(run, planned.key),
+            run_id=run.config.run_id,
+            problem=self.experiment.spec.problem,
+            problem_params=self.experiment.problem_params,
+            learner=self.experiment.learner,
+            learner_params=self.experiment.learner_params,
+            phase=planned.phase,
+            design_id=planned.design_id,
+            design=planned.design,
+            quantity=planned.quantity,
+            length=planned.length,
+            allowance=planned.allowance,
+            seed=planned.seed,
+        )
+
+    def _accept(self, run: RunState, key: str, result: Result) -> None:
+        for committed in run.scheduler.record(key, result):
+            row = self._row(run, committed)
+            if row["task_id"] not in self._logged:
+                self.store.commit_evaluation(run.config.index, run.committed, row)
+            run.committed += 1
+            run.designs += committed.task.phase == "search"
+            if committed.is_new_best:
+                run.best[committed.task.phase] = committed.best_fitness
+            self.listener("evaluation", row)
+        self._finish_if_done(run)
+
+    def _finish_if_done(self, run: RunState) -> None:
+        if run.finished or not run.scheduler.done:
+            return
+        run.finished = True
+        self.store.set_run_status(run.config.run_id, "finished")
+        self.listener(
+            "run_finished",
+            {"run_id": run.config.run_id, "unused_steps": run.scheduler.unused_steps, "designs": run.designs},
+        )
+
+    def _row(self, run: RunState, c: Committed) -> dict[str, Any]:
+        config, task, result = run.config, c.task, c.result
+        complexity = self.problem.complexity(task.design)
+        return {
+            "experiment": self.experiment.name,
+            "run_id": config.run_id,
+            "problem": self.experiment.spec.problem,
+            "learner": self.experiment.learner,
+            "strategy": config.strategy.name,
+            "budget_per_design": config.strategy.budget_per_design,
+            "knob": config.strategy.knob,
+            "seed": config.seed,
+            "total_steps": self.experiment.spec.total_steps,
+            "task_id": self._task_id(run, task.key),
+            "phase": task.phase,
+            "design_id": task.design_id,
+            "design": json.dumps(task.design, sort_keys=True),
+            "complexity": complexity.value,
+            "complexity_detail": json.dumps(complexity.detail, sort_keys=True),
+            "quantity": task.quantity,
+            "length": task.length,
+            "steps": result.steps,
+            "physics_steps": result.physics_steps,
+            "search_steps_total": c.search_steps_total,
+            "steps_total": c.steps_total,
+            "fitness": result.fitness,
+            "best_fitness": c.best_fitness,
+            "is_new_best": c.is_new_best,
+            "controller": json.dumps(result.controller, sort_keys=True),
+            "node_id": result.node_id,
+            "wall_s": result.wall_s,
+            "cpu_s": result.cpu_s,
+            "failed": result.failed,
+        }

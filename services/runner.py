@@ -1,0 +1,88 @@
+"""``coopt run``: one experiment, start to finish, in this process.
+
+The coordinator logic is the same as the service's; this just owns a worker
+pool for one experiment and shows a progress bar. Running a spec again into
+the same folder resumes it (the stored results are replayed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tqdm import tqdm
+
+from services.dispatcher import Dispatcher
+from services.engine import ExperimentEngine
+from services.report import write_report
+from services.spec import Experiment, SpecError
+from services.store import ExperimentStore
+from workers.pool import WorkerPool
+
+
+def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
+    """The experiment's store under ``out/<name>``; a different spec there is refused."""
+    folder = out / experiment.name
+    folder.mkdir(parents=True, exist_ok=True)
+    store = ExperimentStore(folder / "state.sqlite")
+    stored = store.get_meta("spec")
+    if stored is None:
+        store.set_meta("spec", experiment.spec_json())
+    elif stored != experiment.spec_json():
+        store.close()
+        raise SpecError(f"name: {folder} already holds experiment {experiment.name!r} with a different spec")
+    return store
+
+
+def run_experiment(
+    experiment: Experiment,
+    out: Path,
+    *,
+    workers: int | None = None,
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run (or resume) ``experiment`` into ``out/<name>``; return that folder."""
+    store = open_store(experiment, Path(out))
+    folder = store.path.parent
+    bar = _ProgressBar(experiment, enabled=progress)
+    try:
+        engine = ExperimentEngine(experiment, store, listener=bar.on_event)
+        pool = WorkerPool(workers, ray_address)
+        try:
+            dispatcher = Dispatcher(pool)
+            dispatcher.add(engine)
+            dispatcher.run_until_done()
+        finally:
+            pool.shutdown()
+        store.set_meta("status", "finished")
+        store.export_parquet(folder / "evaluations.parquet")
+    finally:
+        bar.close()
+        store.close()
+    write_report(folder)
+    return folder
+
+
+class _ProgressBar:
+    """Steps used over all runs, with the best fitness so far per strategy."""
+
+    def __init__(self, experiment: Experiment, enabled: bool) -> None:
+        total = experiment.spec.total_steps * len(experiment.runs)
+        self._bar = tqdm(total=total, unit="step", unit_scale=True, disable=not enabled, desc=experiment.name)
+        self._best: dict[str, float] = {}
+        self._labels = {run.run_id: run.strategy.label for run in experiment.runs}
+        self._retrains = {run.run_id: run.strategy.retrains for run in experiment.runs}
+
+    def on_event(self, kind: str, data: dict) -> None:
+        if kind == "evaluation":
+            self._bar.update(data["steps"])
+            # a two-phase strategy's quality is its retrained fitness
+            if (data["phase"] == "retrain") == self._retrains[data["run_id"]]:
+                label = self._labels[data["run_id"]]
+                self._best[label] = max(self._best.get(label, float("-inf")), data["fitness"])
+                self._bar.set_postfix_str(", ".join(f"{k}: {v:.3g}" for k, v in self._best.items()))
+        elif kind == "run_finished":
+            self._bar.update(data["unused_steps"])
+
+    def close(self) -> None:
+        self._bar.close()

@@ -1,0 +1,215 @@
+"""Experiment specs: parsed and validated at the door.
+
+A spec names a problem, a total step budget per run, seeds and strategies.
+Everything that can be checked before the first step is checked here, and
+each error names the field, so a bad spec writes nothing anywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from envs.registry import make_problem, problem_entry
+from strategies.budget import STRATEGY_NAMES, Allowance, Strategy
+from strategies.search import SEARCHES, make_search
+from workers.learners import make_learner
+
+KNOB_PARAMS = ("quantity", "length")
+
+
+class SpecError(ValueError):
+    """A spec that cannot run; the message starts with the offending field."""
+
+
+class StrategySpec(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
+    budget_per_design: float = Field(gt=0.0, le=1.0)
+
+
+class ExperimentSpec(BaseModel):
+    """The experiment spec, as written in YAML or JSON by a researcher."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+    problem: str
+    total_steps: int = Field(gt=0)
+    seeds: int | list[int] = Field(description="a count (seeds 1..n) or an explicit list")
+    knob: Literal["quantity", "length"] = "quantity"
+    strategies: list[StrategySpec] = Field(min_length=1)
+    problem_params: dict[str, Any] = Field(default_factory=dict)
+    search: str | None = None
+    search_params: dict[str, Any] = Field(default_factory=dict)
+    learner: str | None = None
+    learner_params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, value: int | list[int]) -> int | list[int]:
+        if isinstance(value, int):
+            if value < 1:
+                raise ValueError("must be at least 1")
+        else:
+            if not value:
+                raise ValueError("must not be empty")
+            if len(set(value)) != len(value):
+                raise ValueError("must not repeat a seed")
+            if any(s < 0 for s in value):
+                raise ValueError("must be non-negative")
+        return value
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(1, self.seeds + 1)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: one strategy x one seed, with its allowances resolved."""
+
+    run_id: str
+    index: int
+    strategy: Strategy
+    seed: int
+    search_allowance: Allowance
+    retrain_allowance: Allowance
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated spec with everything the engine needs resolved."""
+
+    spec: ExperimentSpec
+    problem_params: dict[str, Any]  # constructor params, knob overrides removed
+    learner: str
+    learner_params: dict[str, Any]
+    search: str
+    search_params: dict[str, Any]
+    runs: list[RunConfig]
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def spec_json(self) -> str:
+        return self.spec.model_dump_json()
+
+
+def parse_spec_text(text: str) -> dict[str, Any]:
+    """YAML (a superset of JSON) into a mapping; malformed text raises SpecError."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise SpecError(f"spec: not valid YAML or JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise SpecError("spec: must be a mapping of fields")
+    return data
+
+
+def load_spec_file(path: Path) -> Experiment:
+    try:
+        text = Path(path).read_text()
+    except OSError as err:
+        raise SpecError(f"spec: cannot read {path} ({err.strerror})") from None
+    return validate(parse_spec_text(text))
+
+
+def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
+    """Check a spec completely and resolve it into an :class:`Experiment`."""
+    try:
+        spec = data if isinstance(data, ExperimentSpec) else ExperimentSpec.model_validate(data)
+    except ValidationError as err:
+        raise SpecError(_describe(err)) from None
+    try:
+        entry = problem_entry(spec.problem)
+    except ValueError as err:
+        raise SpecError(f"problem: {err}") from None
+    params = dict(spec.problem_params)
+    knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
+    for k, v in knobs.items():
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise SpecError(f"problem_params.{k}: must be a positive integer")
+    try:
+        problem = make_problem(spec.problem, params)
+    except ValueError as err:
+        raise SpecError(f"problem_params: {err}") from None
+    learner_name = spec.learner or entry.learner
+    try:
+        learner = make_learner(learner_name, spec.learner_params)
+    except ValueError as err:
+        raise SpecError(f"learner: {err}") from None
+    search_name = spec.search or entry.search
+    if search_name not in SEARCHES:
+        raise SpecError(f"search: unknown search {search_name!r}; known: {', '.join(sorted(SEARCHES))}")
+    search_params = {**entry.search_params, **spec.search_params} if search_name == entry.search else dict(spec.search_params)
+    _check_search_params(search_name, problem, search_params)
+
+    quantity = knobs.get("quantity", problem.default_quantity)
+    length = knobs.get("length", problem.default_length)
+    full = Allowance(quantity, length, learner.allowance(problem, quantity, length))
+    seen: set[tuple[str, float]] = set()
+    runs: list[RunConfig] = []
+    for i, s in enumerate(spec.strategies):
+        field = f"strategies.{i}"
+        if (s.name, s.budget_per_design) in seen:
+            raise SpecError(f"{field}: {s.name} @ {s.budget_per_design:g} is listed twice")
+        seen.add((s.name, s.budget_per_design))
+        strategy = Strategy(s.name, s.budget_per_design, spec.knob)
+        try:
+            q, n = strategy.reduced(quantity, length)
+        except ValueError as err:
+            raise SpecError(f"{field}.budget_per_design: {err}") from None
+        reduced = Allowance(q, n, learner.allowance(problem, q, n))
+        one_design = reduced.steps + (full.steps if strategy.retrains else 0)
+        if spec.total_steps < one_design:
+            raise SpecError(
+                f"total_steps: {spec.total_steps} is smaller than one design's budget "
+                f"({one_design} steps for {strategy.label})"
+            )
+        for seed in spec.seed_list:
+            runs.append(
+                RunConfig(
+                    run_id=f"{s.name}-{s.budget_per_design:g}-s{seed}",
+                    index=len(runs),
+                    strategy=strategy,
+                    seed=seed,
+                    search_allowance=reduced,
+                    retrain_allowance=full,
+                )
+            )
+    return Experiment(
+        spec=spec,
+        problem_params=params,
+        learner=learner_name,
+        learner_params=dict(spec.learner_params),
+        search=search_name,
+        search_params=search_params,
+        runs=runs,
+    )
+
+
+def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> None:
+    """Build the search once, so bad search params fail before anything runs."""
+    try:
+        make_search(name, problem, np.random.default_rng(0), params)
+    except ValueError as err:
+        message = str(err)
+        raise SpecError(message if message.startswith("search_params") else f"search_params: {message}") from None
+
+
+def _describe(err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        field = ".".join(str(p) for p in e["loc"]) or "spec"
+        message = e["msg"]
+        if e["type"] == "extra_forbidden":
+            message = "unknown field"
+        lines.append(f"{field}: {message}")
+    return "; ".join(lines)
+

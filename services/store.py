@@ -1,0 +1,130 @@
+"""An experiment's state in one SQLite file (WAL): spec, runs, ledger, results, evaluations.
+
+Everything is written before it is acted on: a reservation before dispatch,
+a raw result as soon as it arrives, and an evaluation row together with the
+ledger settlement that pays for it. Restarting from this file replays the
+runs exactly (see :mod:`services.engine`).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from services.evaluation_log import COLUMNS, SCHEMA
+from services.ledger import Balance, StepLedger
+from workers.protocol import Result
+
+_SQL_TYPES = {pa.string(): "TEXT", pa.int64(): "INTEGER", pa.float64(): "REAL", pa.bool_(): "INTEGER"}
+
+TABLES = f"""
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+    run_id TEXT PRIMARY KEY, idx INTEGER NOT NULL, status TEXT NOT NULL DEFAULT 'pending'
+);
+CREATE TABLE IF NOT EXISTS results (
+    task_id TEXT PRIMARY KEY, run_id TEXT NOT NULL, payload TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS evaluations (
+    run_idx INTEGER NOT NULL, seq INTEGER NOT NULL,
+    {", ".join(f"{f.name} {_SQL_TYPES[f.type]}" for f in SCHEMA)},
+    PRIMARY KEY (run_idx, seq), UNIQUE (task_id)
+);
+"""
+
+
+class ExperimentStore:
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.conn = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+        self.conn.execute("PRAGMA journal_mode=WAL")
+        self.conn.execute("PRAGMA synchronous=NORMAL")
+        self.conn.executescript(TABLES)
+        self.ledger = StepLedger(self.conn)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    # ---- experiment and runs -------------------------------------------------------
+
+    def get_meta(self, key: str) -> str | None:
+        row = self.conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return row[0] if row else None
+
+    def set_meta(self, key: str, value: str) -> None:
+        self.conn.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (key, value))
+
+    def open_run(self, run_id: str, index: int, total_steps: int) -> None:
+        with self.conn:
+            self.conn.execute("BEGIN")
+            self.conn.execute("INSERT OR IGNORE INTO runs(run_id, idx) VALUES (?, ?)", (run_id, index))
+            self.ledger.open_run(run_id, total_steps)
+
+    def set_run_status(self, run_id: str, status: str) -> None:
+        self.conn.execute("UPDATE runs SET status = ? WHERE run_id = ?", (status, run_id))
+
+    def run_status(self, run_id: str) -> str:
+        return self.conn.execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()[0]
+
+    # ---- tasks ---------------------------------------------------------------------
+
+    def reserve(self, run_id: str, task_id: str, phase: str, steps: int) -> None:
+        with self.conn:
+            self.conn.execute("BEGIN")
+            self.ledger.reserve(run_id, task_id, phase, steps)
+
+    def save_result(self, run_id: str, result: Result) -> None:
+        self.conn.execute(
+            "INSERT OR IGNORE INTO results(task_id, run_id, payload) VALUES (?, ?, ?)",
+            (result.task_id, run_id, json.dumps(result.to_dict())),
+        )
+
+    def results(self) -> dict[str, Result]:
+        return {
+            task_id: Result.from_dict(json.loads(payload))
+            for task_id, payload in self.conn.execute("SELECT task_id, payload FROM results")
+        }
+
+    def committed_task_ids(self) -> set[str]:
+        return {row[0] for row in self.conn.execute("SELECT task_id FROM evaluations")}
+
+    def commit_evaluation(self, run_idx: int, seq: int, row: dict[str, Any]) -> None:
+        """Write an evaluation row and settle its task in one transaction."""
+        columns = ["run_idx", "seq", *COLUMNS]
+        with self.conn:
+            self.conn.execute("BEGIN")
+            self.conn.execute(
+                f"INSERT INTO evaluations({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})",
+                (run_idx, seq, *(row[c] for c in COLUMNS)),
+            )
+            self.ledger.settle(row["task_id"], row["steps"])
+
+    def balance(self, run_id: str) -> Balance:
+        return self.ledger.balance(run_id)
+
+    def evaluation_count(self, run_id: str) -> int:
+        return self.conn.execute("SELECT COUNT(*) FROM evaluations WHERE run_id = ?", (run_id,)).fetchone()[0]
+
+    # ---- export --------------------------------------------------------------------
+
+    def evaluations_table(self) -> pa.Table:
+        """All rows in canonical order (run order, then commit order), with the log schema."""
+        cursor = self.conn.execute(f"SELECT {', '.join(COLUMNS)} FROM evaluations ORDER BY run_idx, seq")
+        rows = cursor.fetchall()
+        columns = {name: [r[i] for r in rows] for i, name in enumerate(COLUMNS)}
+        for f in SCHEMA:
+            if f.type == pa.bool_():
+                columns[f.name] = [bool(v) for v in columns[f.name]]
+        return pa.table(columns, schema=SCHEMA)
+
+    def export_parquet(self, path: Path) -> None:
+        """Write the log atomically, so readers never see a half-written file."""
+        path = Path(path)
+        tmp = path.with_suffix(".parquet.tmp")
+        pq.write_table(self.evaluations_table(), tmp)
+        tmp.replace(path)

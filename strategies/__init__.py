@@ -1,0 +1,1 @@
+"""Budget strategies and design searches: pure, deterministic logic (no Ray, no service)."""

@@ -1,0 +1,232 @@
+"""One run (one strategy x one seed) as a deterministic task scheduler.
+
+The scheduler turns a search plus a strategy plus a total budget into tasks,
+and takes results back in any order. It commits results in *canonical order*
+(design order; a retrain right after the search row that triggered it; the
+final retrain of ``retrain_end`` last), so every cumulative column, every
+"new best" and every decision is the same whatever the number of workers.
+
+Budget decisions are exact: a search task is dispatched only when its whole
+allowance (plus the retrain it may trigger) fits in what remains. While
+earlier tasks are still running their cost is bounded by their allowances; if
+the task fits under that bound it certainly fits, otherwise the scheduler waits
+until the earlier tasks have settled and decides on their actual cost. So a
+run on one worker and on many dispatches exactly the same tasks.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from envs.base import Design
+from strategies.budget import Allowance, Strategy
+from strategies.search.base import Search
+
+SEARCH, RETRAIN = "search", "retrain"
+
+
+class Charged(Protocol):
+    """What the scheduler needs of a result: its fitness and the steps it used."""
+
+    fitness: float
+    steps: int
+
+
+@dataclass(frozen=True)
+class PlannedTask:
+    key: str
+    phase: str
+    design_id: int
+    design: Design
+    quantity: int
+    length: int
+    allowance: int
+    seed: int
+
+
+@dataclass(frozen=True)
+class Committed:
+    """A result placed in canonical order, with the run's running totals."""
+
+    task: PlannedTask
+    result: Charged
+    search_steps_total: int
+    steps_total: int
+    best_fitness: float
+    is_new_best: bool
+
+
+def derive_seed(run_seed: int, *path: int) -> int:
+    """A task or search seed derived from the run's master seed (numpy SeedSequence)."""
+    return int(np.random.SeedSequence(run_seed, spawn_key=path).generate_state(1)[0])
+
+
+class RunScheduler:
+    def __init__(
+        self,
+        strategy: Strategy,
+        search: Search,
+        total_steps: int,
+        search_allowance: Allowance,
+        retrain_allowance: Allowance,
+        seed: int,
+    ) -> None:
+        self.strategy = strategy
+        self.search = search
+        self.total_steps = total_steps
+        self.search_allowance = search_allowance
+        self.retrain_allowance = retrain_allowance
+        self.seed = seed
+        self._next_design_id = 0
+        self._batch: list[Design] = []
+        self._batch_start = 0
+        self._batch_fitness: dict[int, float] = {}
+        self._search_over = False
+        self._final_retrain_planned = False
+        self._planned: dict[str, PlannedTask] = {}  # dispatched or queued, not yet committed
+        self._retrain_queue: deque[PlannedTask] = deque()  # planned, not yet dispatched
+        self._canonical: deque[str] = deque()  # keys awaiting commit, in canonical order
+        self._received: dict[str, Charged] = {}
+        self._steps = 0
+        self._search_steps = 0
+        self._best: dict[str, float] = {SEARCH: -np.inf, RETRAIN: -np.inf}
+        self._best_search_design: tuple[int, Design] | None = None
+
+    # ---- what the coordinator asks -------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        return self._search_over and not self._planned and self._final_retrain_settled()
+
+    @property
+    def steps_used(self) -> int:
+        return self._steps
+
+    @property
+    def unused_steps(self) -> int:
+        return self.total_steps - self._steps
+
+    def next_task(self) -> PlannedTask | None:
+        """The next task to dispatch, or None when nothing can be dispatched now."""
+        if self._retrain_queue:
+            return self._retrain_queue.popleft()
+        if self._search_over:
+            return self._maybe_final_retrain()
+        design = self._next_design()
+        if design is None:
+            return self._maybe_final_retrain()
+        upper, uncertain = self._charge_bound()
+        need = self.search_allowance.steps + (self.retrain_allowance.steps if self.strategy.retrains else 0)
+        if upper + need > self.total_steps:
+            if not uncertain:
+                self._search_over = True
+                return self._maybe_final_retrain()
+            return None
+        design_id = self._next_design_id
+        self._next_design_id += 1
+        task = self._plan(SEARCH, design_id, design, self.search_allowance)
+        self._canonical.append(task.key)
+        return task
+
+    def record(self, key: str, result: Charged) -> list[Committed]:
+        """Take a task's result; return the results that became committable, in order."""
+        if key not in self._planned:
+            raise KeyError(f"no planned task {key!r} awaits a result")
+        self._received[key] = result
+        committed = []
+        while self._canonical and self._canonical[0] in self._received:
+            committed.append(self._commit(self._canonical.popleft()))
+        return committed
+
+    # ---- internals -----------------------------------------------------------------
+
+    def _next_design(self) -> Design | None:
+        """The next design of the current batch, asking for a new batch when allowed."""
+        offset = self._next_design_id - self._batch_start
+        if offset < len(self._batch):
+            return self._batch[offset]
+        if len(self._batch_fitness) < len(self._batch):
+            return None  # wait: the batch must be told in full before the next is asked
+        if self._batch:
+            self.search.tell([self._batch_fitness[i] for i in range(len(self._batch))])
+        self._batch = self.search.ask(self._search_steps / self.total_steps)
+        self._batch_start = self._next_design_id
+        self._batch_fitness = {}
+        if not self._batch:
+            self._search_over = True
+            return None
+        return self._batch[0]
+
+    def _charge_bound(self) -> tuple[int, bool]:
+        """Upper bound of everything charged so far, and whether it is still uncertain."""
+        upper = self._steps
+        for task in self._planned.values():
+            upper += task.allowance
+            if task.phase == SEARCH and self.strategy.retrains_every_new_best:
+                upper += self.retrain_allowance.steps
+        return upper, bool(self._planned)
+
+    def _maybe_final_retrain(self) -> PlannedTask | None:
+        """retrain_end: once every search result is in, retrain the best design."""
+        if (
+            self.strategy.name != "retrain_end"
+            or self._final_retrain_planned
+            or self._best_search_design is None
+            or any(t.phase == SEARCH for t in self._planned.values())
+        ):
+            return None
+        self._final_retrain_planned = True
+        design_id, design = self._best_search_design
+        task = self._plan(RETRAIN, design_id, design, self.retrain_allowance)
+        self._canonical.append(task.key)
+        return task
+
+    def _final_retrain_settled(self) -> bool:
+        if self.strategy.name != "retrain_end" or self._best_search_design is None:
+            return True
+        return self._final_retrain_planned and not self._planned
+
+    def _plan(self, phase: str, design_id: int, design: Design, allowance: Allowance) -> PlannedTask:
+        task = PlannedTask(
+            key=f"{phase}-{design_id}",
+            phase=phase,
+            design_id=design_id,
+            design=design,
+            quantity=allowance.quantity,
+            length=allowance.length,
+            allowance=allowance.steps,
+            seed=derive_seed(self.seed, 1 if phase == SEARCH else 2, design_id),
+        )
+        self._planned[task.key] = task
+        return task
+
+    def _commit(self, key: str) -> Committed:
+        task = self._planned.pop(key)
+        result = self._received.pop(key)
+        if result.steps > task.allowance:
+            raise ValueError(f"task {key} used {result.steps} steps, over its allowance {task.allowance}")
+        self._steps += result.steps
+        if task.phase == SEARCH:
+            self._search_steps += result.steps
+            self._batch_fitness[task.design_id - self._batch_start] = result.fitness
+        is_new_best = result.fitness > self._best[task.phase]
+        if is_new_best:
+            self._best[task.phase] = result.fitness
+        if task.phase == SEARCH and is_new_best:
+            self._best_search_design = (task.design_id, task.design)
+            if self.strategy.retrains_every_new_best:
+                retrain = self._plan(RETRAIN, task.design_id, task.design, self.retrain_allowance)
+                self._retrain_queue.append(retrain)
+                self._canonical.appendleft(retrain.key)
+        return Committed(
+            task=task,
+            result=result,
+            search_steps_total=self._search_steps,
+            steps_total=self._steps,
+            best_fitness=self._best[task.phase],
+            is_new_best=is_new_best,
+        )

@@ -1,0 +1,36 @@
+"""The Search contract: ask/tell over designs.
+
+A search hands out designs in batches (a generation, or a single design for
+sequential searches) and is told the batch's fitnesses *in design order*, so
+a run is reproducible whatever the number of workers or the order in which
+tasks finish. A batch is asked only after the previous one has been told.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+
+from envs.base import Design, Problem
+
+
+class Search(ABC):
+    name: str
+
+    def __init__(self, problem: Problem, rng: np.random.Generator) -> None:
+        self.problem = problem
+        self.rng = rng
+
+    @abstractmethod
+    def ask(self, budget_used: float) -> list[Design]:
+        """The next batch of designs to train.
+
+        ``budget_used`` is the fraction of the run's total steps already spent
+        in search, for searches whose behaviour follows the budget.
+        """
+
+    @abstractmethod
+    def tell(self, fitnesses: Sequence[float]) -> None:
+        """Fitnesses of the last batch, in the order it was asked."""

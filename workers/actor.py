@@ -1,0 +1,86 @@
+"""The trainer actor: owns simulator instances of the problems it is asked to train on.
+
+One actor per worker slot, each pinned to one CPU with one BLAS/torch thread
+(set through the environment in :mod:`workers.pool`). ``train`` is a Ray
+streaming generator: it yields :class:`Progress` messages while the learner
+runs and one :class:`Result` at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterator
+
+import ray
+
+from envs.base import Problem
+from envs.registry import make_problem
+from workers.learners import make_learner
+from workers.learners.base import TrainingOutcome, TrainingProgress
+from workers.protocol import Progress, Result, Task
+
+
+class Trainer:
+    """Runs tasks; plain Python so it can be used (and tested) without Ray."""
+
+    def __init__(self, worker: str) -> None:
+        self.worker = worker
+        self._problems: dict[tuple[str, str], Problem] = {}
+
+    def problem(self, name: str, params: dict) -> Problem:
+        key = (name, json.dumps(params, sort_keys=True))
+        if key not in self._problems:
+            self._problems[key] = make_problem(name, params)
+        return self._problems[key]
+
+    def train(self, task: Task, node_id: str = "") -> Iterator[Progress | Result]:
+        problem = self.problem(task.problem, task.problem_params)
+        learner = make_learner(task.learner, task.learner_params)
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        last = TrainingProgress(0, 0, problem.failure_fitness)
+        try:
+            for item in learner.train(problem, task.design, task.quantity, task.length, task.seed):
+                if isinstance(item, TrainingProgress):
+                    last = item
+                    yield Progress(task.task_id, item.steps, item.physics_steps, item.best_fitness)
+                else:
+                    outcome = item
+        except Exception as err:  # a simulator crash fails the design, not the run
+            outcome = TrainingOutcome(
+                fitness=problem.failure_fitness,
+                steps=last.steps,
+                physics_steps=last.physics_steps,
+                controller={},
+                failed=True,
+                failure_reason=f"{type(err).__name__}: {err}",
+            )
+        if outcome.steps > task.allowance:
+            raise RuntimeError(f"{task.task_id}: learner used {outcome.steps} > allowance {task.allowance}")
+        yield Result(
+            task_id=task.task_id,
+            fitness=float(outcome.fitness),
+            steps=outcome.steps,
+            physics_steps=outcome.physics_steps,
+            wall_s=time.perf_counter() - wall0,
+            cpu_s=time.process_time() - cpu0,
+            controller=outcome.controller,
+            failed=outcome.failed,
+            failure_reason=outcome.failure_reason,
+            node_id=node_id,
+            worker=self.worker,
+        )
+
+
+@ray.remote(num_cpus=1, max_restarts=0)
+class TrainerActor:
+    def __init__(self, worker: str) -> None:
+        self._trainer = Trainer(worker)
+        self._node_id = ray.get_runtime_context().get_node_id()
+
+    def describe(self) -> dict:
+        return {"worker": self._trainer.worker, "node_id": self._node_id, "pid": os.getpid()}
+
+    def train(self, task: Task):
+        yield from self._trainer.train(task, self._node_id)
