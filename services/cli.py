@@ -24,7 +24,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="coopt", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="coopt", description="Co-optimise robot design and control under a fixed budget of simulation steps."
+    )
     sub = parser.add_subparsers(required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run an experiment spec to completion")

@@ -1,0 +1,94 @@
+"""The whole pipeline on gym-rem 2D with real Ray, real SQLite and real Parquet, on tiny budgets."""
+
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+import sys
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from services.evaluation_log import COLUMNS, TIMING_COLUMNS
+from services.runner import run_experiment
+from services.spec import validate
+
+SPEC = {
+    "name": "tiny",
+    "problem": "rem2d",
+    "total_steps": 6_000,
+    "seeds": [1, 2],
+    "strategies": [
+        {"name": "single_phase", "budget_per_design": 1.0},
+        {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+    ],
+    "problem_params": {"quantity": 6, "length": 100},
+    "search_params": {"population": 4},
+}
+
+
+def rows(folder):
+    frame = pq.read_table(folder / "evaluations.parquet").to_pandas()
+    return frame.drop(columns=list(TIMING_COLUMNS))
+
+
+@pytest.fixture(scope="module")
+def one_worker(ray_session, tmp_path_factory):
+    return run_experiment(validate(SPEC), tmp_path_factory.mktemp("w1"), workers=1, progress=False)
+
+
+def test_one_and_two_workers_give_identical_rows(ray_session, one_worker, tmp_path):
+    two = run_experiment(validate(SPEC), tmp_path, workers=2, progress=False)
+    pd.testing.assert_frame_equal(rows(one_worker), rows(two))
+
+
+def test_log_has_every_column_and_matches_the_ledger(one_worker):
+    frame = pq.read_table(one_worker / "evaluations.parquet").to_pandas()
+    assert list(frame.columns) == COLUMNS
+    assert set(frame.run_id) == {"single_phase-1-s1", "single_phase-1-s2",
+                                 "retrain_every_new_best-0.5-s1", "retrain_every_new_best-0.5-s2"}
+    conn = sqlite3.connect(one_worker / "state.sqlite")
+    for run_id, group in frame.groupby("run_id"):
+        used = conn.execute("SELECT SUM(used) FROM ledger WHERE run_id = ?", (run_id,)).fetchone()[0]
+        assert used == group.steps.sum() == group.steps_total.iloc[-1] <= SPEC["total_steps"]
+        assert (group.steps_total.diff().dropna() > 0).all()
+    assert conn.execute("SELECT COUNT(*) FROM ledger WHERE used IS NULL").fetchone()[0] == 0
+    retrains = frame[frame.phase == "retrain"]
+    assert len(retrains) and (retrains.quantity == 6).all()
+    assert (frame[frame.phase == "search"].query("strategy != 'single_phase'").quantity == 3).all()
+
+
+def test_outputs_include_figure_and_summary(one_worker):
+    assert (one_worker / "figures" / "best_so_far.png").stat().st_size > 0
+    assert "single_phase @ 1" in (one_worker / "summary.md").read_text()
+
+
+def test_running_again_resumes_from_the_stored_results(ray_session, one_worker):
+    before = rows(one_worker)
+    run_experiment(validate(SPEC), one_worker.parent, workers=1, progress=False)
+    pd.testing.assert_frame_equal(before, rows(one_worker))
+
+
+def coopt(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "services.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("name: x\nproblem: nope\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n", "problem: unknown problem"),
+        ("name: x\nproblem: rem2d\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n", "total_steps:"),
+        ("name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 2}]\n", "strategies.0.budget_per_design"),
+        ("name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\nwat: 1\n", "wat: unknown field"),
+        ("name: x\nproblem: rem2d\ntotal_steps: [\n", "spec: not valid YAML"),
+    ],
+)
+def test_cli_bad_input_exits_2_naming_the_field_and_writes_nothing(tmp_path, text, message):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    done = coopt("run", str(spec), "--out", str(out), cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr
+    assert not out.exists()
