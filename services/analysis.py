@@ -1,0 +1,611 @@
+"""The study's statistics, rebuilt from the evaluation log alone.
+
+Everything here reads ``evaluations.parquet`` (schema in
+``services/evaluation_log.py``) and nothing else, so a notebook, the report
+and a reviewer all get the same numbers from the same file.
+
+One mechanism builds every curve: a measure is turned into *events*
+``(run, x, value)`` and each run's value at a grid point is the value of its
+last event at or before that point (a step function). The study's coverage
+rule is then applied per configuration. Quality, the offline reconstruction
+of ``retrain_end``, the probability of identifying the best design and the
+complexity of the best design are just different events.
+
+Conventions (where the study's code and text differ, the choice is noted):
+
+- A *configuration* is ``(strategy, budget_per_design)``, labelled
+  ``"retrain_end @ 0.25"``; a run is one configuration and one seed.
+- x is ``steps_total`` (search plus retraining: the honest cost), on
+  ``points`` evenly spaced points over ``[0, total_steps]`` (the largest
+  ``total_steps`` in the frame). A value is known at x when its row finished
+  at or before x (the study used strictly before).
+- Quality: best search fitness so far for ``single_phase``; best *retrained*
+  fitness so far for every two-phase strategy.
+- Coverage: a point is kept where at least ``coverage`` of the
+  configuration's runs have a value; means there are over the runs that do.
+- Bands: percentile bootstrap of the mean over seeds at ``(1-c)/2`` and
+  ``(1+c)/2``. The default ``confidence=0.95`` matches the paper's text; the
+  study's code used the 5% and 95% quantiles, i.e. ``confidence=0.90``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+LOG_NAME = "evaluations.parquet"
+SINGLE_PHASE = "single_phase"
+RETRAIN_END = "retrain_end"
+EVERY_NEW_BEST = "retrain_every_new_best"
+STRATEGY_ORDER = (SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST)
+
+# The columns the analysis reads; the JSON columns (design, controller) are
+# large and never needed, so the report loads only these.
+ANALYSIS_COLUMNS = (
+    "run_id",
+    "problem",
+    "strategy",
+    "budget_per_design",
+    "knob",
+    "seed",
+    "total_steps",
+    "phase",
+    "design_id",
+    "complexity",
+    "steps",
+    "search_steps_total",
+    "steps_total",
+    "fitness",
+    "best_fitness",
+    "is_new_best",
+)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One configuration's per-seed step functions on a shared grid.
+
+    ``values[i, j]`` is seed ``seeds[i]``'s value at ``x[j]`` (NaN before its
+    first event); ``kept[j]`` says whether ``x[j]`` passes the coverage rule.
+    ``reconstructed`` marks the offline retrain-end curve built from
+    ``retrain_every_new_best`` runs.
+    """
+
+    label: str
+    strategy: str
+    budget_per_design: float
+    reconstructed: bool
+    seeds: np.ndarray
+    x: np.ndarray
+    values: np.ndarray
+    kept: np.ndarray
+
+
+@dataclass(frozen=True)
+class Band:
+    """A mean over seeds with its bootstrap band, at the kept points only."""
+
+    label: str
+    x: np.ndarray
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+
+# --------------------------------------------------------------------- loading
+
+
+def load(experiment_dir: str | Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """Read an experiment's evaluation log (all columns unless told which)."""
+    path = Path(experiment_dir) / LOG_NAME
+    return pd.read_parquet(path, columns=None if columns is None else list(columns))
+
+
+def configuration_label(strategy: str, budget_per_design: float) -> str:
+    """The name a configuration goes by in tables and legends."""
+    return f"{strategy} @ {budget_per_design:g}"
+
+
+def reconstructed_label(budget_per_design: float) -> str:
+    """Name of the offline retrain-end curve, saying which runs it comes from."""
+    source = configuration_label(EVERY_NEW_BEST, budget_per_design)
+    return f"{RETRAIN_END} (reconstructed from {source})"
+
+
+def drop_short_runs(frame: pd.DataFrame, fraction: float = 0.95) -> pd.DataFrame:
+    """Drop runs whose final ``steps_total`` is below ``fraction`` x the mean.
+
+    The study's guard against crashed runs. It compared search steps; here the
+    final ``steps_total`` (the ledger) is used, because a complete
+    ``retrain_every_new_best`` run legitimately ends its search early.
+    """
+    final = frame.groupby("run_id", sort=False)["steps_total"].max()
+    complete = final.index[final >= fraction * final.mean()]
+    return frame[frame["run_id"].isin(complete)]
+
+
+# ------------------------------------------------------------- the mechanism
+
+
+def _grid(frame: pd.DataFrame, points: int) -> np.ndarray:
+    """The shared x grid: ``points`` points over ``[0, max total_steps]``."""
+    if frame.empty:
+        raise ValueError("the evaluation log has no rows")
+    if points < 2:
+        raise ValueError(f"points must be at least 2, got {points}")
+    return np.linspace(0.0, float(frame["total_steps"].max()), points)
+
+
+def _step_matrix(codes: np.ndarray, xs: np.ndarray, values: np.ndarray, n_runs: int, grid: np.ndarray) -> np.ndarray:
+    """``out[r, j]`` = value of run r's last event with ``x <= grid[j]``, else NaN.
+
+    Vectorised with one ``searchsorted`` over a combined (run, x) integer key.
+    Events with equal x keep their given (canonical) order, so the later row
+    wins, as it would when reading the log top to bottom.
+    """
+    if len(codes) == 0:
+        return np.full((n_runs, len(grid)), np.nan)
+    xs = xs.astype(np.int64)
+    order = np.lexsort((xs, codes))
+    codes, xs, values = codes[order], xs[order], values[order].astype(float)
+    limits = np.floor(grid).astype(np.int64)
+    scale = max(int(xs.max()), int(limits.max())) + 1
+    run = np.arange(n_runs, dtype=np.int64)[:, None]
+    position = np.searchsorted(codes * scale + xs, run * scale + limits[None, :], side="right") - 1
+    safe = np.clip(position, 0, None)
+    return np.where((position >= 0) & (codes[safe] == run), values[safe], np.nan)
+
+
+def _runs(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per run (index run_id): strategy, budget, seed, label, reconstructed."""
+    runs = frame.groupby("run_id", sort=False)[["strategy", "budget_per_design", "seed"]].first()
+    runs["label"] = [configuration_label(s, b) for s, b in zip(runs["strategy"], runs["budget_per_design"])]
+    runs["reconstructed"] = False
+    return runs
+
+
+def _configuration_key(strategy: str, reconstructed: bool, budget_per_design: float) -> tuple:
+    """Display order: study's strategy order (unknown ones after), the
+    reconstruction right after real retrain_end, budget descending."""
+    rank = STRATEGY_ORDER.index(strategy) if strategy in STRATEGY_ORDER else len(STRATEGY_ORDER)
+    return rank, strategy, reconstructed, -budget_per_design
+
+
+def _display_order(runs: pd.DataFrame) -> pd.DataFrame:
+    """Sort runs by configuration, then seed, so outputs come in a stable order."""
+    keys = [
+        (*_configuration_key(strategy, reconstructed, budget), seed, run)
+        for strategy, reconstructed, budget, seed, run in zip(
+            runs["strategy"], runs["reconstructed"], runs["budget_per_design"], runs["seed"], runs.index
+        )
+    ]
+    return runs.iloc[sorted(range(len(runs)), key=keys.__getitem__)]
+
+
+def _curves_from_events(runs: pd.DataFrame, events: pd.DataFrame, grid: np.ndarray, coverage: float) -> list[Curve]:
+    """Turn events ``(run_id, x, value)`` into one Curve per configuration."""
+    if not 0.0 <= coverage <= 1.0:
+        raise ValueError(f"coverage must be in [0, 1], got {coverage}")
+    runs = _display_order(runs)
+    codes = runs.index.get_indexer(events["run_id"])
+    ours = codes >= 0
+    matrix = _step_matrix(
+        codes[ours], events["x"].to_numpy()[ours], events["value"].to_numpy()[ours], len(runs), grid
+    )
+    curves = []
+    for label, rows in runs.groupby("label", sort=False).indices.items():
+        values = matrix[rows]
+        present = (~np.isnan(values)).sum(axis=0)
+        first = runs.iloc[rows[0]]
+        curves.append(
+            Curve(
+                label=label,
+                strategy=first["strategy"],
+                budget_per_design=float(first["budget_per_design"]),
+                reconstructed=bool(first["reconstructed"]),
+                seeds=runs["seed"].to_numpy()[rows],
+                x=grid,
+                values=values,
+                kept=(present > 0) & (present >= coverage * len(rows) - 1e-9),
+            )
+        )
+    return curves
+
+
+def _events(rows: pd.DataFrame, x: str, value: str) -> pd.DataFrame:
+    """Select and rename the event columns, keeping the rows' order."""
+    return pd.DataFrame({"run_id": rows["run_id"].to_numpy(), "x": rows[x].to_numpy(), "value": rows[value].to_numpy()})
+
+
+def check_configurations(frame: pd.DataFrame) -> None:
+    """Refuse logs where one configuration label would pool unlike runs.
+
+    A configuration is (strategy, budget_per_design); runs of different
+    problems, or reduced on different knobs, must not be averaged together.
+    At full budget the knob changes nothing, so it is not checked there.
+    """
+    reduced = frame["budget_per_design"] < 1.0
+    checks = (("problem", frame), ("knob", frame[reduced]))
+    for column, rows in checks:
+        kinds = rows.groupby(["strategy", "budget_per_design"])[column].nunique()
+        mixed = [configuration_label(strategy, budget) for strategy, budget in kinds.index[kinds > 1]]
+        if mixed:
+            raise ValueError(
+                f"{', '.join(mixed)}: runs with different {column} values would be pooled; "
+                f"filter the frame to one {column} first"
+            )
+
+
+def _prepare(frame: pd.DataFrame, short_run_fraction: float | None) -> pd.DataFrame:
+    """Checks and the optional short-run filter shared by all curve builders."""
+    check_configurations(frame)
+    return frame if short_run_fraction is None else drop_short_runs(frame, short_run_fraction)
+
+
+# ------------------------------------------------------------------ measures
+
+
+def _quality_events(frame: pd.DataFrame) -> pd.DataFrame:
+    """Best-so-far quality: search rows for single phase, retrain rows otherwise."""
+    single = frame["strategy"] == SINGLE_PHASE
+    rows = frame[np.where(single, frame["phase"] == "search", frame["phase"] == "retrain")]
+    return _events(rows, "steps_total", "best_fitness")
+
+
+def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
+    """The study's offline retrain-end curve from retrain_every_new_best runs.
+
+    A retrain_end run that stopped searching after the latest new-best search
+    row would then pay one full retrain of that design: its quality is known at
+    ``search_steps_total + retrain steps`` and equals that design's retrained
+    fitness (not the best retrained so far, which the study's code used). A
+    new best without a retrain row (budget ran out) gives no event.
+    """
+    runs = frame[frame["strategy"] == EVERY_NEW_BEST]
+    new_best = runs[(runs["phase"] == "search") & runs["is_new_best"].astype(bool)]
+    retrains = runs.loc[runs["phase"] == "retrain", ["run_id", "design_id", "steps", "fitness"]]
+    joined = new_best[["run_id", "design_id", "search_steps_total"]].merge(
+        retrains, on=["run_id", "design_id"], how="inner", validate="one_to_one"
+    )
+    joined["x"] = joined["search_steps_total"] + joined["steps"]
+    return _events(joined, "x", "fitness")
+
+
+def curves(
+    frame: pd.DataFrame,
+    *,
+    points: int = 100,
+    coverage: float = 0.75,
+    reconstruct_retrain_end: bool = False,
+    short_run_fraction: float | None = None,
+) -> list[Curve]:
+    """Best-so-far quality against steps, one Curve per configuration.
+
+    With ``reconstruct_retrain_end`` each ``retrain_every_new_best``
+    configuration also yields a reconstructed retrain-end Curve from the same
+    runs (so it pairs seed by seed with its source). ``short_run_fraction``
+    (the study used 0.95) drops crashed runs first, see ``drop_short_runs``.
+    """
+    frame = _prepare(frame, short_run_fraction)
+    grid = _grid(frame, points)
+    runs = _runs(frame)
+    result = _curves_from_events(runs, _quality_events(frame), grid, coverage)
+    if reconstruct_retrain_end:
+        source = runs[runs["strategy"] == EVERY_NEW_BEST].copy()
+        source["label"] = [reconstructed_label(b) for b in source["budget_per_design"]]
+        source["strategy"] = RETRAIN_END
+        source["reconstructed"] = True
+        result += _curves_from_events(source, _reconstructed_events(frame), grid, coverage)
+    return sorted(result, key=lambda c: _configuration_key(c.strategy, c.reconstructed, c.budget_per_design))
+
+
+def p_best_identified(
+    frame: pd.DataFrame,
+    *,
+    points: int = 100,
+    coverage: float = 0.75,
+    short_run_fraction: float | None = None,
+) -> list[Curve]:
+    """Per seed and x: is the last retrained design the best retrained so far?
+
+    Values are 1.0 or 0.0 (NaN before the first retrain); the Band of a Curve
+    is the probability over seeds. Only ``retrain_every_new_best`` runs retrain
+    more than once, so only they are measured. Seeds are taken from the log,
+    so the study's off-by-one (one seed always counted as 0) does not occur.
+    """
+    frame = _prepare(frame, short_run_fraction)
+    grid = _grid(frame, points)
+    every = frame[frame["strategy"] == EVERY_NEW_BEST]
+    retrains = every[every["phase"] == "retrain"]
+    retrains = retrains.assign(identified=(retrains["fitness"] == retrains["best_fitness"]).astype(float))
+    return _curves_from_events(_runs(every), _events(retrains, "steps_total", "identified"), grid, coverage)
+
+
+def complexity_curves(
+    frame: pd.DataFrame,
+    *,
+    points: int = 100,
+    coverage: float = 0.75,
+    short_run_fraction: float | None = None,
+) -> list[Curve]:
+    """Complexity of the best design found by search so far (Experiment 3).
+
+    Uses the new-best search rows of every strategy: for two-phase strategies
+    that is the design the search currently believes best, as in the study.
+    """
+    frame = _prepare(frame, short_run_fraction)
+    grid = _grid(frame, points)
+    rows = frame[(frame["phase"] == "search") & frame["is_new_best"].astype(bool)]
+    rows = rows.assign(complexity=pd.to_numeric(rows["complexity"]).astype(float))
+    return _curves_from_events(_runs(frame), _events(rows, "steps_total", "complexity"), grid, coverage)
+
+
+# ---------------------------------------------------------------- bootstrap
+
+
+def _check_bootstrap(confidence: float, resamples: int) -> tuple[float, float]:
+    """Validate bootstrap settings; return the two percentile levels."""
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if resamples < 1:
+        raise ValueError(f"resamples must be at least 1, got {resamples}")
+    return (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
+
+
+def _resample_counts(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
+    """How often each of n seeds is drawn in each resample (resamples x n).
+
+    Counts instead of indices turn every resampled mean into a matrix product.
+    """
+    if n == 0:
+        return np.zeros((resamples, 0))
+    return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float)
+
+
+def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """NaN-aware mean over seeds for each resample: (resamples x points)."""
+    present = ~np.isnan(values)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (counts @ np.where(present, values, 0.0)) / (counts @ present)
+
+
+def _percentiles(samples: np.ndarray, levels: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Low and high percentiles over resamples, NaN where nothing was drawn."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low, high = np.nanquantile(samples, levels, axis=0)
+    return low, high
+
+
+def _nanmean(values: np.ndarray) -> np.ndarray:
+    """Mean over seeds (axis 0) ignoring NaN, NaN where no seed has data."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=0)
+
+
+def bootstrap_band(
+    values: np.ndarray, *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over seeds and its percentile bootstrap band, per point.
+
+    ``values`` is seeds x points (a 1-D array is one point). NaN entries are
+    seeds without data at that point: each resample draws from all seeds and
+    averages the drawn seeds that have data. Reproducible for a given ``seed``.
+    """
+    levels = _check_bootstrap(confidence, resamples)
+    values = np.asarray(values, dtype=float)
+    values = values[:, None] if values.ndim == 1 else values
+    counts = _resample_counts(np.random.default_rng(seed), values.shape[0], resamples)
+    low, high = _percentiles(_weighted_means(values, counts), levels)
+    return _nanmean(values), low, high
+
+
+def bootstrap_difference(
+    a: np.ndarray,
+    b: np.ndarray,
+    *,
+    paired: bool,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Difference of means ``mean(a) - mean(b)`` per point with its band.
+
+    Paired: the same seed rows of a and b are drawn together (a and b must be
+    aligned by seed), which removes the seed-to-seed variance they share.
+    Unpaired: a's and b's seeds are resampled independently.
+    """
+    levels = _check_bootstrap(confidence, resamples)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if paired and a.shape != b.shape:
+        raise ValueError(f"paired arrays must have the same shape, got {a.shape} and {b.shape}")
+    rng = np.random.default_rng(seed)
+    counts_a = _resample_counts(rng, a.shape[0], resamples)
+    counts_b = counts_a if paired else _resample_counts(rng, b.shape[0], resamples)
+    samples = _weighted_means(a, counts_a) - _weighted_means(b, counts_b)
+    low, high = _percentiles(samples, levels)
+    return _nanmean(a) - _nanmean(b), low, high
+
+
+def band(curve: Curve, *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0) -> Band:
+    """A Curve's mean and bootstrap band at its kept points."""
+    mean, low, high = bootstrap_band(
+        curve.values[:, curve.kept], confidence=confidence, resamples=resamples, seed=seed
+    )
+    return Band(curve.label, curve.x[curve.kept], mean, low, high)
+
+
+# ------------------------------------------------------------- experiment 2
+
+
+def _partner(new_best: Curve, candidates: Sequence[Curve]) -> Curve | None:
+    """The retrain_end curve to compare with: reconstructed if present, else real."""
+    ends = [
+        c
+        for c in candidates
+        if c.strategy == RETRAIN_END and c.budget_per_design == new_best.budget_per_design
+    ]
+    ends.sort(key=lambda c: not c.reconstructed)
+    return ends[0] if ends else None
+
+
+def _seeds_align(a: Curve, b: Curve) -> bool:
+    """Seeds can be paired when both curves hold the same unique seeds."""
+    return np.array_equal(a.seeds, b.seeds) and len(np.unique(a.seeds)) == len(a.seeds)
+
+
+def difference(
+    minuend: Curve, subtrahend: Curve, *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> Band:
+    """``minuend - subtrahend`` at equal steps, where both pass coverage.
+
+    Seeds are paired when both curves have the same seeds (a reconstructed
+    curve and its source always do), else resampled independently; the
+    label says which.
+    """
+    if not np.array_equal(minuend.x, subtrahend.x):
+        raise ValueError("curves must share one x grid (build them from one frame)")
+    kept = minuend.kept & subtrahend.kept
+    paired = _seeds_align(minuend, subtrahend)
+    mean, low, high = bootstrap_difference(
+        minuend.values[:, kept],
+        subtrahend.values[:, kept],
+        paired=paired,
+        confidence=confidence,
+        resamples=resamples,
+        seed=seed,
+    )
+    kind = "reconstructed retrain_end" if subtrahend.reconstructed else "retrain_end"
+    label = f"@ {minuend.budget_per_design:g} vs {kind} ({'paired' if paired else 'independent'})"
+    return Band(label, minuend.x[kept], mean, low, high)
+
+
+def every_new_best_minus_end(
+    quality: Sequence[Curve], *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> list[Band]:
+    """Experiment 2: retrain_every_new_best minus retrain_end, per budget.
+
+    ``quality`` is the output of ``curves``. The retrain_end side is the
+    reconstructed curve when ``curves`` built one (the study's comparison,
+    available at every x), otherwise real retrain_end runs of the same budget
+    (whose quality exists only once they retrain, at the end). Budgets with
+    no partner are left out.
+    """
+    result = []
+    for curve in quality:
+        partner = _partner(curve, quality) if curve.strategy == EVERY_NEW_BEST else None
+        if partner is not None:
+            result.append(difference(curve, partner, confidence=confidence, resamples=resamples, seed=seed))
+    return result
+
+
+# ------------------------------------------------- final values and summary
+
+
+def final_values(curve: Curve) -> np.ndarray:
+    """Each seed's value at the last grid point (x = total_steps), NaN if none."""
+    return curve.values[:, -1]
+
+
+def probability_of_improvement(
+    x: np.ndarray, y: np.ndarray, *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """P(X > Y) + 0.5 P(X = Y), i.e. Mann-Whitney U / (n m), with its band.
+
+    As in rliable: x and y are resampled independently; each resampled U is
+    ``counts_x @ S @ counts_y`` over the pairwise score matrix S. NaNs are
+    dropped; an empty side gives NaN.
+    """
+    levels = _check_bootstrap(confidence, resamples)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+    if len(x) == 0 or len(y) == 0:
+        return (float("nan"),) * 3
+    scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
+    rng = np.random.default_rng(seed)
+    counts_x = _resample_counts(rng, len(x), resamples)
+    counts_y = _resample_counts(rng, len(y), resamples)
+    samples = ((counts_x @ scores) * counts_y).sum(axis=1) / (len(x) * len(y))
+    low, high = np.quantile(samples, levels)
+    return float(scores.mean()), float(low), float(high)
+
+
+def _accounting(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per-configuration means over runs of designs evaluated and steps spent."""
+    search = frame["phase"] == "search"
+    per_run = pd.DataFrame(
+        {
+            "run_id": frame["run_id"],
+            "designs": search.astype(int),
+            "search_steps": frame["steps"].where(search, 0),
+            "retrain_steps": frame["steps"].where(~search, 0),
+        }
+    ).groupby("run_id", sort=False).sum()
+    labels = _runs(frame)["label"]
+    means = per_run.groupby(labels.reindex(per_run.index).to_numpy()).mean()
+    return means.rename(
+        columns={
+            "designs": "designs_per_run",
+            "search_steps": "search_steps_per_run",
+            "retrain_steps": "retrain_steps_per_run",
+        }
+    )
+
+
+def improvement_column(label: str) -> str:
+    """Name of the summary column holding P(row configuration > ``label``)."""
+    return f"P(> {label})"
+
+
+def summary(
+    frame: pd.DataFrame,
+    quality: Sequence[Curve],
+    *,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """One row per configuration of ``quality`` (the output of ``curves``).
+
+    Final quality is the value at x = total_steps (mean and band over runs);
+    ``designs_per_run`` counts search rows; step columns are per-run means.
+    Reconstructed configurations have no rows of their own, so their
+    accounting columns are NaN. For every other configuration L the columns
+    ``P(> L)``, ``P(> L) low``, ``P(> L) high`` hold the probability that a
+    run of this row's configuration ends better than one of L.
+    """
+    accounting = _accounting(frame)
+    finals = {c.label: final_values(c) for c in quality}
+    rows = []
+    for curve in quality:
+        mean, low, high = bootstrap_band(finals[curve.label], confidence=confidence, resamples=resamples, seed=seed)
+        row = {
+            "configuration": curve.label,
+            "strategy": curve.strategy,
+            "budget_per_design": curve.budget_per_design,
+            "reconstructed": curve.reconstructed,
+            "runs": len(curve.seeds),
+            "runs_with_final": int((~np.isnan(finals[curve.label])).sum()),
+            "final_mean": mean[0],
+            "final_low": low[0],
+            "final_high": high[0],
+        }
+        source = None if curve.reconstructed else accounting.loc[curve.label]
+        for column in accounting.columns:
+            row[column] = float("nan") if source is None else float(source[column])
+        for other in quality:
+            estimate = (float("nan"),) * 3
+            if other.label != curve.label:
+                estimate = probability_of_improvement(
+                    finals[curve.label], finals[other.label], confidence=confidence, resamples=resamples, seed=seed
+                )
+            name = improvement_column(other.label)
+            row[name], row[f"{name} low"], row[f"{name} high"] = estimate
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("configuration")

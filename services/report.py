@@ -1,0 +1,427 @@
+"""Paper-style figures and summary tables, from an experiment's Parquet log.
+
+``write_report(experiment_dir)`` reads ``experiment_dir/evaluations.parquet``
+and writes, into ``experiment_dir/figures/``:
+
+- ``best_so_far.<fmt>`` (Experiment 1): best-so-far quality against steps
+  including retraining, every configuration (and, when asked, the
+  reconstructed retrain_end curves);
+- ``every_new_best_minus_end.<fmt>`` (Experiment 2): retrain_every_new_best
+  minus retrain_end at equal steps, per budget per design;
+- ``p_best_identified.<fmt>``: probability that the last retrained design is
+  the best retrained so far (retrain_every_new_best runs);
+- ``complexity.<fmt>`` (Experiment 3): complexity of the best design so far;
+
+and ``summary.md`` / ``summary.csv`` in ``experiment_dir``. A figure whose
+comparison does not exist in the experiment (no retrain_every_new_best runs,
+or no retrain_end partner) is still written, as an empty figure saying why,
+so the set of files is always the same; ``summary.md`` says so too.
+
+Every curve is a mean over seeds with a shaded percentile-bootstrap band; see
+``services/analysis.py`` for the definitions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import pandas as pd  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+from matplotlib import pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from services import analysis  # noqa: E402
+from services.analysis import Band, Curve  # noqa: E402
+
+POINTS = 100
+STEPS_LABEL = "steps (search + retraining)"
+LINESTYLES = {
+    analysis.SINGLE_PHASE: "-",
+    analysis.RETRAIN_END: "--",
+    analysis.EVERY_NEW_BEST: "-.",
+}
+RECONSTRUCTED_LINESTYLE = ":"
+
+
+class ReportError(ValueError):
+    """The experiment directory or the report options cannot make a report."""
+
+
+@dataclass(frozen=True)
+class _Analysis:
+    """Everything the figures and tables need, computed once."""
+
+    quality: list[Curve]
+    quality_bands: list[Band]
+    differences: list[Band]
+    p_best: list[Band]
+    complexity: list[Band]
+    table: pd.DataFrame
+    dropped_runs: list[str]
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """The report's options, carried as one value into the summary."""
+
+    confidence: float
+    resamples: int
+    coverage: float
+    reconstruct_retrain_end: bool
+    seed: int
+    short_run_fraction: float | None
+
+
+# ------------------------------------------------------------------ inputs
+
+
+def _check_formats(formats: Sequence[str] | str) -> list[str]:
+    """Normalise formats ("png,svg" or a sequence) and check matplotlib writes them."""
+    names = formats.split(",") if isinstance(formats, str) else list(formats)
+    names = [name.strip().lower().lstrip(".") for name in names if name.strip()]
+    supported = FigureCanvasBase.get_supported_filetypes()
+    unknown = [name for name in names if name not in supported]
+    if not names or unknown:
+        raise ReportError(
+            f"unsupported figure format(s) {unknown or names!r}; choose from {', '.join(sorted(supported))}"
+        )
+    return names
+
+
+def _read_log(experiment_dir: Path) -> pd.DataFrame:
+    """Load the columns the analysis needs, with errors that name the file."""
+    path = experiment_dir / analysis.LOG_NAME
+    if not path.is_file():
+        raise ReportError(f"no evaluation log: {path} does not exist")
+    try:
+        names = pq.read_schema(path).names
+    except (pa.ArrowException, OSError) as error:
+        raise ReportError(f"{path} is not a readable Parquet file: {error}") from error
+    missing = [column for column in analysis.ANALYSIS_COLUMNS if column not in names]
+    if missing:
+        raise ReportError(f"{path} lacks column(s) {', '.join(missing)}; see services/evaluation_log.py")
+    frame = analysis.load(experiment_dir, columns=analysis.ANALYSIS_COLUMNS)
+    if frame.empty:
+        raise ReportError(f"{path} has no rows: nothing to report")
+    return frame
+
+
+# ---------------------------------------------------------------- analysis
+
+
+def _analyse(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
+    """Run every statistic of the report on one (filtered) frame."""
+    kept = frame if settings.short_run_fraction is None else analysis.drop_short_runs(frame, settings.short_run_fraction)
+    dropped = sorted(set(frame["run_id"]) - set(kept["run_id"]))
+    grid = {"points": POINTS, "coverage": settings.coverage}
+    boot = {"confidence": settings.confidence, "resamples": settings.resamples, "seed": settings.seed}
+    quality = analysis.curves(kept, reconstruct_retrain_end=settings.reconstruct_retrain_end, **grid)
+    return _Analysis(
+        quality=quality,
+        quality_bands=[analysis.band(c, **boot) for c in quality],
+        differences=analysis.every_new_best_minus_end(quality, **boot),
+        p_best=[analysis.band(c, **boot) for c in analysis.p_best_identified(kept, **grid)],
+        complexity=[analysis.band(c, **boot) for c in analysis.complexity_curves(kept, **grid)],
+        table=analysis.summary(kept, quality, **boot),
+        dropped_runs=dropped,
+    )
+
+
+# ----------------------------------------------------------------- figures
+
+
+def _colours(labels: Sequence[str]) -> dict[str, tuple]:
+    """One colour per configuration, the same in every figure."""
+    palette = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+    return {label: palette(i % palette.N) for i, label in enumerate(labels)}
+
+
+def _linestyle(curve: Curve) -> str:
+    """Line style says the strategy; dotted marks a reconstruction."""
+    return RECONSTRUCTED_LINESTYLE if curve.reconstructed else LINESTYLES.get(curve.strategy, "-")
+
+
+def _plot_bands(ax: Axes, bands: Sequence[Band], styles: Sequence[dict]) -> None:
+    """Mean line and shaded band per Band, as in the study's figures."""
+    for band, style in zip(bands, styles):
+        markevery = max(1, len(band.x) // 10)
+        ax.plot(band.x, band.mean, label=band.label, marker="o", markersize=3, markevery=markevery, **style)
+        ax.fill_between(band.x, band.low, band.high, alpha=0.15, color=style.get("color"), linewidth=0)
+        if len(band.x) == 1:  # a real retrain_end curve exists only at its end: show its band as a bar
+            whiskers = [band.mean - band.low, band.high - band.mean]
+            ax.errorbar(band.x, band.mean, yerr=whiskers, color=style.get("color"), capsize=3, linestyle="none")
+
+
+def _figure(title: str, ylabel: str, confidence: float, total_steps: float) -> tuple[Figure, Axes]:
+    """A figure with the report's common axes (x over the whole budget), labels and band caption."""
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.set_xlim(0.0, total_steps)
+    ax.set_xlabel(STEPS_LABEL)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{title}\nmean over seeds, band: {confidence:.0%} bootstrap interval of the mean", fontsize=10)
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    ax.grid(alpha=0.3)
+    return fig, ax
+
+
+def _finish(fig: Figure, ax: Axes, empty_reason: str | None, legend_title: str) -> Figure:
+    """Legend outside the axes, or the explanation of why there is nothing to draw."""
+    if empty_reason is not None:
+        ax.text(0.5, 0.5, empty_reason, ha="center", va="center", wrap=True, transform=ax.transAxes)
+    else:
+        ax.legend(title=legend_title, fontsize=8, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig
+
+
+def _configuration_figure(
+    title: str, ylabel: str, bands: Sequence[Band], quality: Sequence[Curve], colours: dict, confidence: float
+) -> Figure:
+    """Bands styled by their configuration (colour) and strategy (line style)."""
+    fig, ax = _figure(title, ylabel, confidence, quality[0].x[-1])
+    by_label = {c.label: c for c in quality}
+    styles = [{"color": colours[b.label], "linestyle": _linestyle(by_label[b.label])} for b in bands]
+    _plot_bands(ax, bands, styles)
+    return _finish(fig, ax, None if bands else "no curve passes the coverage rule", "strategy @ budget per design")
+
+
+def _budget_figure(
+    title: str,
+    ylabel: str,
+    bands: Sequence[Band],
+    empty_reason: str,
+    confidence: float,
+    total_steps: float,
+    zero_line: bool,
+) -> Figure:
+    """Bands, one per budget per design, for the two-phase comparisons."""
+    fig, ax = _figure(title, ylabel, confidence, total_steps)
+    palette = plt.get_cmap("tab10")
+    _plot_bands(ax, bands, [{"color": palette(i % 10)} for i in range(len(bands))])
+    if zero_line:
+        ax.axhline(0.0, color="black", linestyle="--", linewidth=0.8)
+    return _finish(fig, ax, None if bands else empty_reason, "budget per design")
+
+
+NO_DIFFERENCE = (
+    "no retrain_every_new_best configuration has a retrain_end partner at the same budget\n"
+    "(real retrain_end runs, or reconstruct_retrain_end / --reconstruct-retrain-end)"
+)
+NO_P_BEST = "no retrain_every_new_best runs: nothing is retrained more than once"
+
+
+def _figures(result: _Analysis, confidence: float) -> dict[str, Figure]:
+    """The four figures of the report, by file stem."""
+    colours = _colours([c.label for c in result.quality])
+    total_steps = result.quality[0].x[-1]
+    return {
+        "best_so_far": _configuration_figure(
+            "Best-so-far quality (two-phase: best retrained fitness)",
+            "objective value (fitness)",
+            result.quality_bands,
+            result.quality,
+            colours,
+            confidence,
+        ),
+        "every_new_best_minus_end": _budget_figure(
+            "retrain_every_new_best minus retrain_end at equal steps",
+            "difference in objective value\n(> 0: every new best is better)",
+            result.differences,
+            NO_DIFFERENCE,
+            confidence,
+            total_steps,
+            zero_line=True,
+        ),
+        "p_best_identified": _budget_figure(
+            "Probability that the last retrained design is the best retrained so far",
+            "probability of identifying the best",
+            result.p_best,
+            NO_P_BEST,
+            confidence,
+            total_steps,
+            zero_line=False,
+        ),
+        "complexity": _configuration_figure(
+            "Complexity of the best design found by search so far",
+            "complexity of best design",
+            result.complexity,
+            result.quality,
+            colours,
+            confidence,
+        ),
+    }
+
+
+def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
+    """Write one figure in every format and release it."""
+    paths = [stem.with_suffix(f".{fmt}") for fmt in formats]
+    for path in paths:
+        fig.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+# ---------------------------------------------------------------- summary
+
+
+def _number(value: float) -> str:
+    """Compact number for tables; a dash for missing values."""
+    return "-" if pd.isna(value) else f"{value:.4g}"
+
+
+def _count(value: float) -> str:
+    """Steps and design counts, with thousands separators."""
+    return "-" if pd.isna(value) else f"{value:,.0f}"
+
+
+def _interval(mean: float, low: float, high: float) -> str:
+    """``mean [low, high]`` for a table cell."""
+    return "-" if pd.isna(mean) else f"{_number(mean)} [{_number(low)}, {_number(high)}]"
+
+
+def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """A GitHub-flavoured Markdown table, one line per row."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def _final_table(table: pd.DataFrame) -> list[str]:
+    """Per-configuration final quality and accounting; # numbers the configurations."""
+    header = ["#", "configuration", "runs", "final quality [band]", "designs / run", "search steps / run", "retrain steps / run"]
+    rows = [
+        [
+            str(number),
+            label,
+            f"{row['runs_with_final']}/{row['runs']}",
+            _interval(row["final_mean"], row["final_low"], row["final_high"]),
+            _count(row["designs_per_run"]),
+            _count(row["search_steps_per_run"]),
+            _count(row["retrain_steps_per_run"]),
+        ]
+        for number, (label, row) in enumerate(table.iterrows(), start=1)
+    ]
+    return _markdown_table(header, rows)
+
+
+def _improvement_table(table: pd.DataFrame) -> list[str]:
+    """P(row > column) on final values with its band; columns by configuration number."""
+    labels = list(table.index)
+    rows = []
+    for number, (label, row) in enumerate(table.iterrows(), start=1):
+        cells = []
+        for other in labels:
+            name = analysis.improvement_column(other)
+            cells.append(_interval(row[name], row[f"{name} low"], row[f"{name} high"]))
+        rows.append([f"{number}: {label}", *cells])
+    return _markdown_table(["P(row > column)", *map(str, range(1, len(labels) + 1))], rows)
+
+
+def _figure_notes(result: _Analysis, formats: Sequence[str]) -> list[str]:
+    """What each figure shows in this experiment, including absent comparisons."""
+    ext = "/".join(formats)
+    difference = (
+        ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
+    )
+    p_best = ", ".join(b.label for b in result.p_best) if result.p_best else f"not drawn: {NO_P_BEST}"
+    return [
+        f"- `figures/best_so_far.{ext}`: best-so-far quality vs steps including retraining "
+        "(single phase: best search fitness; two-phase: best retrained fitness).",
+        f"- `figures/every_new_best_minus_end.{ext}`: {difference.replace(chr(10), ' ')}.",
+        f"- `figures/p_best_identified.{ext}`: {p_best}.",
+        f"- `figures/complexity.{ext}`: complexity of the best design found by search so far.",
+    ]
+
+
+def _summary_markdown(
+    experiment_dir: Path, frame: pd.DataFrame, result: _Analysis, settings: _Settings, formats: Sequence[str]
+) -> str:
+    """The human-readable summary: settings, tables, figure notes."""
+    problems = ", ".join(sorted(map(str, frame["problem"].unique())))
+    dropped = (
+        "off"
+        if settings.short_run_fraction is None
+        else f"runs ending below {settings.short_run_fraction:g} x mean final steps dropped: "
+        f"{len(result.dropped_runs)} ({', '.join(result.dropped_runs) or 'none'})"
+    )
+    lines = [
+        f"# Report: {experiment_dir.name}",
+        "",
+        f"Source: `{analysis.LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
+        f"problem: {problems}; total steps per run: {_count(frame['total_steps'].max())}.",
+        "",
+        f"- x: {POINTS} points over [0, total steps], steps including retraining; "
+        f"a point is kept where at least {settings.coverage:g} of a configuration's seeds have a value.",
+        f"- Bands: {settings.confidence:.0%} percentile bootstrap of the mean over seeds, "
+        f"{settings.resamples} resamples, seed {settings.seed} (the study's code used 90%).",
+        f"- Short-run filter: {dropped}.",
+        f"- Reconstructed retrain_end from retrain_every_new_best runs: "
+        f"{'yes' if settings.reconstruct_retrain_end else 'no'}.",
+        "",
+        "## Final quality at x = total steps",
+        "",
+        *_final_table(result.table),
+        "",
+        "Quality is the best search fitness (single_phase) or the best retrained fitness (two-phase). "
+        "Reconstructed configurations have no rows of their own, hence no accounting.",
+        "",
+        "## Probability of improvement on final values",
+        "",
+        "P(a run of the row configuration ends better than one of the column), ties count 1/2 "
+        "(Mann-Whitney U / nm), with its bootstrap band. Columns are the configuration numbers (#) above.",
+        "",
+        *_improvement_table(result.table),
+        "",
+        "## Figures",
+        "",
+        *_figure_notes(result, formats),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# -------------------------------------------------------------------- entry
+
+
+def write_report(
+    experiment_dir: str | Path,
+    *,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    coverage: float = 0.75,
+    formats: Sequence[str] | str = ("png",),
+    reconstruct_retrain_end: bool = False,
+    seed: int = 0,
+    short_run_fraction: float | None = None,
+) -> list[Path]:
+    """Write the figures and summaries of one experiment; return the paths written.
+
+    ``short_run_fraction`` (the study used 0.95) drops runs whose final
+    steps fall below that fraction of the mean. Raises ``ReportError``
+    naming the file or option when the log or the options are unusable.
+    """
+    directory = Path(experiment_dir)
+    names = _check_formats(formats)
+    settings = _Settings(confidence, resamples, coverage, reconstruct_retrain_end, seed, short_run_fraction)
+    frame = _read_log(directory)
+    try:
+        result = _analyse(frame, settings)
+    except ValueError as error:
+        raise ReportError(f"{directory / analysis.LOG_NAME}: {error}") from error
+    figures_dir = directory / "figures"
+    figures_dir.mkdir(exist_ok=True)
+    written = []
+    for stem, fig in _figures(result, confidence).items():
+        written += _save(fig, figures_dir / stem, names)
+    markdown = directory / "summary.md"
+    markdown.write_text(_summary_markdown(directory, frame, result, settings, names))
+    table = directory / "summary.csv"
+    result.table.to_csv(table)
+    return [*written, markdown, table]

@@ -1,0 +1,70 @@
+"""write_report: every file from a small synthetic log, and clear errors for bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmarks.report import synthetic_log, write_log
+from services import analysis
+from services.report import ReportError, write_report
+
+FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity")
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    directory = tmp_path_factory.mktemp("experiment")
+    write_log(synthetic_log(seeds=4, designs=15, total_steps=20_000), directory)
+    return directory
+
+
+def test_report_writes_every_file(experiment: Path):
+    written = write_report(experiment, resamples=50, formats=("png", "svg"), reconstruct_retrain_end=True)
+    expected = [experiment / "figures" / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
+    expected += [experiment / "summary.md", experiment / "summary.csv"]
+    assert written == expected
+    assert all(path.stat().st_size > 0 for path in written)
+    table = pd.read_csv(experiment / "summary.csv", index_col="configuration")
+    assert len(table) == 9 + 3  # the study's configurations and three reconstructions
+    assert "retrain_end (reconstructed from retrain_every_new_best @ 0.25)" in table.index
+    summary = (experiment / "summary.md").read_text()
+    assert "| 1 | single_phase @ 1 |" in summary and "P(row > column)" in summary
+
+
+def test_report_explains_a_missing_comparison(tmp_path: Path):
+    frame = synthetic_log(seeds=3, designs=10, total_steps=10_000)
+    write_log(frame[frame["strategy"] == "single_phase"], tmp_path)
+    written = write_report(tmp_path, resamples=20)
+    assert (tmp_path / "figures" / "every_new_best_minus_end.png") in written
+    summary = (tmp_path / "summary.md").read_text()
+    assert "not drawn: no retrain_every_new_best configuration has a retrain_end partner" in summary
+    assert "not drawn: no retrain_every_new_best runs" in summary
+
+
+def test_missing_log_names_the_file(tmp_path: Path):
+    with pytest.raises(ReportError, match=str(tmp_path / analysis.LOG_NAME)):
+        write_report(tmp_path)
+
+
+def test_empty_log_names_the_file(tmp_path: Path):
+    write_log(synthetic_log(seeds=1, designs=3, total_steps=1_000).iloc[:0], tmp_path)
+    with pytest.raises(ReportError, match="has no rows"):
+        write_report(tmp_path)
+
+
+def test_unreadable_log_names_the_file(tmp_path: Path):
+    (tmp_path / analysis.LOG_NAME).write_text("not parquet")
+    with pytest.raises(ReportError, match="not a readable Parquet file"):
+        write_report(tmp_path)
+
+
+def test_bad_options_are_report_errors(experiment: Path):
+    with pytest.raises(ReportError, match="unsupported figure format"):
+        write_report(experiment, formats=("bmpx",))
+    with pytest.raises(ReportError, match="coverage"):
+        write_report(experiment, coverage=1.5, resamples=10)
+    with pytest.raises(ReportError, match="confidence"):
+        write_report(experiment, confidence=0.0, resamples=10)
