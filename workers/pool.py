@@ -15,7 +15,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import ray
-from ray.exceptions import RayActorError
+from ray.exceptions import ObjectLostError, RayActorError
 
 from workers.actor import TrainerActor
 from workers.protocol import Progress, Result, Task
@@ -59,21 +59,41 @@ def start_ray(ray_address: str | None = None) -> None:
 
 
 class WorkerPool:
-    def __init__(self, workers: int | None = None, ray_address: str | None = None) -> None:
+    """Trainer actors, one per CPU of the cluster unless ``workers`` caps them.
+
+    Actors start asynchronously: one that cannot be placed yet (the cluster is
+    full, or a node was lost) waits in Ray's queue and joins the pool when a
+    node with a free CPU appears. Without a cap the pool follows the cluster,
+    rescanning its CPUs every ``rescan_s`` seconds, so a node that joins gets
+    actors and takes work.
+    """
+
+    def __init__(
+        self,
+        workers: int | None = None,
+        ray_address: str | None = None,
+        rescan_s: float = 2.0,
+        start_timeout_s: float = 120.0,
+    ) -> None:
         start_ray(ray_address)
-        count = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self._cap = workers
+        self._rescan_s = rescan_s
+        self._scanned = 0.0
         self._serial = 0
         self._actors: dict[str, ray.actor.ActorHandle] = {}
+        self._starting: dict[ray.ObjectRef, str] = {}
         self.info: dict[str, WorkerInfo] = {}
         self._idle: deque[str] = deque()
         self._streams: dict[object, tuple[str, Task]] = {}
         self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor died
-        for _ in range(count):
-            self._spawn()
+        self._scale()
+        self._collect_started(start_timeout_s, at_least=1)
+        if not self.info:
+            raise RuntimeError(f"no trainer actor started within {start_timeout_s:.0f} s: no free CPU in the Ray cluster?")
 
     @property
     def size(self) -> int:
-        return len(self._actors)
+        return len(self.info)
 
     @property
     def idle(self) -> int:
@@ -81,7 +101,7 @@ class WorkerPool:
 
     @property
     def busy(self) -> bool:
-        return bool(self._streams or self._waiting)
+        return bool(self._streams or self._waiting or (self._starting and not self.info))
 
     def submit(self, task: Task) -> None:
         if not self._idle:
@@ -93,10 +113,16 @@ class WorkerPool:
 
     def poll(self, timeout: float) -> list[Progress | Result]:
         """Messages that arrived within ``timeout`` seconds (possibly none)."""
+        if time.monotonic() - self._scanned > self._rescan_s:
+            self._scale()
+        self._collect_started(0.0)
         while self._waiting and self._idle:
             self.submit(self._waiting.popleft())
         if not self._streams:
-            time.sleep(timeout)
+            if self._starting:
+                self._collect_started(timeout)
+            else:
+                time.sleep(timeout)
             return []
         ready, _ = ray.wait(list(self._streams), num_returns=len(self._streams), timeout=timeout)
         messages: list[Progress | Result] = []
@@ -104,11 +130,10 @@ class WorkerPool:
             name, task = self._streams[stream]
             try:
                 message = ray.get(next(stream))
-            except (RayActorError, StopIteration) as err:
-                log.warning("worker %s lost task %s (%s); re-running it", name, task.task_id, err)
+            except (RayActorError, ObjectLostError, StopIteration) as err:
+                log.warning("worker %s lost task %s (%s); re-running it", name, task.task_id, type(err).__name__)
                 del self._streams[stream]
                 self._retire(name)
-                self._spawn()
                 self._waiting.append(task)
                 continue
             messages.append(message)
@@ -124,15 +149,42 @@ class WorkerPool:
         for handle in self._actors.values():
             ray.kill(handle)
         self._actors.clear()
+        self._starting.clear()
+        self.info.clear()
+        self._idle.clear()
 
-    def _spawn(self) -> None:
-        name = f"worker-{self._serial}"
-        self._serial += 1
-        handle = TrainerActor.remote(name)
-        described = ray.get(handle.describe.remote())
-        self._actors[name] = handle
-        self.info[name] = WorkerInfo(name, described["node_id"], described["pid"])
-        self._idle.append(name)
+    def _target(self) -> int:
+        if self._cap is not None:
+            return self._cap
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+    def _scale(self) -> None:
+        """Start actors until alive + starting reaches the target."""
+        self._scanned = time.monotonic()
+        for _ in range(self._target() - len(self._actors)):
+            name = f"worker-{self._serial}"
+            self._serial += 1
+            handle = TrainerActor.options(scheduling_strategy="SPREAD").remote(name)
+            self._actors[name] = handle
+            self._starting[handle.describe.remote()] = name
+
+    def _collect_started(self, timeout: float, at_least: int = 0) -> None:
+        """Move actors that have come up into the idle queue."""
+        if not self._starting:
+            return
+        refs = list(self._starting)
+        ready, pending = ray.wait(refs, num_returns=max(1, min(at_least, len(refs))), timeout=timeout)
+        if pending:
+            ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
+        for ref in ready:
+            name = self._starting.pop(ref)
+            try:
+                described = ray.get(ref)
+            except (RayActorError, ObjectLostError):
+                self._actors.pop(name, None)
+                continue
+            self.info[name] = WorkerInfo(name, described["node_id"], described["pid"])
+            self._idle.append(name)
 
     def _finish(self, name: str) -> None:
         info = self.info[name]
@@ -141,5 +193,9 @@ class WorkerPool:
         self._idle.append(name)
 
     def _retire(self, name: str) -> None:
-        self._actors.pop(name, None)
+        """Forget a lost actor for good (so it cannot come back mid-task) and replace it."""
+        handle = self._actors.pop(name, None)
+        if handle is not None:
+            ray.kill(handle, no_restart=True)
         self.info.pop(name, None)
+        self._scale()

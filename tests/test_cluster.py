@@ -1,0 +1,106 @@
+"""coopt on a real multi-node Ray cluster on this machine (``ray start`` head + a second node).
+
+The coordinator runs as its own process (``coopt run --ray-address``), as on a
+real cluster; the second node's processes are killed by PID mid-run.
+"""
+
+from __future__ import annotations
+
+import os
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from services.evaluation_log import TIMING_COLUMNS
+from workers.local_cluster import LocalCluster
+
+SPEC = {
+    "name": "cluster",
+    "problem": "rem2d",
+    "total_steps": 120_000,
+    "seeds": [1, 2],
+    "strategies": [
+        {"name": "single_phase", "budget_per_design": 1.0},
+        {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+    ],
+    "problem_params": {"quantity": 12, "length": 200},
+    "search_params": {"population": 6},
+}
+
+
+def start_run(address: str, tmp_path):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump(SPEC))
+    env = {**os.environ, "RAY_AUTH_MODE": "disabled"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def finish(proc) -> None:
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err[-3000:]
+
+
+def node_ids(state) -> set[str]:
+    if not state.exists():
+        return set()
+    with sqlite3.connect(state) as conn:
+        try:
+            return {r[0] for r in conn.execute("SELECT DISTINCT node_id FROM evaluations")}
+        except sqlite3.OperationalError:  # tables not created yet
+            return set()
+
+
+def wait_until(condition, proc, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert proc.poll() is None, "the run ended first"
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.2)
+
+
+def log_rows(folder):
+    return pq.read_table(folder / "evaluations.parquet").to_pandas()
+
+
+@pytest.fixture(scope="module")
+def two_node_run(tmp_path_factory):
+    """The spec on a head and a second node, uninterrupted."""
+    tmp = tmp_path_factory.mktemp("two-nodes")
+    with LocalCluster() as cluster:
+        cluster.add_node()
+        cluster.wait_for_cpus(2)
+        finish(start_run(cluster.address, tmp))
+    return log_rows(tmp / "cluster")
+
+
+def test_rows_come_from_both_nodes(two_node_run):
+    assert two_node_run.node_id.nunique() == 2
+
+
+def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_node_run, tmp_path):
+    state = tmp_path / "cluster" / "state.sqlite"
+    with LocalCluster() as cluster:
+        proc = start_run(cluster.address, tmp_path)
+        wait_until(lambda: len(node_ids(state)) == 1, proc)  # the head node works alone
+        second = cluster.add_node()
+        wait_until(lambda: len(node_ids(state)) == 2, proc)  # the new node took work
+        second.kill()
+        finish(proc)
+    frame = log_rows(tmp_path / "cluster")
+    assert frame.task_id.is_unique
+    conn = sqlite3.connect(state)
+    for run_id, group in frame.groupby("run_id"):
+        used = conn.execute("SELECT SUM(used) FROM ledger WHERE run_id = ?", (run_id,)).fetchone()[0]
+        assert used == group.steps.sum() == group.steps_total.iloc[-1] <= SPEC["total_steps"]
+    assert conn.execute("SELECT COUNT(*) FROM ledger WHERE used IS NULL").fetchone()[0] == 0
+    columns = [c for c in frame.columns if c not in TIMING_COLUMNS]
+    pd.testing.assert_frame_equal(frame[columns], two_node_run[columns])
