@@ -1,0 +1,49 @@
+# coopt: one image for the Ray head, the Ray workers and the coordinator.
+# Build from the repository root:  docker build -f docker/Dockerfile -t coopt .
+# The same set-up steps run outside Docker in `make test` (requirements.lock,
+# scripts/build_evogym.py); docker/compose.yaml starts the three roles.
+
+ARG PYTHON_IMAGE=python:3.11-slim-bookworm
+
+FROM ${PYTHON_IMAGE} AS base
+ENV PIP_NO_CACHE_DIR=1 \
+    PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    VIRTUAL_ENV=/opt/venv \
+    PATH=/opt/venv/bin:$PATH
+WORKDIR /app
+RUN python -m venv /opt/venv
+COPY requirements.lock ./
+# CPU torch first, so nothing pulls a CUDA build; then the pinned packages.
+RUN pip install --upgrade pip==25.3 \
+ && pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu \
+ && pip install -r requirements.lock
+
+# evogym 2.0.0 has no Python 3.11 wheel: build it once, in its own stage, with
+# the same script the local set-up uses (it installs its own apt build deps).
+FROM base AS evogym
+COPY scripts/build_evogym.py scripts/
+RUN python scripts/build_evogym.py
+
+FROM base AS runtime
+# Run-time libraries of evogym's simulator (it links GL/X11 even headless).
+# hadolint ignore=DL3008
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends libgl1 libglu1-mesa libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 curl \
+ && rm -rf /var/lib/apt/lists/*
+COPY --from=evogym /app/.cache/wheels/ /tmp/wheels/
+RUN pip install --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels
+COPY pyproject.toml README.md ./
+COPY envs/ envs/
+COPY strategies/ strategies/
+COPY workers/ workers/
+COPY services/ services/
+RUN pip install --no-deps . \
+ && useradd --create-home --uid 10001 coopt \
+ && mkdir /data && chown coopt /data
+USER 10001
+# Ray's ports stay on the compose network; the coordinator guards its own API
+# with COOPT_TOKEN. Health checks are per role, in docker/compose.yaml.
+ENV RAY_AUTH_MODE=disabled
+EXPOSE 8000 6379
+CMD ["coopt", "serve", "--host", "0.0.0.0", "--port", "8000", "--data", "/data"]
