@@ -36,6 +36,13 @@ PROBLEMS: dict[str, ProblemEntry] = {
             search="tournament_ga",
             search_params={"population": 100, "tournament_size": 4},
         ),
+        ProblemEntry(
+            "evogym",
+            "envs.evogym.problem:EvogymProblem",
+            learner="ppo",
+            search="evogym_ga",
+            search_params={"population": 25},
+        ),
     ]
 }
 

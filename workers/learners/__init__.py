@@ -27,4 +27,10 @@ def _cmaes(**params: Any) -> Learner:
     return CMAES(**params)
 
 
-_LEARNERS = {"cmaes": _cmaes}
+def _ppo(**params: Any) -> Learner:
+    from workers.learners.ppo import PPO
+
+    return PPO(**params)
+
+
+_LEARNERS = {"cmaes": _cmaes, "ppo": _ppo}

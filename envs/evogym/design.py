@@ -1,0 +1,93 @@
+"""Evogym voxel bodies: the design encoding, sampling, mutation and validation.
+
+A design is ``{"body": [[t, ...], ...]}``: a 5x5 grid of voxel types
+(0 empty, 1 rigid, 2 soft, 3 horizontal actuator, 4 vertical actuator), row 0
+at the top, as evogym lays out ``body`` arrays. Every voxel touches its
+neighbours (evogym's full connectivity), so the grid is the whole design.
+
+Sampling and mutation follow evogym's GA (``sample_robot`` and
+``examples/utils/algo_utils.mutate``) but draw from a numpy Generator instead
+of Python's global ``random``, so a run is reproducible from its seed.
+The connectivity, actuator and hash rules are evogym's own functions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from evogym import get_full_connectivity, has_actuator, hashable, is_connected
+
+from envs.base import Design, InvalidDesign
+
+SHAPE = (5, 5)
+VOXEL_NAMES = {0: "empty", 1: "rigid", 2: "soft", 3: "horizontal actuator", 4: "vertical actuator"}
+ACTUATORS = (3, 4)
+# evogym's voxel distribution for sampling and mutation: empty is 6x as likely as each other type.
+VOXEL_PROBABILITIES = np.array([0.6, 0.1, 0.1, 0.1, 0.1])
+
+
+def body_of(design: Design) -> np.ndarray:
+    """The design's body as an int array; raises :class:`InvalidDesign` naming the broken rule."""
+    if not isinstance(design, dict) or set(design) != {"body"}:
+        keys = sorted(design) if isinstance(design, dict) else type(design).__name__
+        raise InvalidDesign(f"design must be a mapping with the single key 'body', got {keys}")
+    rows = design["body"]
+    if not isinstance(rows, (list, tuple)) or not all(isinstance(r, (list, tuple)) for r in rows):
+        raise InvalidDesign("body must be a list of rows of voxel types")
+    shape = (len(rows), *{len(r) for r in rows})
+    if shape != SHAPE:
+        raise InvalidDesign(f"body must be {SHAPE[0]}x{SHAPE[1]} voxels, got rows of lengths {[len(r) for r in rows]}")
+    for i, row in enumerate(rows):
+        for j, voxel in enumerate(row):
+            if isinstance(voxel, bool) or not isinstance(voxel, (int, np.integer)) or voxel not in VOXEL_NAMES:
+                names = ", ".join(f"{k} {v}" for k, v in VOXEL_NAMES.items())
+                raise InvalidDesign(f"body[{i}][{j}] is {voxel!r}; voxel types are {names}")
+    body = np.array(rows, dtype=int)
+    if not body.any():
+        raise InvalidDesign("body has no voxels")
+    if not is_connected(body):
+        raise InvalidDesign("body is not connected: every non-empty voxel must touch another side by side")
+    if not has_actuator(body):
+        raise InvalidDesign("body has no actuator (voxel type 3 or 4)")
+    return body
+
+
+def design_of(body: np.ndarray) -> Design:
+    return {"body": np.asarray(body, dtype=int).tolist()}
+
+
+def is_valid_body(body: np.ndarray) -> bool:
+    """evogym's rule for a body it can simulate and control: connected, with an actuator."""
+    return bool(is_connected(body) and has_actuator(body))
+
+
+def sample_body(rng: np.random.Generator) -> np.ndarray:
+    """evogym's ``sample_robot((5, 5))``: redraw every voxel until the body is valid."""
+    while True:
+        body = rng.choice(len(VOXEL_PROBABILITIES), size=SHAPE, p=VOXEL_PROBABILITIES)
+        if is_valid_body(body):
+            return body
+
+
+def mutate_body(body: np.ndarray, rng: np.random.Generator, rate: float, attempts: int) -> np.ndarray | None:
+    """evogym's GA mutation: each voxel redrawn with probability ``rate``, until valid.
+
+    As upstream, the attempts accumulate (each one mutates the previous
+    attempt's grid, not the parent), and None means no valid body was found.
+    """
+    child = np.array(body, dtype=int)
+    for _ in range(attempts):
+        redraw = rng.random(SHAPE) < rate
+        child[redraw] = rng.choice(len(VOXEL_PROBABILITIES), size=int(redraw.sum()), p=VOXEL_PROBABILITIES)
+        if is_valid_body(child):
+            return child
+    return None
+
+
+def body_key(body: np.ndarray) -> str:
+    """evogym's ``hashable``: the 25 voxel types as a string, row by row."""
+    return hashable(body)
+
+
+def connections(body: np.ndarray) -> np.ndarray:
+    """evogym's full connectivity: a (2, k) array of adjacent voxel index pairs."""
+    return get_full_connectivity(body)

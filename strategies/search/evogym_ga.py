@@ -1,0 +1,114 @@
+"""evogym's GA (Bhatia et al. 2021), with survival driven by the step budget as in the study.
+
+Generation 0 is ``population`` unique random designs. After each generation
+the best ``survivors(budget_used)`` of the population survive: the fraction
+falls linearly from ``high_survival`` (60%) to 0% as the run's search budget
+is spent, never fewer than 2 (upstream counts evaluations; the study counts
+steps). The rest of the population is refilled with children, each a mutation
+of a uniformly random survivor that must be a body never seen before in the
+run (by the problem's hash). A problem whose mutation can give up on a parent
+offers ``try_mutate`` (returning None then), as evogym's does; the GA then
+draws another survivor, as upstream. Otherwise ``mutate`` is used. Survivors keep their fitness and are not
+retrained, so :meth:`ask` returns only the new children.
+
+``initial_designs`` optionally seeds generation 0 with given designs (the rest
+is sampled); each is validated, so a bad body in a spec fails at the door.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from envs.base import Design, InvalidDesign, Problem
+from strategies.search.base import Search
+
+
+def survivors(population: int, budget_used: float, high_survival: float = 0.6, minimum: int = 2) -> int:
+    """How many of the population survive once ``budget_used`` (0..1) of the search budget is spent.
+
+    At most ``population - 1``: every generation trains at least one child, or
+    the search would stall.
+    """
+    fraction = high_survival * (1.0 - min(max(budget_used, 0.0), 1.0))
+    return min(population - 1, max(minimum, math.ceil(population * fraction)))
+
+
+class EvogymGA(Search):
+    name = "evogym_ga"
+
+    def __init__(
+        self,
+        problem: Problem,
+        rng: np.random.Generator,
+        population: int = 25,
+        high_survival: float = 0.6,
+        initial_designs: Sequence[Design] = (),
+    ) -> None:
+        super().__init__(problem, rng)
+        if isinstance(population, bool) or not isinstance(population, int) or population < 3:
+            raise ValueError("search_params.population must be an int of at least 3 (2 survivors and a child)")
+        if not 0.0 <= high_survival < 1.0:
+            raise ValueError("search_params.high_survival must be in [0, 1)")
+        if len(initial_designs) > population:
+            raise ValueError(
+                f"search_params.initial_designs: {len(initial_designs)} designs for a population of {population}"
+            )
+        self.population = population
+        self.high_survival = high_survival
+        self._seen: set[str] = set()
+        for i, design in enumerate(initial_designs):
+            try:
+                problem.validate(design)
+            except InvalidDesign as err:
+                raise ValueError(f"search_params.initial_designs.{i}: {err}") from None
+            key = problem.design_key(design)
+            if key in self._seen:
+                raise ValueError(f"search_params.initial_designs.{i}: repeats an earlier design")
+            self._seen.add(key)
+        self._initial = copy.deepcopy(list(initial_designs))
+        self._members: list[Design] = []  # the current population, fitnesses known
+        self._fitness: list[float] = []
+        self._asked: list[Design] = []
+        self._started = False
+
+    def ask(self, budget_used: float) -> list[Design]:
+        if not self._started:
+            self._started = True
+            sampled = [self._new(self.problem.sample_design) for _ in range(self.population - len(self._initial))]
+            self._asked = self._initial + sampled
+        else:
+            keep = survivors(self.population, budget_used, self.high_survival)
+            order = sorted(range(len(self._members)), key=lambda i: self._fitness[i], reverse=True)[:keep]
+            self._members = [self._members[i] for i in order]
+            self._fitness = [self._fitness[i] for i in order]
+            self._asked = [self._new(self._child) for _ in range(self.population - keep)]
+        return list(self._asked)
+
+    def tell(self, fitnesses: Sequence[float]) -> None:
+        if len(fitnesses) != len(self._asked):
+            raise ValueError(f"told {len(fitnesses)} fitnesses for a batch of {len(self._asked)}")
+        self._members += self._asked
+        self._fitness += [float(f) for f in fitnesses]
+        self._asked = []
+
+    def _child(self, rng: np.random.Generator) -> Design:
+        """Mutate random survivors until one mutation succeeds (evogym's may give up on a parent)."""
+        try_mutate = getattr(self.problem, "try_mutate", self.problem.mutate)
+        child = None
+        while child is None:
+            parent = self._members[int(rng.integers(len(self._members)))]
+            child = try_mutate(parent, rng)
+        return child
+
+    def _new(self, make: Callable[[np.random.Generator], Design]) -> Design:
+        """A design from ``make(rng)`` whose hash the run has not seen yet."""
+        while True:
+            design = make(self.rng)
+            key = self.problem.design_key(design)
+            if key not in self._seen:
+                self._seen.add(key)
+                return design
