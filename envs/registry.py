@@ -43,6 +43,13 @@ PROBLEMS: dict[str, ProblemEntry] = {
             search="evogym_ga",
             search_params={"population": 25},
         ),
+        ProblemEntry(
+            "rem3d",
+            "envs.rem3d.problem:Rem3DProblem",
+            learner="cmaes",
+            search="tournament_ga",
+            search_params={"population": 100, "tournament_size": 2, "crossover_rate": 0.05},
+        ),
     ]
 }
 

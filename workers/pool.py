@@ -58,6 +58,18 @@ def start_ray(ray_address: str | None = None) -> None:
         )
 
 
+def _ready(refs: list, at_least: int, timeout: float) -> list:
+    """Wait up to ``timeout`` for ``at_least`` of ``refs``, then take whatever else is ready.
+
+    Returning as soon as one stream has something matters: a worker that
+    finished must not sit idle until the timeout because others are busy.
+    """
+    ready, pending = ray.wait(refs, num_returns=max(1, min(at_least, len(refs))), timeout=timeout)
+    if pending:
+        ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
+    return ready
+
+
 class WorkerPool:
     """Trainer actors, one per CPU of the cluster unless ``workers`` caps them.
 
@@ -124,7 +136,7 @@ class WorkerPool:
             else:
                 time.sleep(timeout)
             return []
-        ready, _ = ray.wait(list(self._streams), num_returns=len(self._streams), timeout=timeout)
+        ready = _ready(list(self._streams), at_least=1, timeout=timeout)
         messages: list[Progress | Result] = []
         for stream in ready:
             name, task = self._streams[stream]
@@ -172,11 +184,7 @@ class WorkerPool:
         """Move actors that have come up into the idle queue."""
         if not self._starting:
             return
-        refs = list(self._starting)
-        ready, pending = ray.wait(refs, num_returns=max(1, min(at_least, len(refs))), timeout=timeout)
-        if pending:
-            ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
-        for ref in ready:
+        for ref in _ready(list(self._starting), at_least=at_least, timeout=timeout):
             name = self._starting.pop(ref)
             try:
                 described = ray.get(ref)

@@ -27,10 +27,16 @@ def _cmaes(**params: Any) -> Learner:
     return CMAES(**params)
 
 
+def _de(**params: Any) -> Learner:
+    from workers.learners.de import DifferentialEvolution
+
+    return DifferentialEvolution(**params)
+
+
 def _ppo(**params: Any) -> Learner:
     from workers.learners.ppo import PPO
 
     return PPO(**params)
 
 
-_LEARNERS = {"cmaes": _cmaes, "ppo": _ppo}
+_LEARNERS = {"cmaes": _cmaes, "de": _de, "ppo": _ppo}

@@ -13,7 +13,9 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from envs.base import Design, Problem
+import numpy as np
+
+from envs.base import Design, EpisodeResult, Problem
 
 
 @dataclass(frozen=True)
@@ -47,3 +49,26 @@ class Learner(ABC):
         self, problem: Problem, design: Design, quantity: int, length: int, seed: int
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
         """Train from scratch; yield progress, then exactly one outcome."""
+
+
+class BestEpisode:
+    """Best episode so far, for learners over parametric controllers.
+
+    Any episode that did not fail beats every failed one, so a design is only
+    flagged failed when no episode of its training ran cleanly.
+    """
+
+    def __init__(self) -> None:
+        self.fitness = -np.inf
+        self.params = np.zeros(0)
+        self.failed = True
+        self.reason: str | None = None
+
+    def offer(self, result: EpisodeResult, params: np.ndarray) -> None:
+        if (self.failed and not result.failed) or (
+            result.failed == self.failed and result.fitness > self.fitness
+        ):
+            self.fitness = result.fitness
+            self.params = params
+            self.failed = result.failed
+            self.reason = result.reason

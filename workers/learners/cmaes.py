@@ -15,7 +15,7 @@ import cma
 import numpy as np
 
 from envs.base import Design, ParametricProblem
-from workers.learners.base import Learner, TrainingOutcome, TrainingProgress
+from workers.learners.base import BestEpisode, Learner, TrainingOutcome, TrainingProgress
 
 
 class CMAES(Learner):
@@ -38,7 +38,7 @@ class CMAES(Learner):
         seeds = np.random.SeedSequence(seed)
         rng = np.random.default_rng(seeds.spawn(1)[0])
         n = problem.n_params(design)
-        best = _Best()
+        best = BestEpisode()
         steps = physics = 0
         if n == 0:
             # Nothing to optimise: one episode tells how the passive body fares.
@@ -80,21 +80,3 @@ class CMAES(Learner):
             failure_reason=best.reason,
         )
 
-
-class _Best:
-    """Best episode so far; any episode that did not fail beats every failed one."""
-
-    def __init__(self) -> None:
-        self.fitness = -np.inf
-        self.params = np.zeros(0)
-        self.failed = True
-        self.reason: str | None = None
-
-    def offer(self, result, params: np.ndarray) -> None:
-        if (self.failed and not result.failed) or (
-            result.failed == self.failed and result.fitness > self.fitness
-        ):
-            self.fitness = result.fitness
-            self.params = params
-            self.failed = result.failed
-            self.reason = result.reason

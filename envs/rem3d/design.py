@@ -1,0 +1,177 @@
+"""The gym-rem 3D design space: a direct tree encoding of cube and servo modules.
+
+A design is the root module, a plain JSON-able dict (nested, no ids)::
+
+    {"module": "rect", "rotation": 0,
+     "children": {"front": {"module": "servo", "rotation": 1, "children": {}},
+                  "top":   {...}}}
+
+- ``module`` is ``"rect"`` (a 0.061 m cube, sites ``front``, ``left``,
+  ``right``, ``top``, ``bottom``) or ``"servo"`` (two links and a revolute
+  joint, sites ``front``, ``top``, ``bottom`` on the moving link).
+- ``rotation`` in 0..3 turns the module by that many 90-degree steps about
+  the axis it is attached along (for the root: the world x axis).
+- ``children`` maps free sites of this module to child modules; every site
+  holds at most one child. No other keys are allowed, so one tree has one
+  serialised form.
+- At most 20 modules; depth (edges on the longest root-to-leaf path) at most 4.
+
+This is the *genome*. Modules that overlap another module or the plane when
+the robot is assembled are left out of the body (:mod:`envs.rem3d.assembly`)
+but stay in the genome, as upstream gym-rem prunes a private copy at reset.
+
+Modules are visited breadth first, parent before children, children in the
+module type's site order (:func:`iter_modules`); this order numbers the
+servos and therefore the controller's joints. Dict order is never used.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from envs.base import Design, InvalidDesign
+
+SITES: dict[str, tuple[str, ...]] = {
+    "rect": ("front", "left", "right", "top", "bottom"),
+    "servo": ("front", "top", "bottom"),
+}
+MODULE_TYPES: tuple[str, ...] = tuple(SITES)
+ROTATIONS = 4
+MAX_MODULES = 20
+MAX_DEPTH = 4
+
+
+@dataclass(frozen=True)
+class ModuleVisit:
+    """One module met by :func:`iter_modules`.
+
+    ``parent`` is the index (in visit order) of the parent module, -1 for the
+    root; ``site`` is the parent's site this module hangs from (None for root).
+    """
+
+    index: int
+    parent: int
+    site: str | None
+    depth: int
+    module: dict[str, Any]
+
+
+def iter_modules(design: Design) -> Iterator[ModuleVisit]:
+    """Modules of an already validated design, breadth first, sites in SITES order."""
+    queue: deque[tuple[int, str | None, int, dict[str, Any]]] = deque([(-1, None, 0, design)])
+    index = 0
+    while queue:
+        parent, site, depth, module = queue.popleft()
+        yield ModuleVisit(index, parent, site, depth, module)
+        children = module["children"]
+        for child_site in SITES[module["module"]]:
+            if child_site in children:
+                queue.append((index, child_site, depth + 1, children[child_site]))
+        index += 1
+
+
+def count_modules(design: Design) -> int:
+    """Number of modules in a validated design."""
+    return 1 + sum(count_modules(child) for child in design["children"].values())
+
+
+def subtree_height(design: Design) -> int:
+    """Edges on the longest path from ``design`` down to a leaf."""
+    return max((1 + subtree_height(child) for child in design["children"].values()), default=0)
+
+
+def validate_design(design: Any) -> None:
+    """Raise :class:`InvalidDesign` naming the first broken rule and where it is.
+
+    The walk stops as soon as the module or depth limit is passed, so even a
+    self-referencing dict is rejected instead of recursing forever.
+    """
+    stack: list[tuple[Any, str, int]] = [(design, "root", 0)]
+    n_modules = 0
+    while stack:
+        module, path, depth = stack.pop()
+        n_modules += 1
+        if n_modules > MAX_MODULES:
+            raise InvalidDesign(f"too many modules: more than {MAX_MODULES}")
+        if depth > MAX_DEPTH:
+            raise InvalidDesign(f"too deep: {path} is at depth {depth}, max depth is {MAX_DEPTH}")
+        _validate_module(module, path)
+        for site, child in module["children"].items():
+            stack.append((child, f"{path}.{site}", depth + 1))
+
+
+def _validate_module(module: Any, path: str) -> None:
+    if not isinstance(module, dict):
+        raise InvalidDesign(f"malformed design: {path} is a {type(module).__name__}, not a module dict")
+    expected = {"module", "rotation", "children"}
+    missing = expected - module.keys()
+    if missing:
+        raise InvalidDesign(f"malformed design: {path} lacks {sorted(missing)}")
+    extra = module.keys() - expected
+    if extra:
+        raise InvalidDesign(f"malformed design: {path} has unknown keys {sorted(map(str, extra))}")
+    kind = module["module"]
+    if kind not in SITES:
+        raise InvalidDesign(f"unknown module {kind!r} at {path}; modules are {list(MODULE_TYPES)}")
+    rotation = module["rotation"]
+    if isinstance(rotation, bool) or not isinstance(rotation, int) or not 0 <= rotation < ROTATIONS:
+        raise InvalidDesign(f"bad rotation at {path}: {rotation!r} is not an integer in 0..{ROTATIONS - 1}")
+    children = module["children"]
+    if not isinstance(children, dict):
+        raise InvalidDesign(f"malformed design: {path} children is a {type(children).__name__}, not a dict")
+    for site in children:
+        if site not in SITES[kind]:
+            raise InvalidDesign(f"bad site name {site!r} at {path}; a {kind} has sites {list(SITES[kind])}")
+
+
+def random_module(rng: np.random.Generator) -> dict[str, Any]:
+    """A childless module: type and rotation uniform."""
+    kind = MODULE_TYPES[int(rng.integers(len(MODULE_TYPES)))]
+    return {"module": kind, "rotation": int(rng.integers(ROTATIONS)), "children": {}}
+
+
+def free_sites(design: Design, max_depth: int = MAX_DEPTH) -> list[tuple[dict[str, Any], str]]:
+    """(module, site) pairs where a child could be attached within ``max_depth``, in visit order."""
+    return [
+        (visit.module, site)
+        for visit in iter_modules(design)
+        if visit.depth < max_depth
+        for site in SITES[visit.module["module"]]
+        if site not in visit.module["children"]
+    ]
+
+
+def random_design(rng: np.random.Generator, n_modules: int) -> Design:
+    """A random tree of exactly ``n_modules`` modules.
+
+    Grown from a random root by attaching each new module at a free site drawn
+    uniformly from all free sites that stay within the depth limit.
+    """
+    if not 1 <= n_modules <= MAX_MODULES:
+        raise ValueError(f"n_modules must be in [1, {MAX_MODULES}], got {n_modules}")
+    root = random_module(rng)
+    for _ in range(n_modules - 1):
+        sites = free_sites(root)
+        parent, site = sites[int(rng.integers(len(sites)))]
+        parent["children"][site] = random_module(rng)
+    return canonical(root)
+
+
+def sample_design(rng: np.random.Generator) -> Design:
+    """A random design with a module count uniform in 1..MAX_MODULES."""
+    return random_design(rng, int(rng.integers(1, MAX_MODULES + 1)))
+
+
+def canonical(module: dict[str, Any]) -> Design:
+    """A copy of the tree with children stored in site order (readable, stable JSON)."""
+    children = module["children"]
+    return {
+        "module": module["module"],
+        "rotation": module["rotation"],
+        "children": {site: canonical(children[site]) for site in SITES[module["module"]] if site in children},
+    }

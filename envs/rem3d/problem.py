@@ -1,0 +1,146 @@
+"""gym-rem 3D (Nordmoen) as a coopt problem: modular cube-and-servo robots in pybullet.
+
+Design: a direct tree encoding of ``rect`` and ``servo`` modules
+(:mod:`.design`), varied by the study's add / remove / rotate mutation and
+subtree crossover (:mod:`.variation`). Assembly (:mod:`.assembly`) leaves
+out modules that overlap another module or the plane, and builds the rest
+as one pybullet multibody (:mod:`.world`).
+Control: a sinusoid per servo, 4 parameters each, trained from scratch
+(:mod:`.controller`).
+Episode: ``length`` steps of 1/240 s; fitness is the XY distance of the
+root from where it started. A body without servos cannot move: its episode
+is not simulated, costs 0 steps and scores 0. Episodes are deterministic:
+``seed`` is accepted for the contract but nothing in an episode is random.
+
+Failure fitness is -1.0: a distance is never negative, so a design whose
+simulation blows up ranks below every design that merely stands still,
+while the row's ``failed`` flag still tells the two apart.
+
+What the assembled body is, not the genome, decides the controller's size
+and the complexity: pruned modules have no joints to drive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from envs.rem3d import design as encoding
+from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
+from envs.rem3d.controller import joint_targets, n_controller_params
+from envs.rem3d.episode import run_episode
+from envs.rem3d.variation import crossover_designs, mutate_design
+from envs.rem3d.world import DT, BulletWorld, Robot
+
+
+class Rem3DProblem(ParametricProblem):
+    """The gym-rem 3D problem on pybullet (DIRECT mode).
+
+    Keyword parameters (all optional):
+
+    - ``morph_mutation_prob`` (0.1): the study's probability that a mutation
+      applies one structural operator; otherwise the child is a copy.
+    - ``force_change`` (True): mutate() redraws until the child's assembled
+      *body* differs from its parent's (:meth:`Assembly.signature`). With the
+      study's rate 9 children in 10 are copies, and operators that touch
+      pruned modules, or turn a leaf cube, leave the body as it was; since
+      every design is trained from scratch, such a child only re-trains its
+      parent's body with another seed, and its new fitness replaces the old
+      one in the next tournament. False gives the study's behaviour.
+    """
+
+    name = "rem3d"
+    default_quantity = 128
+    default_length = 4800
+    quantity_unit = "episodes"
+    step_unit = "physics step (1/240 s)"
+    failure_fitness = -1.0
+
+    def __init__(self, *, morph_mutation_prob: float = 0.1, force_change: bool = True) -> None:
+        if isinstance(morph_mutation_prob, bool) or not isinstance(morph_mutation_prob, (int, float)):
+            raise TypeError(f"morph_mutation_prob must be a number, got {morph_mutation_prob!r}")
+        if not 0.0 <= morph_mutation_prob <= 1.0:
+            raise ValueError(f"morph_mutation_prob must be a probability in [0, 1], got {morph_mutation_prob!r}")
+        if not isinstance(force_change, bool):
+            raise TypeError(f"force_change must be a bool, got {force_change!r}")
+        if force_change and morph_mutation_prob == 0.0:
+            raise ValueError("force_change needs morph_mutation_prob above 0, otherwise no child ever changes")
+        self.morph_mutation_prob = float(morph_mutation_prob)
+        self.force_change = force_change
+        self._world: BulletWorld | None = None  # connected on the first episode
+
+    # -- design space -------------------------------------------------------
+
+    def sample_design(self, rng: np.random.Generator) -> Design:
+        return encoding.sample_design(rng)
+
+    def mutate(self, design: Design, rng: np.random.Generator) -> Design:
+        """A mutated copy; with ``force_change`` one whose body differs from the parent's.
+
+        The redraws end: every body has a kept non-root module whose removal
+        changes it, or is a lone root that gains a module at its front site.
+        """
+        self.validate(design)
+        child = mutate_design(design, rng, self.morph_mutation_prob)
+        if self.force_change:
+            body = assemble(design).signature()
+            while child == design or assemble(child).signature() == body:
+                child = mutate_design(design, rng, self.morph_mutation_prob)
+        return child
+
+    def crossover(self, a: Design, b: Design, rng: np.random.Generator) -> Design:
+        self.validate(a)
+        self.validate(b)
+        return crossover_designs(a, b, rng)
+
+    def validate(self, design: Design) -> None:
+        encoding.validate_design(design)
+
+    def assemble(self, design: Design) -> Assembly:
+        """The body the genome builds: kept modules and their links."""
+        self.validate(design)
+        return assemble(design)
+
+    def complexity(self, design: Design) -> Complexity:
+        """Servos in the assembled body (the study's measure), plus genome and body module counts."""
+        assembly = self.assemble(design)
+        return Complexity(
+            value=len(assembly.joints),
+            detail={"nodes": encoding.count_modules(design), "modules": assembly.modules},
+        )
+
+    # -- parametric controller view -----------------------------------------
+
+    def n_params(self, design: Design) -> int:
+        return n_controller_params(len(self.assemble(design).joints))
+
+    def build_robot(self, design: Design) -> Robot:
+        """Reset this problem's pybullet world and build the design's body in it (motors at 0)."""
+        return self._build(self.assemble(design))
+
+    def _build(self, assembly: Assembly) -> Robot:
+        if self._world is None:
+            self._world = BulletWorld()
+        return self._world.build(assembly)
+
+    def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
+        """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""
+        if isinstance(length, bool) or not isinstance(length, (int, np.integer)):
+            raise TypeError(f"length must be an int, got {length!r}")
+        if length < 1:
+            raise ValueError(f"length must be >= 1, got {length}")
+        assembly = self.assemble(design)
+        n_joints = len(assembly.joints)
+        params = np.asarray(params, dtype=float)
+        expected = n_controller_params(n_joints)
+        if params.shape != (expected,):
+            raise ValueError(f"params must have shape ({expected},) for this design, got {params.shape}")
+        if not np.all((params >= 0.0) & (params <= 1.0)):
+            raise ValueError("params must lie in [0, 1]")
+        if n_joints == 0:
+            return EpisodeResult(0.0, 0, 0)
+        robot = self._build(assembly)
+        rollout = run_episode(robot, joint_targets(params, n_joints, length, DT, SERVO_LIMIT))
+        if rollout.unstable is not None:
+            return EpisodeResult(self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable)
+        return EpisodeResult(rollout.distance, rollout.steps, rollout.steps)

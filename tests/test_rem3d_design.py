@@ -1,0 +1,175 @@
+"""rem3d genomes: sampling, validation, mutation and crossover (no simulator)."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from envs.base import InvalidDesign
+from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, count_modules, iter_modules, random_design
+from envs.rem3d.problem import Rem3DProblem
+from envs.rem3d.variation import crossover_designs, mutate_design
+
+
+def module(kind: str, rotation: int = 0, **children):
+    return {"module": kind, "rotation": rotation, "children": children}
+
+
+def depth(design) -> int:
+    return max(visit.depth for visit in iter_modules(design))
+
+
+def chain(n: int) -> dict:
+    """n rects, each on the front of the last (depth n - 1)."""
+    design = module("rect")
+    for _ in range(n - 1):
+        design = module("rect", front=design)
+    return design
+
+
+def test_samples_are_valid_json_trees_within_the_limits():
+    problem = Rem3DProblem()
+    rng = np.random.default_rng(0)
+    designs = [problem.sample_design(rng) for _ in range(300)]
+    sizes = [count_modules(d) for d in designs]
+    for design in designs:
+        problem.validate(design)
+        assert json.loads(json.dumps(design)) == design
+        assert depth(design) <= MAX_DEPTH
+    assert min(sizes) == 1 and max(sizes) == MAX_MODULES
+    assert {m["module"] for d in designs for m in (v.module for v in iter_modules(d))} == {"rect", "servo"}
+
+
+def test_breadth_first_order_numbers_modules_level_by_level():
+    design = module("rect", front=module("servo", top=module("rect")), top=module("servo"))
+    order = [(v.index, v.parent, v.site, v.depth, v.module["module"]) for v in iter_modules(design)]
+    assert order == [
+        (0, -1, None, 0, "rect"),
+        (1, 0, "front", 1, "servo"),
+        (2, 0, "top", 1, "servo"),
+        (3, 1, "top", 2, "rect"),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("design", "message"),
+    [
+        (["rect"], "root is a list, not a module dict"),
+        (module("wheel"), "unknown module 'wheel' at root"),
+        (module("rect", 4), "bad rotation at root: 4"),
+        (module("rect", True), "bad rotation at root: True"),
+        ({"module": "rect", "children": {}}, "root lacks ['rotation']"),
+        ({**module("rect"), "size": 1}, "root has unknown keys ['size']"),
+        (module("servo", left=module("rect")), "bad site name 'left' at root; a servo has sites ['front', 'top', 'bottom']"),
+        (module("rect", front=module("rect", top=module("rect", 7))), "bad rotation at root.front.top: 7"),
+        (chain(MAX_DEPTH + 2), "too deep"),
+    ],
+)
+def test_validate_names_the_broken_rule_and_where(design, message):
+    with pytest.raises(InvalidDesign, match=re.escape(message)):
+        Rem3DProblem().validate(design)
+
+
+def test_twenty_module_limit():
+    arms = {site: module("rect", front=module("rect"), left=module("rect"), right=module("rect"))
+            for site in ("front", "left", "right", "top", "bottom")}
+    over = module("rect", **arms)  # 1 + 5 + 15 = 21 modules
+    with pytest.raises(InvalidDesign, match=f"too many modules: more than {MAX_MODULES}"):
+        Rem3DProblem().validate(over)
+    arms["bottom"] = module("rect", front=module("rect"), left=module("rect"))
+    Rem3DProblem().validate(module("rect", **arms))  # 20 modules are fine
+    with pytest.raises(ValueError, match="n_modules"):
+        random_design(np.random.default_rng(0), MAX_MODULES + 1)
+
+
+def test_mutation_is_usually_a_copy_as_in_the_study():
+    design = module("rect", front=module("servo"), left=module("rect"))
+    rng = np.random.default_rng(1)
+    children = [mutate_design(design, rng, morph_prob=0.1) for _ in range(2000)]
+    unchanged = np.mean([child == design for child in children])
+    assert 0.87 < unchanged < 0.93
+    assert design == module("rect", front=module("servo"), left=module("rect"))  # input untouched
+
+
+def test_mutation_and_crossover_stay_within_the_limits():
+    rng = np.random.default_rng(2)
+    designs = [random_design(rng, n) for n in (1, 5, 12, MAX_MODULES, MAX_MODULES)]
+    problem = Rem3DProblem(morph_mutation_prob=1.0, force_change=False)
+    children = []
+    for _ in range(300):
+        a, b = (designs[i] for i in rng.choice(len(designs), 2))
+        child = problem.mutate(problem.crossover(a, b, rng), rng)
+        problem.validate(child)
+        children.append(child)
+        designs.append(child)
+    assert max(count_modules(c) for c in children) == MAX_MODULES  # the limits were reached, not passed
+    assert max(depth(c) for c in children) == MAX_DEPTH
+
+
+def test_each_operator_does_what_it_says():
+    design = module("rect", front=module("servo", front=module("rect")))
+    rng = np.random.default_rng(4)
+    seen = {"add": 0, "remove": 0, "rotate": 0}
+    for _ in range(300):
+        child = mutate_design(design, rng, morph_prob=1.0)
+        n = count_modules(child)
+        if n == 4:
+            seen["add"] += 1
+        elif n < 3:
+            seen["remove"] += 1
+        else:
+            rotations = [v.module["rotation"] for v in iter_modules(child)]
+            assert sum(r != 0 for r in rotations) == 1
+            seen["rotate"] += 1
+    assert all(count > 60 for count in seen.values()), seen
+
+
+def test_crossover_grafts_a_subtree_of_the_second_parent_into_the_first():
+    a = module("rect", front=module("rect", front=module("rect")))
+    b = module("servo", 2, top=module("servo", 1))
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        child = crossover_designs(a, b, rng)
+        assert child["module"] == "rect"  # the first parent's root stays
+        kinds = [v.module["module"] for v in iter_modules(child)]
+        assert "servo" in kinds and kinds.count("rect") in (1, 2)
+    assert crossover_designs(module("servo"), b, rng) == module("servo")  # no cut point
+
+
+def test_crossover_respects_the_depth_limit_at_the_cut():
+    deep = chain(MAX_DEPTH + 1)  # depth 4
+    rng = np.random.default_rng(6)
+    for _ in range(100):
+        assert depth(crossover_designs(deep, deep, rng)) <= MAX_DEPTH
+
+
+def test_same_rng_same_children():
+    problem = Rem3DProblem()
+    design = random_design(np.random.default_rng(7), 8)
+    first = [problem.mutate(design, np.random.default_rng(s)) for s in range(10)]
+    again = [problem.mutate(design, np.random.default_rng(s)) for s in range(10)]
+    assert first == again
+
+
+def test_force_change_always_changes_the_body():
+    problem = Rem3DProblem()
+    rng = np.random.default_rng(8)
+    for n in (1, 3, 10, 20):
+        design = random_design(rng, n)
+        parent = problem.assemble(design).signature()
+        for _ in range(20):
+            assert problem.assemble(problem.mutate(design, rng)).signature() != parent
+
+
+def test_problem_params_are_checked():
+    with pytest.raises(ValueError, match="morph_mutation_prob"):
+        Rem3DProblem(morph_mutation_prob=1.5)
+    with pytest.raises(TypeError, match="force_change"):
+        Rem3DProblem(force_change="yes")
+    with pytest.raises(ValueError, match="force_change needs"):
+        Rem3DProblem(morph_mutation_prob=0.0)
+    with pytest.raises(TypeError):
+        Rem3DProblem(gravity=-9.81)

@@ -1,0 +1,160 @@
+"""rem3d episodes in pybullet: sanity of the physics, servos, determinism and failure flags.
+
+Episodes are 240-480 steps (1-2 s) to keep the suite fast.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from envs.rem3d.assembly import SERVO_LIMIT, SERVO_MAX_VELOCITY
+from envs.rem3d.controller import joint_targets
+from envs.rem3d.episode import CHECK_INTERVAL, run_episode
+from envs.rem3d.problem import Rem3DProblem
+from envs.rem3d.world import DT
+
+LENGTH = 480
+
+
+def module(kind: str, rotation: int = 0, **children):
+    return {"module": kind, "rotation": rotation, "children": children}
+
+
+# Two servos in a row, the second turned a quarter: one bends sideways, one up and down.
+SNAKE = module("servo", 0, front=module("servo", 1))
+# A cube with four servo legs and a servo tail.
+CRAWLER = module(
+    "rect",
+    left=module("servo", front=module("rect")),
+    right=module("servo", front=module("rect")),
+    front=module("servo", 1, front=module("servo")),
+)
+# Both servos at full amplitude, 1.64 Hz, the second a quarter period behind.
+WAVE = np.array([1.0, 0.5, 0.8, 0.5, 1.0, 0.5, 0.8, 0.625])
+
+
+@pytest.fixture(scope="module")
+def problem() -> Rem3DProblem:
+    return Rem3DProblem()
+
+
+def still(n_joints: int, rng: np.random.Generator) -> np.ndarray:
+    """Zero amplitude and zero offset; frequency and phase anything."""
+    params = rng.uniform(0.0, 1.0, (n_joints, 4))
+    params[:, :2] = 0.5
+    return params.ravel()
+
+
+def test_controller_scales_and_clips():
+    # amplitude 1.57, offset 1.57, 2 Hz, phase pi/2: 1.57 cos(4 pi t) + 1.57, clipped to 1.57 from above
+    targets = joint_targets(np.array([1.0, 1.0, 1.0, 0.625]), 1, 241, DT, SERVO_LIMIT)
+    assert targets.shape == (241, 1)
+    assert targets[0, 0] == SERVO_LIMIT and targets.max() == SERVO_LIMIT
+    assert targets.min() == pytest.approx(0.0, abs=1e-9)  # at t = 0.25 s
+    assert targets[45, 0] == pytest.approx(1.57 * math.cos(4 * math.pi * 45 * DT) + 1.57)  # t = 3/16 s, unclipped
+    assert 0.4 < targets[45, 0] < 0.5
+    slowest = joint_targets(np.array([1.0, 0.5, 0.0, 0.5]), 1, 1201, DT, SERVO_LIMIT)  # 0.2 Hz sine
+    assert slowest[1200, 0] == pytest.approx(0.0, abs=1e-9) and slowest[300, 0] == pytest.approx(1.57)
+
+
+def test_zero_amplitude_controllers_barely_move(problem):
+    rng = np.random.default_rng(0)
+    for design in (SNAKE, CRAWLER):
+        result = problem.episode(design, still(len(problem.assemble(design).joints), rng), LENGTH, seed=0)
+        assert not result.failed
+        assert result.fitness < 1e-3
+
+
+def test_a_travelling_wave_moves_the_snake(problem):
+    moving = problem.episode(SNAKE, WAVE, LENGTH, seed=0)
+    standing = problem.episode(SNAKE, still(2, np.random.default_rng(1)), LENGTH, seed=0)
+    assert not moving.failed and (moving.steps, moving.physics_steps) == (LENGTH, LENGTH)
+    assert moving.fitness > 0.1  # metres in 2 s
+    assert moving.fitness > 100 * standing.fitness
+
+
+def test_episodes_are_deterministic_across_resets_and_clients(problem):
+    params = np.random.default_rng(2).uniform(0.0, 1.0, problem.n_params(CRAWLER))
+    first = problem.episode(CRAWLER, params, 240, seed=0)
+    problem.episode(SNAKE, WAVE, 240, seed=0)  # something else in between
+    assert problem.episode(CRAWLER, params, 240, seed=5) == first
+    assert Rem3DProblem().episode(CRAWLER, params, 240, seed=0) == first  # another pybullet client
+
+
+def test_servo_speed_is_capped(problem):
+    # A square wave from -1.57 to 1.57: the motor's force alone would turn it much faster.
+    robot = problem.build_robot(SNAKE)
+    targets = np.repeat(np.array([[-SERVO_LIMIT] * 2, [SERVO_LIMIT] * 2]), 60, axis=0)
+    speeds = []
+    for row in targets:
+        pb.setJointMotorControlArray(
+            robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=row.tolist(), forces=[1.8, 1.8],
+            physicsClientId=robot.client,
+        )
+        pb.stepSimulation(physicsClientId=robot.client)
+        speeds.extend(abs(s[1]) for s in pb.getJointStates(robot.body, robot.joints, physicsClientId=robot.client))
+    assert SERVO_MAX_VELOCITY * 0.9 < max(speeds) < SERVO_MAX_VELOCITY * 1.05
+
+
+def test_a_body_without_servos_costs_nothing(problem):
+    design = module("rect", front=module("rect"), top=module("rect"))
+    assert problem.n_params(design) == 0
+    assert problem.episode(design, np.zeros(0), 4800, seed=0).__dict__ == {
+        "fitness": 0.0, "steps": 0, "physics_steps": 0, "failed": False, "reason": None,
+    }
+    # a servo pruned by the plane does not count either
+    assert problem.n_params(module("rect", bottom=module("servo"))) == 0
+
+
+def test_bad_params_are_refused(problem):
+    with pytest.raises(ValueError, match=r"shape \(8,\)"):
+        problem.episode(SNAKE, np.full(4, 0.5), LENGTH, seed=0)
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        problem.episode(SNAKE, np.full(8, 1.5), LENGTH, seed=0)
+    with pytest.raises(ValueError, match="length"):
+        problem.episode(SNAKE, WAVE, 0, seed=0)
+
+
+@pytest.mark.parametrize(
+    ("velocity", "reason"),
+    [((0.0, 0.0, 30.0), "root speed"), ((math.nan, 0.0, 0.0), "not finite")],
+)
+def test_an_unstable_state_stops_the_episode_with_a_reason(problem, velocity, reason):
+    robot = problem.build_robot(SNAKE)
+    pb.resetBaseVelocity(robot.body, linearVelocity=velocity, physicsClientId=robot.client)
+    rollout = run_episode(robot, joint_targets(WAVE, 2, LENGTH, DT, SERVO_LIMIT))
+    assert rollout.steps == CHECK_INTERVAL
+    assert reason in rollout.unstable and math.isnan(rollout.distance)
+
+
+def test_flying_off_is_unstable(problem):
+    robot = problem.build_robot(SNAKE)
+    pb.resetBasePositionAndOrientation(robot.body, (0.0, 0.0, 50.0), (0.0, 0.0, 0.0, 1.0), physicsClientId=robot.client)
+    rollout = run_episode(robot, joint_targets(WAVE, 2, LENGTH, DT, SERVO_LIMIT))
+    assert "flew off" in rollout.unstable and rollout.steps == CHECK_INTERVAL
+
+
+def test_self_collision_stops_a_servo_swinging_into_its_own_body(problem):
+    # Turning positive swings the servo's arm towards +y, where the cube hanging right of
+    # the root's left cube sits 1 mm beside the arm's root end: it is blocked at once.
+    # Turning negative nothing is in the way.
+    design = module("rect", front=module("servo", front=module("rect")), left=module("rect", right=module("rect")))
+    reached = {}
+    for target in (SERVO_LIMIT, -SERVO_LIMIT):
+        robot = problem.build_robot(design)
+        for _ in range(240):
+            pb.setJointMotorControlArray(
+                robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=[target], forces=[1.8],
+                physicsClientId=robot.client,
+            )
+            pb.stepSimulation(physicsClientId=robot.client)
+        reached[target] = pb.getJointState(robot.body, robot.joints[0], physicsClientId=robot.client)[0]
+        contacts = pb.getContactPoints(robot.body, robot.body, physicsClientId=robot.client)
+        if target > 0:
+            assert contacts  # the body touches itself
+    assert reached[SERVO_LIMIT] < 0.3
+    assert reached[-SERVO_LIMIT] < -1.5
