@@ -1,0 +1,121 @@
+"""Throughput of rem2d episodes against raw pymunk stepping of the same robots.
+
+For a few designs sampled with a fixed seed (8-module robots by default) it
+measures, in simulation steps per second on one core:
+
+- raw ``space.step``: the assembled world (terrain + robot, motors idle)
+  stepped with pymunk's public ``Space.step`` at the same dt and iterations;
+  building the world is not timed;
+- raw ``cpSpaceStep``: the same, calling Chipmunk's step directly (the floor
+  without pymunk's per-step Python bookkeeping, which episodes skip too);
+- episode: whole ``Rem2DProblem.episode`` calls - world building, controller,
+  instability checks and ground bookkeeping included.
+
+The ratio episode / raw ``space.step`` is the headline (target >= 0.9). At
+the default 30 iterations an 8-module step costs only about 8.5 us, so the
+episode's Python work - about 3.5 us per step for the controller (15
+Chipmunk calls) and about 1 ms per episode to build and free the world -
+keeps the ratio near 0.6; at upstream's 180 iterations it is about 0.9.
+Run: ``python benchmarks/throughput.py [--iterations 30 180] [--modules 8]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pymunk._chipmunk_cffi import lib  # noqa: E402
+
+from envs.base import Design  # noqa: E402
+from envs.rem2d import Rem2DProblem  # noqa: E402
+from envs.rem2d.design import random_design  # noqa: E402
+from envs.rem2d.world import DT  # noqa: E402
+
+
+def benchmark_designs(n_designs: int, n_modules: int, seed: int) -> list[Design]:
+    """The designs every measurement uses: random trees of exactly ``n_modules`` modules."""
+    rng = np.random.default_rng(seed)
+    return [random_design(rng, n_modules) for _ in range(n_designs)]
+
+
+def _best_rate(total_steps: int, run: Callable[[], float], repeats: int) -> float:
+    """Steps per second of the fastest of ``repeats`` runs (the least disturbed by other load)."""
+    return total_steps / min(run() for _ in range(repeats))
+
+
+def measure_raw_throughput(
+    problem: Rem2DProblem, designs: list[Design], length: int, repeats: int, direct: bool = False
+) -> float:
+    """Steps/s of stepping each design's world ``length`` times, building excluded."""
+
+    def run() -> float:
+        worlds = [problem.build_world(design) for design in designs]
+        start = time.perf_counter()
+        for world in worlds:
+            if direct:
+                step, space = lib.cpSpaceStep, world.space._space
+                for _ in range(length):
+                    step(space, DT)
+            else:
+                for _ in range(length):
+                    world.space.step(DT)
+        return time.perf_counter() - start
+
+    return _best_rate(len(designs) * length, run, repeats)
+
+
+def measure_episode_throughput(
+    problem: Rem2DProblem, designs: list[Design], length: int, repeats: int, seed: int
+) -> float:
+    """Steps/s of full episodes with random controller parameters (fixed by ``seed``)."""
+    rng = np.random.default_rng(seed)
+    params = [rng.uniform(0.0, 1.0, problem.n_params(design)) for design in designs]
+
+    def run() -> float:
+        start = time.perf_counter()
+        steps = sum(problem.episode(design, x, length, seed).steps for design, x in zip(designs, params))
+        elapsed = time.perf_counter() - start
+        if steps != len(designs) * length:
+            raise RuntimeError("an episode stopped early; the benchmark designs must be stable")
+        return elapsed
+
+    return _best_rate(len(designs) * length, run, repeats)
+
+
+def print_episode_section(iterations: list[int], designs: list[Design], length: int, repeats: int, seed: int) -> None:
+    print(f"rem2d episodes vs raw pymunk: {len(designs)} designs, {length} steps each, best of {repeats}")
+    print(f"{'iterations':>10} {'raw space.step':>15} {'raw cpSpaceStep':>16} {'episode':>10} {'ratio':>6}")
+    for n in iterations:
+        problem = Rem2DProblem(solver_iterations=n)
+        raw = direct = episode = 0.0
+        # Interleaved rounds, so that load from other processes hits all three alike.
+        for _ in range(repeats):
+            raw = max(raw, measure_raw_throughput(problem, designs, length, 1))
+            direct = max(direct, measure_raw_throughput(problem, designs, length, 1, direct=True))
+            episode = max(episode, measure_episode_throughput(problem, designs, length, 1, seed))
+        print(f"{n:>10} {raw:>15,.0f} {direct:>16,.0f} {episode:>10,.0f} {episode / raw:>6.2f}")
+    print("(steps/s on one core; ratio = episode / raw space.step)")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, nargs="+", default=[Rem2DProblem().solver_iterations])
+    parser.add_argument("--designs", type=int, default=5, help="number of sampled designs")
+    parser.add_argument("--modules", type=int, default=8, help="modules per sampled design")
+    parser.add_argument("--length", type=int, default=Rem2DProblem.default_length, help="steps per episode")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per measurement; the best counts")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    designs = benchmark_designs(args.designs, args.modules, args.seed)
+    print_episode_section(args.iterations, designs, args.length, args.repeats, args.seed)
+
+
+if __name__ == "__main__":
+    main()

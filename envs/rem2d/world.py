@@ -1,0 +1,186 @@
+"""The pymunk world of one episode: terrain plus the assembled robot, no controller.
+
+Physics constants follow upstream gym_rem2D (Box2D) where pymunk allows:
+gravity -10 (``b2World()``'s default), modules of density 1 and friction 0.1
+that collide with the ground only, terrain friction 2.5, no restitution, no
+damping. Joints are a PivotJoint at the site, a RotaryLimitJoint of +-pi/2 and
+a SimpleMotor whose torque is capped at 50.
+
+Two pymunk/Box2D differences are compensated:
+
+- friction: Box2D mixes two shapes' coefficients as sqrt(a * b), pymunk as
+  a * b. Each shape gets the square root of its upstream coefficient, so a
+  module on the ground has upstream's 0.5 (sqrt(0.1 * 2.5)), not 0.25;
+- collision slop: pymunk's default (0.1) assumes pixel units; here it is
+  Box2D's linear slop, 0.005 m.
+
+A fresh Space is built for every episode. pymunk numbers shapes per space and
+orders contacts by those numbers, so reusing a space across episodes would
+make an episode's result depend on the episodes run before it. Building all
+199 terrain segments would cost about a third of an 8-module episode, so the
+ground is added in chunks, only where the robot can reach it (:class:`Ground`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.batch
+
+from envs.base import Design
+from envs.rem2d.geometry import Placement, layout, spawn_offset
+from envs.rem2d.terrain import TERRAIN_STEP, Terrain
+
+DT = 1 / 50
+GRAVITY = (0.0, -10.0)
+MODULE_DENSITY = 1.0
+MODULE_FRICTION = 0.1
+TERRAIN_FRICTION = 2.5
+COLLISION_SLOP = 0.005
+JOINT_LIMIT = math.pi / 2
+MAX_MOTOR_TORQUE = 50.0
+
+# Category bits: the ground collides with everything, modules only with the ground.
+GROUND_FILTER = pymunk.ShapeFilter(categories=0b01)
+MODULE_FILTER = pymunk.ShapeFilter(categories=0b10, mask=0b01)
+
+# Terrain segments per chunk, and the ground kept beyond the modules' extent.
+CHUNK_SEGMENTS = 4
+GROUND_MARGIN = 2.0
+
+_STATE_FIELDS = (
+    pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+)
+
+
+class Ground:
+    """The terrain's segments, added to the space chunk by chunk.
+
+    :meth:`cover` guarantees ground under an x interval; chunks once added stay.
+    Physically this is the full terrain as long as no module gets past the
+    covered interval between two calls, which the episode ensures by covering
+    a margin that grows with the robot's speed. Which chunks get added depends
+    only on the trajectory, so episodes stay deterministic.
+    """
+
+    def __init__(self, space: pymunk.Space, terrain: Terrain) -> None:
+        self._space = space
+        self._points = terrain.points
+        self._n_chunks = math.ceil((len(self._points) - 1) / CHUNK_SEGMENTS)
+        self._chunk_width = CHUNK_SEGMENTS * TERRAIN_STEP
+        self.first_chunk = self.end_chunk = 0  # chunks [first_chunk, end_chunk) are in the space
+
+    def cover(self, x_low: float, x_high: float) -> None:
+        """Make sure every terrain segment overlapping ``[x_low, x_high]`` is in the space."""
+        first = min(max(int(x_low // self._chunk_width), 0), self._n_chunks - 1)
+        end = min(max(int(x_high // self._chunk_width), 0), self._n_chunks - 1) + 1
+        if self.first_chunk == self.end_chunk:
+            self._add(first, end)
+            self.first_chunk, self.end_chunk = first, end
+            return
+        if first < self.first_chunk:
+            self._add(first, self.first_chunk)
+            self.first_chunk = first
+        if end > self.end_chunk:
+            self._add(self.end_chunk, end)
+            self.end_chunk = end
+
+    def _add(self, first_chunk: int, end_chunk: int) -> None:
+        points = self._points
+        last = len(points) - 1
+        friction = math.sqrt(TERRAIN_FRICTION)
+        segments = []
+        for i in range(first_chunk * CHUNK_SEGMENTS, min(end_chunk * CHUNK_SEGMENTS, last)):
+            segment = pymunk.Segment(self._space.static_body, points[i], points[i + 1], 0.0)
+            # Neighbours let contacts slide smoothly across the polyline's vertices.
+            segment.set_neighbors(points[max(i - 1, 0)], points[min(i + 2, last)])
+            segment.friction = friction
+            segment.filter = GROUND_FILTER
+            segments.append(segment)
+        self._space.add(*segments)
+
+
+@dataclass
+class World:
+    """A ready-to-step space and the handles an episode drives.
+
+    ``bodies`` are in module visit order (root first); joint ``j`` connects
+    ``bodies[parents[j]]`` to ``bodies[j + 1]`` and is driven by ``motors[j]``.
+    A pymunk motor's ``rate`` is parent minus child angular velocity, the
+    opposite sign of Box2D's ``motorSpeed``.
+    """
+
+    space: pymunk.Space
+    ground: Ground
+    bodies: list[pymunk.Body]
+    motors: list[pymunk.SimpleMotor]
+    parents: list[int]
+    rest_angles: np.ndarray
+    _states: pymunk.batch.Buffer
+
+    def body_states(self) -> np.ndarray:
+        """``(n_modules, 5)``: x, y, vx, vy, angular velocity of every module, in one call.
+
+        Chipmunk lists dynamic bodies first, in the order they were added,
+        then the static ground body, which is dropped.
+        """
+        self._states.clear()
+        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._states)
+        return np.frombuffer(self._states.float_buf()).reshape(-1, 5)[: len(self.bodies)].copy()
+
+
+def build_world(
+    design: Design,
+    terrain: Terrain,
+    solver_iterations: int,
+    max_motor_torque: float = MAX_MOTOR_TORQUE,
+) -> World:
+    """The (validated) design spawned above the terrain, motors at rest."""
+    space = pymunk.Space()
+    space.gravity = GRAVITY
+    space.iterations = solver_iterations
+    space.collision_slop = COLLISION_SLOP
+
+    placements = layout(design)
+    offset = spawn_offset(placements, terrain)
+    bodies = [_module_body(space, placement, offset) for placement in placements]
+    motors: list[pymunk.SimpleMotor] = []
+    parents: list[int] = []
+    for placement, child in zip(placements[1:], bodies[1:]):
+        parent = bodies[placement.parent]
+        motor = pymunk.SimpleMotor(parent, child, 0.0)
+        motor.max_force = max_motor_torque
+        space.add(
+            pymunk.PivotJoint(parent, child, placement.anchor_parent, placement.anchor_child),
+            pymunk.RotaryLimitJoint(parent, child, -JOINT_LIMIT, JOINT_LIMIT),
+            motor,
+        )
+        motors.append(motor)
+        parents.append(placement.parent)
+
+    ground = Ground(space, terrain)
+    extents = [(offset[0] + p.position[0], p.half_extents()[0]) for p in placements]
+    ground.cover(
+        min(x - half for x, half in extents) - GROUND_MARGIN,
+        max(x + half for x, half in extents) + GROUND_MARGIN,
+    )
+    rest_angles = np.array([placement.rest_angle for placement in placements[1:]])
+    return World(space, ground, bodies, motors, parents, rest_angles, pymunk.batch.Buffer())
+
+
+def _module_body(space: pymunk.Space, placement: Placement, offset: tuple[float, float]) -> pymunk.Body:
+    body = pymunk.Body()
+    body.position = (placement.position[0] + offset[0], placement.position[1] + offset[1])
+    body.angle = placement.angle
+    if placement.shape == "circle":
+        shape: pymunk.Shape = pymunk.Circle(body, placement.radius)
+    else:
+        shape = pymunk.Poly.create_box(body, (placement.width, placement.height))
+    shape.density = MODULE_DENSITY
+    shape.friction = math.sqrt(MODULE_FRICTION)
+    shape.filter = MODULE_FILTER
+    space.add(body, shape)
+    return body
