@@ -11,12 +11,18 @@ measures, in simulation steps per second on one core:
 - episode: whole ``Rem2DProblem.episode`` calls - world building, controller,
   instability checks and ground bookkeeping included.
 
+Second section (``--run``): a whole run of the quick spec through real Ray
+(engine, ledger, dispatcher, trainer actors) against single-process
+training of the same designs x the number of workers - the service's
+efficiency (target >= 0.9) - with each worker's busy share, and the peak
+RSS of every worker and of the coordinator (target < 500 MB each).
+
 The ratio episode / raw ``space.step`` is the headline (target >= 0.9). At
 the default 30 iterations an 8-module step costs only about 8.5 us, so the
 episode's Python work - about 3.5 us per step for the controller (15
 Chipmunk calls) and about 1 ms per episode to build and free the world -
 keeps the ratio near 0.6; at upstream's 180 iterations it is about 0.9.
-Run: ``python benchmarks/throughput.py [--iterations 30 180] [--modules 8]``.
+Run: ``python benchmarks/throughput.py [--iterations 30 180] [--modules 8] [--run]``.
 """
 
 from __future__ import annotations
@@ -104,6 +110,72 @@ def print_episode_section(iterations: list[int], designs: list[Design], length: 
     print("(steps/s on one core; ratio = episode / raw space.step)")
 
 
+def peak_rss_mb(pid: int | str = "self") -> float:
+    """Peak resident set (VmHWM) of a process, in MB."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no VmHWM for {pid}")
+
+
+def print_run_section(spec_path: Path, workers: int, total_steps: int | None) -> None:
+    """A whole run through Ray vs single-process training of the same designs x workers."""
+    import json
+    import tempfile
+
+    import yaml
+
+    from services.dispatcher import Dispatcher
+    from services.engine import ExperimentEngine
+    from services.spec import validate
+    from services.store import ExperimentStore
+    from workers.actor import Trainer
+    from workers.pool import WorkerPool
+    from workers.protocol import Task
+
+    data = yaml.safe_load(spec_path.read_text())
+    if total_steps:
+        data["total_steps"] = total_steps
+    experiment = validate(data)
+    with tempfile.TemporaryDirectory() as tmp:
+        store = ExperimentStore(Path(tmp) / "state.sqlite")
+        engine = ExperimentEngine(experiment, store)
+        pool = WorkerPool(workers)
+        dispatcher = Dispatcher(pool)
+        dispatcher.add(engine)
+        start = time.perf_counter()
+        dispatcher.run_until_done()
+        elapsed = time.perf_counter() - start
+        busy = {name: info.busy_fraction(time.monotonic()) for name, info in pool.info.items()}
+        worker_rss = {name: peak_rss_mb(info.pid) for name, info in pool.info.items()}
+        n_workers = pool.size
+        pool.shutdown()
+        coordinator_rss = peak_rss_mb()
+        rows = store.evaluations_table().to_pylist()
+    steps = sum(r["steps"] for r in rows)
+    service = steps / elapsed
+
+    # The same trainings, one after the other in this process: what `workers`
+    # cores would do with no coordinator, no Ray and no idle time.
+    sample = rows[:: max(1, len(rows) // 40)]
+    trainer = Trainer("baseline")
+    start, sampled = time.process_time(), 0
+    for r in sample:
+        task = Task(r["task_id"], r["run_id"], experiment.spec.problem, experiment.problem_params,
+                    experiment.learner, experiment.learner_params, r["phase"], r["design_id"],
+                    json.loads(r["design"]), r["quantity"], r["length"], r["steps"], 0)
+        sampled += list(trainer.train(task))[-1].steps
+    single = sampled / (time.process_time() - start)
+
+    print(f"\nwhole run of {spec_path.name} ({len(experiment.runs)} runs, {steps:,} steps) on {n_workers} workers")
+    print(f"{'through Ray (steps/s)':<40}{service:>12,.0f}")
+    print(f"{'single process x workers (steps/s)':<40}{single * n_workers:>12,.0f}")
+    print(f"{'efficiency (target >= 0.9)':<40}{service / (single * n_workers):>12.2f}")
+    for name in sorted(busy):
+        print(f"{name + ' busy share / peak RSS (MB)':<40}{busy[name]:>12.2f}{worker_rss[name]:>10.0f}")
+    print(f"{'coordinator peak RSS (MB)':<40}{coordinator_rss:>12.0f}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, nargs="+", default=[Rem2DProblem().solver_iterations])
@@ -112,9 +184,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--length", type=int, default=Rem2DProblem.default_length, help="steps per episode")
     parser.add_argument("--repeats", type=int, default=5, help="runs per measurement; the best counts")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--run", action="store_true", help="also time a whole run through Ray")
+    parser.add_argument("--spec", type=Path, default=Path(__file__).parents[1] / "examples" / "quick-rem2d.yaml")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--total-steps", type=int, default=None, help="override the spec's total_steps")
     args = parser.parse_args(argv)
     designs = benchmark_designs(args.designs, args.modules, args.seed)
     print_episode_section(args.iterations, designs, args.length, args.repeats, args.seed)
+    if args.run:
+        print_run_section(args.spec, args.workers, args.total_steps)
 
 
 if __name__ == "__main__":

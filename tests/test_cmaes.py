@@ -30,3 +30,19 @@ def test_improves_over_its_first_generation():
     *progress, outcome = train(quantity=200, seed=1)
     assert outcome.fitness > progress[0].best_fitness + 0.05
     assert len(outcome.controller["params"]) == 6
+
+
+def test_improves_a_small_rem2d_design_over_its_first_generation():
+    from envs.rem2d import Rem2DProblem
+
+    problem = Rem2DProblem()
+    design = {
+        "shape": "rectangle", "width": 0.8, "height": 0.5,
+        "children": {
+            "left": {"shape": "rectangle", "width": 0.6, "height": 0.5, "children": {}},
+            "right": {"shape": "circle", "radius": 0.3, "children": {}},
+        },
+    }
+    *progress, outcome = CMAES().train(problem, design, 48, 150, seed=5)
+    assert outcome.steps == 48 * 150 and not outcome.failed
+    assert outcome.fitness > progress[0].best_fitness
