@@ -50,6 +50,12 @@ PROBLEMS: dict[str, ProblemEntry] = {
             search="tournament_ga",
             search_params={"population": 100, "tournament_size": 2, "crossover_rate": 0.05},
         ),
+        ProblemEntry(
+            "robogrammar",
+            "envs.robogrammar.problem:RoboGrammarProblem",
+            learner="mppi",
+            search="mcts",
+        ),
     ]
 }
 

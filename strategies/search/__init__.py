@@ -9,9 +9,10 @@ import numpy as np
 from envs.base import Problem
 from strategies.search.base import Search
 from strategies.search.evogym_ga import EvogymGA
+from strategies.search.mcts import MCTS
 from strategies.search.tournament_ga import TournamentGA
 
-SEARCHES: dict[str, type[Search]] = {TournamentGA.name: TournamentGA, EvogymGA.name: EvogymGA}
+SEARCHES: dict[str, type[Search]] = {TournamentGA.name: TournamentGA, EvogymGA.name: EvogymGA, MCTS.name: MCTS}
 
 
 def make_search(name: str, problem: Problem, rng: np.random.Generator, params: dict[str, Any]) -> Search:

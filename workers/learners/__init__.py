@@ -39,4 +39,10 @@ def _ppo(**params: Any) -> Learner:
     return PPO(**params)
 
 
-_LEARNERS = {"cmaes": _cmaes, "de": _de, "ppo": _ppo}
+def _mppi(**params: Any) -> Learner:
+    from workers.learners.mppi import MPPI
+
+    return MPPI(**params)
+
+
+_LEARNERS = {"cmaes": _cmaes, "de": _de, "ppo": _ppo, "mppi": _mppi}

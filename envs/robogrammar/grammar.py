@@ -1,0 +1,90 @@
+"""A RoboGrammar grammar: its rules, the start graph, and derivations by rule sequences.
+
+Derivation starts from one node labelled ``robot`` and applies each rule of a
+sequence at its first applicable match, so a rule sequence alone determines
+the robot. The shipped grammar is ``grammar_apr30.dot`` from RoboGrammar
+(MIT licence, ``LICENSE.RoboGrammar.txt`` beside it), the one the study used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+
+from envs.robogrammar.dot import parse_dot
+from envs.robogrammar.graph import Graph, GrammarError, Node, NodeAttrs
+from envs.robogrammar.rewrite import Rule, apply_rule, first_applicable_match, rule_from_dot
+
+GRAMMAR_FILE = "grammar_apr30.dot"
+
+
+class DerivationError(ValueError):
+    """A rule sequence that does not derive a graph; the message names the rule and its position."""
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """A rule sequence and the graph it derives."""
+
+    rules: tuple[str, ...]
+    graph: Graph
+
+    @property
+    def complete(self) -> bool:
+        return not self.graph.nonterminals()
+
+    @property
+    def key(self) -> str:
+        """The derived graph's order-independent hash (sequences giving the same graph share it)."""
+        return self.graph.key
+
+
+class Grammar:
+    def __init__(self, rules: Sequence[Rule]) -> None:
+        self.rules = {rule.name: rule for rule in rules}
+        if len(self.rules) != len(rules):
+            raise GrammarError("rule names must be unique")
+
+    @classmethod
+    def from_dot(cls, text: str) -> Grammar:
+        return cls([rule_from_dot(graph) for graph in parse_dot(text)])
+
+    @property
+    def rule_names(self) -> list[str]:
+        return list(self.rules)
+
+    def start(self) -> Derivation:
+        return Derivation((), Graph((Node("robot", NodeAttrs(label="robot")),)))
+
+    def applicable(self, graph: Graph) -> list[str]:
+        """Names of the rules with at least one applicable match in ``graph``, in file order."""
+        return [name for name, rule in self.rules.items() if first_applicable_match(rule, graph) is not None]
+
+    def step(self, derivation: Derivation, name: str) -> Derivation:
+        """Apply rule ``name`` at its first applicable match."""
+        if name not in self.rules:
+            raise DerivationError(
+                f"unknown rule {name!r} at position {len(derivation.rules)}; known rules: {', '.join(self.rules)}"
+            )
+        rule = self.rules[name]
+        match = first_applicable_match(rule, derivation.graph)
+        if match is None:
+            raise DerivationError(
+                f"rule {name!r} at position {len(derivation.rules)} has no applicable match "
+                f"in the graph derived by the rules before it"
+            )
+        return Derivation((*derivation.rules, name), apply_rule(rule, derivation.graph, match))
+
+    def derive(self, names: Sequence[str]) -> Derivation:
+        derivation = self.start()
+        for name in names:
+            derivation = self.step(derivation, name)
+        return derivation
+
+
+@cache
+def shipped_grammar() -> Grammar:
+    """The grammar the study used, loaded once per process from the package data."""
+    return Grammar.from_dot(resources.files("envs.robogrammar").joinpath(GRAMMAR_FILE).read_text())

@@ -1,0 +1,194 @@
+"""RoboGrammar (Zhao et al., 2020) as a coopt problem: graph-grammar robots, controlled by MPPI.
+
+Design: a rule sequence of the shipped grammar (``grammar_apr30.dot``), each
+rule applied at its first match from the one-node start graph. Its JSON form
+is ``{"rules": [...], "graph": {...}}``: the sequence is what defines the
+robot; the derived graph is carried along for whoever reads the design and
+is checked against a fresh derivation. ``{"rules": [...]}`` alone is a valid
+design too. A design must derive a complete robot in at most ``max_rules``
+rules and must not self-collide at rest.
+
+Control: model-predictive (``workers/learners/mppi.py``); a design offers
+that learner the view :meth:`RoboGrammarProblem.rollout_model`.
+
+Units. quantity = MPPI samples per control step (64), length = control steps
+(128); a control step holds one joint target for ``substeps`` (16) physics
+steps of 1/240 s. One step of the ledger is one sample for one control step,
+the study's unit (8,192 per design at full budget); the 16-step planning
+horizon and the substeps are not counted there but are in ``physics_steps``.
+
+Failure fitness is -10.0: the objective is about 4 for a robot standing still
+(2 for facing forward + 2 for being upright + 2 x forward speed), can go down
+to about -4 for a robot flipped backwards, and results above +10 are taken as
+simulation instability, so -10 is below anything a real trajectory scores.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
+from envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
+from envs.robogrammar.graph import GrammarError
+from envs.robogrammar.robot import Robot, build_robot, describe_collisions
+from envs.robogrammar.simulation import RolloutModel, build_model, initial_state
+
+DESIGN_KEYS = {"rules", "graph"}
+
+
+class RoboGrammarProblem(Problem):
+    """RoboGrammar on flat terrain, simulated with MuJoCo.
+
+    Keyword parameters (all optional):
+
+    - ``max_rules`` (40): longest rule sequence, the study's MCTS depth.
+    - ``substeps`` (16): physics steps per control step.
+    - ``result_bound`` (10.0): results above it are rejected as instability.
+    - ``sample_tries`` (1000): random derivations tried by ``sample_design``
+      and ``mutate`` before giving up.
+    """
+
+    name = "robogrammar"
+    default_quantity = 64
+    default_length = 128
+    quantity_unit = "MPPI samples per control step"
+    step_unit = "MPPI sample x control step (a control step is `substeps` physics steps of 1/240 s; horizon not counted)"
+    failure_fitness = -10.0
+
+    def __init__(self, *, max_rules: int = 40, substeps: int = 16, result_bound: float = 10.0,
+                 sample_tries: int = 1000) -> None:
+        for name, value in (("max_rules", max_rules), ("substeps", substeps), ("sample_tries", sample_tries)):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise TypeError(f"{name} must be an int, got {value!r}")
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        if isinstance(result_bound, bool) or not isinstance(result_bound, (int, float)):
+            raise TypeError(f"result_bound must be a number, got {result_bound!r}")
+        self.max_rules = max_rules
+        self.substeps = substeps
+        self.result_bound = float(result_bound)
+        self.sample_tries = sample_tries
+        self.grammar = shipped_grammar()
+
+    # -- the grammar view, for design searches ---------------------------------------
+
+    def start(self) -> Derivation:
+        return self.grammar.start()
+
+    def applicable_rules(self, derivation: Derivation) -> list[str]:
+        """Rules that can extend ``derivation`` (none once it has ``max_rules`` rules)."""
+        if len(derivation.rules) >= self.max_rules:
+            return []
+        return self.grammar.applicable(derivation.graph)
+
+    def step(self, derivation: Derivation, rule: str) -> Derivation:
+        return self.grammar.step(derivation, rule)
+
+    def design_of(self, derivation: Derivation) -> Design:
+        return {"rules": list(derivation.rules), "graph": derivation.graph.to_json()}
+
+    # -- design space ----------------------------------------------------------------
+
+    def derive(self, design: Design) -> Derivation:
+        """The derivation of ``design``'s rule sequence; InvalidDesign names the rule at fault."""
+        if not isinstance(design, dict) or not isinstance(design.get("rules"), list):
+            raise InvalidDesign('design: must be a mapping with a list of rule names under "rules"')
+        unknown = set(design) - DESIGN_KEYS
+        if unknown:
+            raise InvalidDesign(f"design: unknown keys {sorted(unknown)}; a design has {sorted(DESIGN_KEYS)}")
+        rules = design["rules"]
+        if not all(isinstance(r, str) for r in rules):
+            raise InvalidDesign("rules: every rule must be a rule name (a string)")
+        if len(rules) > self.max_rules:
+            raise InvalidDesign(f"rules: {len(rules)} rules, more than max_rules = {self.max_rules}")
+        try:
+            derivation = _derive(tuple(rules))
+        except DerivationError as err:
+            raise InvalidDesign(f"rules: {err}") from None
+        if "graph" in design and design["graph"] != derivation.graph.to_json():
+            raise InvalidDesign("graph: does not match the graph the rule sequence derives")
+        return derivation
+
+    def robot(self, design: Design) -> Robot:
+        """The placed robot of a design that derives a complete graph (self-collision not checked)."""
+        derivation = self.derive(design)
+        if not derivation.complete:
+            left = ", ".join(derivation.graph.nonterminals())
+            raise InvalidDesign(f"rules: the sequence does not finish the robot; nonterminals left: {left}")
+        try:
+            return _robot(derivation.rules)
+        except GrammarError as err:
+            raise InvalidDesign(f"rules: {err}") from None
+
+    def validate(self, design: Design) -> None:
+        robot = self.robot(design)
+        collisions = robot.self_collisions()
+        if collisions:
+            raise InvalidDesign(describe_collisions(robot, collisions))
+
+    def complexity(self, design: Design) -> Complexity:
+        """Degrees of freedom (the study's measure), plus the number of links."""
+        robot = self.robot(design)
+        return Complexity(value=robot.dof, detail={"links": len(robot.links)})
+
+    def sample_design(self, rng: np.random.Generator) -> Design:
+        """A valid design from uniformly random rule choices, as in a random MCTS rollout."""
+        for _ in range(self.sample_tries):
+            design = self._random_completion(self.start(), rng)
+            if design is not None:
+                return design
+        raise RuntimeError(f"no valid design found in {self.sample_tries} random derivations")
+
+    def mutate(self, design: Design, rng: np.random.Generator) -> Design:
+        """Keep a random prefix of the rule sequence and complete it at random; never the parent itself."""
+        rules = self.derive(design).rules
+        for _ in range(self.sample_tries):
+            prefix = self.grammar.derive(rules[: int(rng.integers(0, len(rules) + 1))])
+            child = self._random_completion(prefix, rng)
+            if child is not None and child["rules"] != list(rules):
+                return child
+        raise RuntimeError(f"no valid mutant of the design found in {self.sample_tries} tries")
+
+    def _random_completion(self, start: Derivation, rng: np.random.Generator) -> Design | None:
+        """Extend ``start`` by uniformly random applicable rules until none applies; None if that is not valid."""
+        derivation = start
+        while choices := self.applicable_rules(derivation):
+            derivation = self.step(derivation, choices[int(rng.integers(len(choices)))])
+        design = self.design_of(derivation)
+        return design if derivation.complete and self.is_valid(design) else None
+
+    # -- the model-predictive view (MPPI) ----------------------------------------------
+
+    def rollout_model(self, design: Design) -> RolloutModel:
+        """The design as a MuJoCo model at rest on the floor, with the task's objective."""
+        self.validate(design)
+        model = build_model(self.robot(design))
+        return RolloutModel(model, initial_state(model), self.substeps, self.result_bound)
+
+    def replay(self, design: Design, inputs: np.ndarray) -> EpisodeResult:
+        """Play an open-loop sequence of joint targets (one row per control step), e.g. a trained controller's."""
+        view = self.rollout_model(design)
+        inputs = np.asarray(inputs, dtype=float)
+        if inputs.ndim != 2 or inputs.shape[1] != view.model.nu:
+            raise ValueError(f"inputs must have shape (control steps, {view.model.nu}), got {inputs.shape}")
+        controls = np.repeat(inputs, self.substeps, axis=0)[None]
+        states, _ = rollout.rollout(view.model, mujoco.MjData(view.model), view.initial_state[None], controls)
+        fitness, reason = view.score(view.rewards(states[0]))
+        steps, physics = len(inputs), controls.shape[1]
+        if reason is not None:
+            return EpisodeResult(self.failure_fitness, steps, physics, failed=True, reason=reason)
+        return EpisodeResult(fitness, steps, physics)
+
+
+@lru_cache(maxsize=4096)
+def _derive(rules: tuple[str, ...]) -> Derivation:
+    return shipped_grammar().derive(rules)
+
+
+@lru_cache(maxsize=1024)
+def _robot(rules: tuple[str, ...]) -> Robot:
+    return build_robot(_derive(rules).graph)

@@ -1,0 +1,205 @@
+"""Monte Carlo tree search over grammar derivations, as in RoboGrammar's design search.
+
+States are partial derivations (keyed by their graph, so rule sequences that
+derive the same graph share a node); actions are the applicable rules. One
+iteration: descend the tree by UCT while the state is in it, add the first
+state that is not, finish the derivation by uniformly random rules (the
+rollout), and train the resulting robot; its fitness is backed up along the
+path and, for AMAF, credited to every rule used after each node.
+
+UCT scores on the best result, not the mean, blended with AMAF:
+
+    (1 - w) max_a + w amaf_max_a + sqrt(2 ln N / n_a),   w = sqrt(k / (3 N + k)),  k = 10
+
+with untried actions first (in grammar order). A rollout that does not give
+a valid robot (incomplete at the depth limit, or self-colliding) is retried
+from the same node, for free; a trained robot whose result is rejected
+(the problem's penalty fitness, e.g. simulation instability) also counts as
+a failed try. After ``max_tries`` failures the node is blocked: the tree
+policy and the rollouts no longer enter it. When every action from the root
+is blocked the search is over.
+
+Differences from upstream, both deliberate: there the first rollout step
+from a fresh node is taken by the tree policy, whose infinite scores for
+untried actions make it always the grammar's first applicable rule; here the
+whole rollout is random, as the method describes. And there a rejected result
+is retried at once; here it is told (its training spent budget) and the next
+``ask`` retries.
+
+Asks one design per batch: ``{"rules": [...], "graph": {...}}``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from envs.base import Design, Problem
+from strategies.search.base import Search
+
+
+class Derivation(Protocol):
+    @property
+    def key(self) -> str:
+        """Identifies the derived graph: derivations with equal keys share a tree node."""
+
+    @property
+    def complete(self) -> bool:
+        """Whether the derivation is a finished robot."""
+
+
+class GrammarProblem(Protocol):
+    """The view of a problem that MCTS searches: derivations by rules (e.g. RoboGrammarProblem)."""
+
+    failure_fitness: float
+
+    def start(self) -> Derivation: ...
+    def applicable_rules(self, derivation: Derivation) -> list[str]: ...
+    def step(self, derivation: Derivation, rule: str) -> Derivation: ...
+    def design_of(self, derivation: Derivation) -> Design: ...
+    def is_valid(self, design: Design) -> bool: ...
+
+
+@dataclass
+class _Node:
+    state: Derivation
+    visits: int = 0
+    blocked: bool = False
+    action_visits: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    action_max: dict[str, float] = field(default_factory=lambda: defaultdict(lambda: -math.inf))
+    amaf_max: dict[str, float] = field(default_factory=lambda: defaultdict(lambda: -math.inf))
+    children: dict[str, Derivation] = field(default_factory=dict)  # rule -> next state, computed once
+
+
+@dataclass
+class _Iteration:
+    path: list[Derivation]  # states from the root to the selected node
+    actions: list[str]
+    leaf: _Node
+    tries: int = 0
+    asked: tuple[list[Derivation], list[str]] | None = None  # the rollout of the design awaiting its fitness
+
+
+class MCTS(Search):
+    name = "mcts"
+
+    def __init__(self, problem: Problem, rng: np.random.Generator, max_tries: int = 1000,
+                 amaf_threshold: float = 10.0) -> None:
+        super().__init__(problem, rng)
+        for method in ("start", "applicable_rules", "step", "design_of"):
+            if not callable(getattr(problem, method, None)):
+                raise ValueError(f"search mcts needs a grammar problem; {problem.name!r} has no {method}()")
+        if isinstance(max_tries, bool) or not isinstance(max_tries, int) or max_tries < 1:
+            raise ValueError("search_params.max_tries must be a positive integer")
+        if not amaf_threshold > 0:
+            raise ValueError("search_params.amaf_threshold must be positive")
+        self.grammar: GrammarProblem = problem  # type: ignore[assignment]
+        self.max_tries = max_tries
+        self.amaf_threshold = float(amaf_threshold)
+        root = self.grammar.start()
+        self.root_key = root.key
+        self.nodes: dict[str, _Node] = {self.root_key: _Node(root)}
+        self.blocked: set[str] = set()
+        self._iteration: _Iteration | None = None
+
+    # -- ask / tell ----------------------------------------------------------------------
+
+    def ask(self, budget_used: float) -> list[Design]:
+        while not self.nodes[self.root_key].blocked:
+            if self._iteration is None:
+                self._iteration = self._select()
+            iteration = self._iteration
+            while iteration.tries < self.max_tries:
+                iteration.tries += 1
+                states, actions = self._rollout(iteration.path, iteration.actions)
+                if states[-1].complete:
+                    design = self.grammar.design_of(states[-1])
+                    if self.grammar.is_valid(design):
+                        iteration.asked = (states, actions)
+                        return [design]
+            self._block(iteration.leaf)
+        return []
+
+    def tell(self, fitnesses: Sequence[float]) -> None:
+        iteration = self._iteration
+        if iteration is None or iteration.asked is None or len(fitnesses) != 1:
+            raise ValueError("mcts: tell exactly one fitness for the design last asked")
+        states, actions = iteration.asked
+        iteration.asked = None
+        result = float(fitnesses[0])
+        if not math.isfinite(result) or result <= self.grammar.failure_fitness:
+            return  # a failed try: the next ask rolls out from the same node again
+        for i, state in enumerate(states[:-1]):
+            node = self.nodes.get(state.key)
+            if node is not None:
+                self._update(node, actions[i:], result)
+        self._iteration = None
+
+    # -- the four phases -----------------------------------------------------------------
+
+    def _select(self) -> _Iteration:
+        """Descend by UCT while in the tree; add the first state outside it (or stop at a leaf)."""
+        path, actions = [self.nodes[self.root_key].state], []
+        node = self.nodes[self.root_key]
+        while True:
+            choices = self._available(node.state, node)
+            if not choices:
+                return _Iteration(path, actions, node)
+            action = max(choices, key=lambda a: self._uct(node, a))
+            state = self._child(node, action)
+            path.append(state)
+            actions.append(action)
+            key = state.key
+            if key not in self.nodes:
+                leaf = self.nodes[key] = _Node(state)
+                return _Iteration(path, actions, leaf)
+            node = self.nodes[key]
+
+    def _rollout(self, path: list[Derivation], actions: list[str]) -> tuple[list[Derivation], list[str]]:
+        states, actions = list(path), list(actions)
+        while choices := self._available(states[-1]):
+            action = choices[int(self.rng.integers(len(choices)))]
+            states.append(self.grammar.step(states[-1], action))
+            actions.append(action)
+        return states, actions
+
+    def _update(self, node: _Node, actions_after: list[str], result: float) -> None:
+        node.visits += 1
+        first = actions_after[0]
+        node.action_visits[first] += 1
+        node.action_max[first] = max(node.action_max[first], result)
+        for action in set(actions_after):
+            node.amaf_max[action] = max(node.amaf_max[action], result)
+
+    def _block(self, node: _Node) -> None:
+        node.blocked = True
+        self.blocked.add(node.state.key)
+        self._iteration = None
+
+    # -- helpers -------------------------------------------------------------------------
+
+    def _uct(self, node: _Node, action: str) -> float:
+        visits = node.action_visits[action]
+        if visits == 0:
+            return math.inf
+        w = math.sqrt(self.amaf_threshold / (3 * node.visits + self.amaf_threshold))
+        value = (1.0 - w) * node.action_max[action] + w * node.amaf_max[action]
+        return value + math.sqrt(2.0 * math.log(node.visits) / visits)
+
+    def _available(self, state: Derivation, node: _Node | None = None) -> list[str]:
+        """Applicable rules whose next state is not blocked."""
+        choices = self.grammar.applicable_rules(state)
+        if not self.blocked:
+            return choices
+        step = (lambda a: self._child(node, a)) if node is not None else (lambda a: self.grammar.step(state, a))
+        return [a for a in choices if step(a).key not in self.blocked]
+
+    def _child(self, node: _Node, action: str) -> Derivation:
+        if action not in node.children:
+            node.children[action] = self.grammar.step(node.state, action)
+        return node.children[action]

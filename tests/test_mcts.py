@@ -1,0 +1,83 @@
+"""MCTS over RoboGrammar derivations: valid designs one at a time, learning, retries, blocking."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.robogrammar.problem import RoboGrammarProblem
+from strategies.search import make_search
+from strategies.search.mcts import MCTS
+from tests.fakes import VectorProblem
+
+
+@pytest.fixture(scope="module")
+def problem() -> RoboGrammarProblem:
+    return RoboGrammarProblem()
+
+
+def dof(problem, design) -> float:
+    return float(problem.complexity(design).value)
+
+
+def run(search, problem, iterations):
+    designs = []
+    for _ in range(iterations):
+        batch = search.ask(0.0)
+        assert len(batch) == 1
+        designs.append(batch[0])
+        search.tell([dof(problem, batch[0])])
+    return designs
+
+
+def test_asks_valid_designs_one_at_a_time_and_learns_from_their_results(problem):
+    designs = run(MCTS(problem, np.random.default_rng(0)), problem, 40)
+    for design in designs:
+        problem.validate(design)
+        assert len(design["rules"]) <= problem.max_rules
+    scores = [dof(problem, d) for d in designs]
+    # rewarded for degrees of freedom, the search moves towards robots with more of them
+    assert np.mean(scores[20:]) > np.mean(scores[:20]) + 1.0
+
+
+def test_same_seed_same_designs(problem):
+    first = run(MCTS(problem, np.random.default_rng(7)), problem, 8)
+    assert first == run(MCTS(problem, np.random.default_rng(7)), problem, 8)
+    assert first != run(MCTS(problem, np.random.default_rng(8)), problem, 8)
+
+
+def test_a_rejected_result_is_retried_from_the_same_node_without_backing_it_up(problem):
+    search = MCTS(problem, np.random.default_rng(1))
+    run(search, problem, 5)
+    root = search.nodes[search.root_key]
+    visits, size = root.visits, len(search.nodes)
+    search.ask(0.0)
+    assert len(search.nodes) == size + 1  # a new node for this iteration
+    search.tell([problem.failure_fitness])
+    assert root.visits == visits  # nothing backed up
+    search.ask(0.0)
+    assert len(search.nodes) == size + 1  # the same iteration tries again: no new selection
+    search.tell([1.0])
+    assert root.visits == visits + 1
+
+
+def test_dead_ends_are_blocked_until_nothing_is_left():
+    cramped = RoboGrammarProblem(max_rules=3)  # the smallest robot takes 4 rules
+    search = MCTS(cramped, np.random.default_rng(0), max_tries=5)
+    assert search.ask(0.0) == []
+    assert search.nodes[search.root_key].blocked and len(search.blocked) == 2
+
+
+def test_needs_a_grammar_problem_checked_params_and_matching_tells(problem):
+    with pytest.raises(ValueError, match="grammar problem"):
+        MCTS(VectorProblem(), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="max_tries"):
+        MCTS(problem, np.random.default_rng(0), max_tries=0)
+    with pytest.raises(ValueError, match="search_params"):
+        make_search("mcts", problem, np.random.default_rng(0), {"depth": 40})
+    search = MCTS(problem, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="exactly one fitness"):
+        search.tell([1.0])
+    search.ask(0.0)
+    with pytest.raises(ValueError, match="exactly one fitness"):
+        search.tell([1.0, 2.0])

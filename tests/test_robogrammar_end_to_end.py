@@ -1,0 +1,62 @@
+"""A tiny examples/quick-robogrammar.yaml through real Ray: MCTS designs, MPPI training, the full log."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from envs.robogrammar.problem import RoboGrammarProblem
+from services.runner import run_experiment
+from services.spec import parse_spec_text, validate
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-robogrammar.yaml"
+
+
+def tiny_spec() -> dict:
+    spec = parse_spec_text(EXAMPLE.read_text())
+    validate(spec)  # the example itself is a valid spec
+    spec.update(
+        name="tiny-robogrammar",
+        total_steps=64,
+        seeds=[1],
+        strategies=[{"name": "single_phase", "budget_per_design": 1.0},
+                    {"name": "retrain_every_new_best", "budget_per_design": 0.5}],
+        problem_params={"quantity": 4, "length": 4},
+        learner_params={"first_samples": 8, "horizon": 4},
+    )
+    return spec
+
+
+@pytest.fixture(scope="module")
+def folder(ray_session, tmp_path_factory):
+    return run_experiment(validate(tiny_spec()), tmp_path_factory.mktemp("rg"), workers=2, progress=False)
+
+
+def test_every_row_is_a_valid_design_trained_within_budget(folder):
+    frame = pq.read_table(folder / "evaluations.parquet").to_pandas()
+    problem = RoboGrammarProblem()
+    assert set(frame.run_id) == {"single_phase-1-s1", "retrain_every_new_best-0.5-s1"}
+    assert (frame.problem == "robogrammar").all() and (frame.learner == "mppi").all()
+    conn = sqlite3.connect(folder / "state.sqlite")
+    for run_id, group in frame.groupby("run_id"):
+        used = conn.execute("SELECT SUM(used) FROM ledger WHERE run_id = ?", (run_id,)).fetchone()[0]
+        assert used == group.steps.sum() <= 64
+    assert (frame.steps == frame.quantity * frame.length).all()
+    for row in frame.itertuples():
+        design = json.loads(row.design)
+        problem.validate(design)
+        assert row.complexity == problem.complexity(design).value
+        assert json.loads(row.complexity_detail) == {"links": len(problem.robot(design).links)}
+
+
+def test_logged_controllers_replay_to_their_logged_fitness(folder):
+    frame = pq.read_table(folder / "evaluations.parquet").to_pandas()
+    problem = RoboGrammarProblem()
+    for row in frame[~frame.failed].itertuples():
+        inputs = np.array(json.loads(row.controller)["inputs"])
+        assert problem.replay(json.loads(row.design), inputs).fitness == pytest.approx(row.fitness, abs=1e-12)
