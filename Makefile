@@ -15,7 +15,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
-$(STAMP): pyproject.toml requirements.lock scripts/build_evogym.py
+$(STAMP): pyproject.toml requirements.lock scripts/build_evogym.py scripts/install-chromium.sh
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
 	$(PY) -m pip install --quiet torch==2.13.0

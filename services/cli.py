@@ -1,12 +1,20 @@
-"""The ``coopt`` command line: run an experiment to completion, or redraw its report."""
+"""The ``coopt`` command line: run an experiment to completion, redraw its report,
+serve the coordinator, and submit to it or ask it how things stand."""
 
 from __future__ import annotations
 
 import argparse
+import ipaddress
+import json
 import logging
+import os
 import sys
+import warnings
 from pathlib import Path
+from typing import Any
 
+from services.client import DEFAULT_URL, ClientError, CooptClient
+from services.schemas import Limits
 from services.spec import SpecError, load_spec_file
 
 EXIT_BAD_INPUT = 2
@@ -18,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.command(args)
-    except SpecError as err:
+    except (SpecError, ClientError) as err:
         print(f"coopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
@@ -49,6 +57,31 @@ def _parser() -> argparse.ArgumentParser:
         help="also draw retrain_end rebuilt offline from retrain_every_new_best runs (the study's way)",
     )
     report.set_defaults(command=_report)
+
+    limits = Limits()
+    serve = sub.add_parser("serve", help="run the coordinator: REST API, dashboard, all experiments of --data")
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need COOPT_TOKEN)")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--data", type=Path, default=Path("runs"), help="experiments folder (default: runs/)")
+    serve.add_argument("--workers", type=_positive, default=None, help="trainer actors (default: all CPUs)")
+    serve.add_argument("--ray-address", default=None, help="join this Ray cluster instead of starting one")
+    serve.add_argument("--max-body-bytes", type=_positive, default=limits.max_body_bytes)
+    serve.add_argument("--max-seeds", type=_positive, default=limits.max_seeds)
+    serve.add_argument("--max-total-steps", type=_positive, default=limits.max_total_steps)
+    serve.add_argument("--max-experiments", type=_positive, default=limits.max_experiments, help="running at once")
+    serve.set_defaults(command=_serve)
+
+    submit = sub.add_parser("submit", help="submit a spec to a coordinator")
+    submit.add_argument("spec", type=Path, help="experiment spec, YAML or JSON")
+    submit.add_argument("--url", default=DEFAULT_URL, help=f"coordinator (default: {DEFAULT_URL})")
+    submit.add_argument("--wait", action="store_true", help="follow it with a progress bar until it stops")
+    submit.set_defaults(command=_submit)
+
+    status = sub.add_parser("status", help="how a coordinator's experiments (or one of them) stand")
+    status.add_argument("id", nargs="?", help="experiment id (its spec's name); all experiments if omitted")
+    status.add_argument("--url", default=DEFAULT_URL, help=f"coordinator (default: {DEFAULT_URL})")
+    status.add_argument("--json", action="store_true", help="print the API's JSON")
+    status.set_defaults(command=_status)
     return parser
 
 
@@ -91,6 +124,99 @@ def _report(args: argparse.Namespace) -> int:
     for path in paths:
         print(path)
     return 0
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _serve(args: argparse.Namespace) -> int:
+    _configure_coordinator_process()
+    import uvicorn
+
+    from services.app import create_app
+    from services.coordinator import Coordinator
+
+    token = os.environ.get("COOPT_TOKEN") or None
+    if token is None and not is_loopback(args.host):
+        raise SpecError(f"--host: {args.host} is not a loopback address; set COOPT_TOKEN to require it for changes")
+    limits = Limits(args.max_body_bytes, args.max_seeds, args.max_total_steps, args.max_experiments)
+    coordinator = Coordinator(args.data, workers=args.workers, ray_address=args.ray_address, limits=limits)
+    logging.getLogger("services").setLevel(logging.INFO)
+    print(f"coopt: serving {args.data}/ on http://{args.host}:{args.port}/ (API docs at /docs)", flush=True)
+    uvicorn.run(
+        create_app(coordinator, token), host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3
+    )
+    return 0
+
+
+def _configure_coordinator_process() -> None:
+    """Settings for the one long-lived coordinator process, made before anything imports
+    the libraries they concern."""
+    # Ray's C++ crash handler would otherwise take SIGTERM from uvicorn, whose handler
+    # stops the coordinator gracefully.
+    os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
+    # The coordinator's Arrow tables are small and short-lived: the system allocator gives
+    # their memory back, Arrow's default pools keep it.
+    os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
+    # The coordinator never draws (reports are drawn by a child `coopt report`), but cma,
+    # imported to validate learner params, imports pyplot if it can: 20 MB for nothing.
+    sys.modules.setdefault("matplotlib.pyplot", None)  # type: ignore[arg-type]
+    warnings.filterwarnings("ignore", message="Could not import matplotlib.pyplot")
+
+
+def _submit(args: argparse.Namespace) -> int:
+    try:
+        text = args.spec.read_text()
+    except OSError as err:
+        raise SpecError(f"spec: cannot read {args.spec} ({err.strerror})") from None
+    with CooptClient(args.url) as client:
+        submitted = client.submit(text)
+        print(f"submitted {submitted['id']}: {args.url.rstrip('/')}{submitted['links']['status']}", flush=True)
+        if not args.wait:
+            return 0
+        final = client.wait(submitted["id"])
+    print(_describe_experiment(final))
+    return 0 if final["status"] == "finished" else 1
+
+
+def _status(args: argparse.Namespace) -> int:
+    with CooptClient(args.url) as client:
+        answer: Any = client.status(args.id) if args.id else client.experiments()
+    if args.json:
+        print(json.dumps(answer, indent=2))
+    elif args.id:
+        print(_describe_experiment(answer))
+        for run in answer["runs"]:
+            ledger = run["ledger"]
+            print(
+                f"  {run['run_id']:<36} {run['status']:<10} {ledger['used']:>12,} used"
+                f" {ledger['reserved']:>10,} reserved / {ledger['total']:,}  designs {run['designs']}"
+                f"  best {_number(run['best_retrain_fitness'] if run['best_retrain_fitness'] is not None else run['best_search_fitness'])}"
+            )
+    else:
+        for experiment in answer:
+            print(_describe_experiment(experiment))
+    return 0
+
+
+def _describe_experiment(status: dict[str, Any]) -> str:
+    done = status["steps_used"] / max(status["steps_total"], 1)
+    best = ", ".join(f"{label}: {_number(value)}" for label, value in status["best"].items())
+    error = f"  error: {status['error']}" if status.get("error") else ""
+    return (
+        f"{status['id']:<24} {status['status']:<10} {done:6.1%} of {status['steps_total']:,} steps"
+        f"  designs {status['designs']}  best {best or '-'}{error}"
+    )
+
+
+def _number(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4g}"
 
 
 if __name__ == "__main__":

@@ -3,21 +3,39 @@
 Idle workers are filled round robin over the experiments (and, inside each,
 round robin over its runs), so no experiment starves another; messages coming
 back are routed to the engine that owns the task.
+
+An engine that raises (or stalls: nothing in flight, nothing to dispatch,
+not done) is taken out, and ``on_failure`` decides what that means: by
+default the error propagates, which is what ``coopt run`` wants; the service
+marks that one experiment failed and keeps serving the others.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeVar
 
 from services.engine import ExperimentEngine
 from workers.pool import WorkerPool
-from workers.protocol import Result
+from workers.protocol import Result, Task
+
+T = TypeVar("T")
+FailureHandler = Callable[[ExperimentEngine, Exception], None]
+
+
+class SchedulerStalled(RuntimeError):
+    """An unfinished experiment with no task in flight and none to dispatch."""
+
+
+def _raise(engine: ExperimentEngine, error: Exception) -> None:
+    raise error
 
 
 class Dispatcher:
-    def __init__(self, pool: WorkerPool) -> None:
+    def __init__(self, pool: WorkerPool, on_failure: FailureHandler = _raise) -> None:
         self.pool = pool
         self.engines: list[ExperimentEngine] = []
+        self.on_failure = on_failure
         self._owner: dict[str, ExperimentEngine] = {}
         self._turn = 0
 
@@ -25,7 +43,9 @@ class Dispatcher:
         self.engines.append(engine)
 
     def remove(self, engine: ExperimentEngine) -> None:
-        self.engines.remove(engine)
+        """Stop dispatching for ``engine``; results of its tasks still running are dropped."""
+        if engine in self.engines:
+            self.engines.remove(engine)
         self._owner = {t: e for t, e in self._owner.items() if e is not engine}
 
     def fill(self) -> None:
@@ -34,7 +54,7 @@ class Dispatcher:
             for _ in range(len(self.engines)):
                 engine = self.engines[self._turn % len(self.engines)]
                 self._turn += 1
-                task = engine.next_task()
+                task = self._guarded(engine, self._next_task, engine)
                 if task is not None:
                     self._owner[task.task_id] = engine
                     self.pool.submit(task)
@@ -50,15 +70,28 @@ class Dispatcher:
                 continue
             if isinstance(message, Result):
                 del self._owner[message.task_id]
-                engine.on_result(message)
+                self._guarded(engine, engine.on_result, message)
             else:
-                engine.on_progress(message)
+                self._guarded(engine, engine.on_progress, message)
 
     def run_until_done(self, should_stop: Callable[[], bool] = lambda: False) -> None:
         while not all(e.done for e in self.engines) and not should_stop():
             self.fill()
             if all(e.done for e in self.engines):
                 break
-            if not self.pool.busy:
-                raise RuntimeError("scheduler stalled: no task in flight and none to dispatch")
             self.route()
+
+    @staticmethod
+    def _next_task(engine: ExperimentEngine) -> Task | None:
+        task = engine.next_task()
+        if task is None and engine.in_flight == 0 and not engine.done:
+            raise SchedulerStalled(f"{engine.experiment.name}: no task in flight and none to dispatch")
+        return task
+
+    def _guarded(self, engine: ExperimentEngine, call: Callable[..., T], *args) -> T | None:
+        try:
+            return call(*args)
+        except Exception as error:  # one experiment's fault must not stop the others
+            self.remove(engine)
+            self.on_failure(engine, error)
+            return None

@@ -92,6 +92,15 @@ class ExperimentEngine:
                     return task
         return None
 
+    def stop(self, status: str) -> None:
+        """Stop for good (cancelled, failed): give back every unsettled reservation and mark
+        the unfinished runs, so the ledger again equals the committed rows."""
+        self._in_flight.clear()
+        self.store.release_unsettled()
+        for run in self.runs:
+            if not run.finished:
+                self.store.set_run_status(run.config.run_id, status)
+
     def on_progress(self, progress: Progress) -> None:
         run, _ = self._in_flight[progress.task_id]
         self.listener("progress", {"run_id": run.config.run_id, **progress.__dict__})

@@ -9,11 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tqdm import tqdm
-
 from services.dispatcher import Dispatcher
 from services.engine import ExperimentEngine
-from services.report import write_report
+from services.progress import ProgressBar
 from services.spec import Experiment, SpecError
 from services.store import ExperimentStore
 from workers.pool import WorkerPool
@@ -44,7 +42,7 @@ def run_experiment(
     """Run (or resume) ``experiment`` into ``out/<name>``; return that folder."""
     store = open_store(experiment, Path(out))
     folder = store.path.parent
-    bar = _ProgressBar(experiment, enabled=progress)
+    bar = ProgressBar(experiment.name, experiment.spec.total_steps * len(experiment.runs), enabled=progress)
     try:
         engine = ExperimentEngine(experiment, store, listener=bar.on_event)
         pool = WorkerPool(workers, ray_address)
@@ -59,30 +57,7 @@ def run_experiment(
     finally:
         bar.close()
         store.close()
+    from services.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
+
     write_report(folder)
     return folder
-
-
-class _ProgressBar:
-    """Steps used over all runs, with the best fitness so far per strategy."""
-
-    def __init__(self, experiment: Experiment, enabled: bool) -> None:
-        total = experiment.spec.total_steps * len(experiment.runs)
-        self._bar = tqdm(total=total, unit="step", unit_scale=True, disable=not enabled, desc=experiment.name)
-        self._best: dict[str, float] = {}
-        self._labels = {run.run_id: run.strategy.label for run in experiment.runs}
-        self._retrains = {run.run_id: run.strategy.retrains for run in experiment.runs}
-
-    def on_event(self, kind: str, data: dict) -> None:
-        if kind == "evaluation":
-            self._bar.update(data["steps"])
-            # a two-phase strategy's quality is its retrained fitness
-            if (data["phase"] == "retrain") == self._retrains[data["run_id"]]:
-                label = self._labels[data["run_id"]]
-                self._best[label] = max(self._best.get(label, float("-inf")), data["fitness"])
-                self._bar.set_postfix_str(", ".join(f"{k}: {v:.3g}" for k, v in self._best.items()))
-        elif kind == "run_finished":
-            self._bar.update(data["unused_steps"])
-
-    def close(self) -> None:
-        self._bar.close()

@@ -9,7 +9,9 @@ runs exactly (see :mod:`services.engine`).
 from __future__ import annotations
 
 import json
+import math
 import sqlite3
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +38,42 @@ CREATE TABLE IF NOT EXISTS evaluations (
     PRIMARY KEY (run_idx, seq), UNIQUE (task_id)
 );
 """
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Where one run stands: its ledger, what it evaluated, and its best fitness per phase."""
+
+    run_id: str
+    index: int
+    status: str
+    balance: Balance
+    evaluations: int
+    designs: int
+    best: dict[str, float | None]
+
+
+def open_read_only(path: Path) -> sqlite3.Connection:
+    """A reader beside the writer (WAL lets it see every committed row, never a half-written one)."""
+    return sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True)
+
+
+def evaluations_table(conn: sqlite3.Connection) -> pa.Table:
+    """All rows in canonical order (run order, then commit order), with the log schema."""
+    cursor = conn.execute(f"SELECT {', '.join(COLUMNS)} FROM evaluations ORDER BY run_idx, seq")
+    rows = cursor.fetchall()
+    columns = {name: [r[i] for r in rows] for i, name in enumerate(COLUMNS)}
+    for f in SCHEMA:
+        if f.type == pa.bool_():
+            columns[f.name] = [bool(v) for v in columns[f.name]]
+    return pa.table(columns, schema=SCHEMA)
+
+
+def evaluation_rows(conn: sqlite3.Connection, columns: list[str]) -> list[dict[str, Any]]:
+    """Chosen columns of every row, in canonical order, as dicts (the engine's row shape)."""
+    cursor = conn.execute(f"SELECT {', '.join(columns)} FROM evaluations ORDER BY run_idx, seq")
+    bools = {f.name for f in SCHEMA if f.type == pa.bool_()}
+    return [{c: bool(v) if c in bools else v for c, v in zip(columns, row)} for row in cursor]
 
 
 class ExperimentStore:
@@ -107,24 +145,59 @@ class ExperimentStore:
     def balance(self, run_id: str) -> Balance:
         return self.ledger.balance(run_id)
 
+    def release_unsettled(self) -> None:
+        """Drop every reservation no row pays for (a stopped experiment's in-flight tasks)."""
+        with self.conn:
+            self.conn.execute("BEGIN")
+            task_ids = [row[0] for row in self.conn.execute("SELECT task_id FROM ledger WHERE used IS NULL")]
+            for task_id in task_ids:
+                self.ledger.release(task_id)
+
+    def run_summaries(self) -> list[RunSummary]:
+        """Every run's standing, read from the committed rows and the ledger."""
+        counts = {
+            run_id: (evaluations, designs)
+            for run_id, evaluations, designs in self.conn.execute(
+                "SELECT run_id, COUNT(*), SUM(phase = 'search') FROM evaluations GROUP BY run_id"
+            )
+        }
+        best: dict[str, dict[str, float | None]] = {}
+        for run_id, phase, fitness in self.conn.execute(
+            "SELECT run_id, phase, MAX(fitness) FROM evaluations GROUP BY run_id, phase"
+        ):
+            best.setdefault(run_id, {})[phase] = fitness if fitness is not None and math.isfinite(fitness) else None
+        summaries = []
+        for run_id, index, status in self.conn.execute("SELECT run_id, idx, status FROM runs ORDER BY idx"):
+            evaluations, designs = counts.get(run_id, (0, 0))
+            phases = best.get(run_id, {})
+            summaries.append(
+                RunSummary(
+                    run_id=run_id,
+                    index=index,
+                    status=status,
+                    balance=self.balance(run_id),
+                    evaluations=evaluations,
+                    designs=designs,
+                    best={"search": phases.get("search"), "retrain": phases.get("retrain")},
+                )
+            )
+        return summaries
+
     def evaluation_count(self, run_id: str) -> int:
         return self.conn.execute("SELECT COUNT(*) FROM evaluations WHERE run_id = ?", (run_id,)).fetchone()[0]
 
     # ---- export --------------------------------------------------------------------
 
     def evaluations_table(self) -> pa.Table:
-        """All rows in canonical order (run order, then commit order), with the log schema."""
-        cursor = self.conn.execute(f"SELECT {', '.join(COLUMNS)} FROM evaluations ORDER BY run_idx, seq")
-        rows = cursor.fetchall()
-        columns = {name: [r[i] for r in rows] for i, name in enumerate(COLUMNS)}
-        for f in SCHEMA:
-            if f.type == pa.bool_():
-                columns[f.name] = [bool(v) for v in columns[f.name]]
-        return pa.table(columns, schema=SCHEMA)
+        return evaluations_table(self.conn)
 
     def export_parquet(self, path: Path) -> None:
-        """Write the log atomically, so readers never see a half-written file."""
-        path = Path(path)
-        tmp = path.with_suffix(".parquet.tmp")
-        pq.write_table(self.evaluations_table(), tmp)
-        tmp.replace(path)
+        write_parquet(self.evaluations_table(), path)
+
+
+def write_parquet(table: pa.Table, path: Path) -> None:
+    """Write a log atomically, so readers never see a half-written file."""
+    path = Path(path)
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(path)

@@ -1,0 +1,305 @@
+"""The coordinator's REST API and dashboard (FastAPI; OpenAPI at ``/docs``).
+
+Every route is a thin shell over :class:`~services.coordinator.Coordinator`:
+reads hand out what the coordinator already rendered, changes go through its
+command queue. What a request may carry is checked here, at the door: the
+body size, the spec (the same as ``coopt run``'s, as JSON or YAML), the
+number of seeds and ``total_steps``; each refusal is a 4xx whose ``detail``
+starts with the field it is about. When a token is configured (always when
+the server listens beyond loopback), every state-changing call needs
+``Authorization: Bearer <COOPT_TOKEN>``.
+"""
+
+# No `from __future__ import annotations`: FastAPI reads the routes' annotations, which
+# name dependencies local to create_app.
+import asyncio
+import hmac
+import json
+from collections.abc import AsyncIterable, AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from fastapi import Depends, FastAPI, Header, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.exceptions import HTTPException
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+from fastapi.staticfiles import StaticFiles
+from pydantic import ValidationError
+
+from services.coordinator import Coordinator, ServiceError
+from services.schemas import ExperimentStatus, Health, Limits, Problem, Submitted, Summary, WorkerStatus
+from services.spec import Experiment, ExperimentSpec, SpecError, parse_spec_text, validate
+
+STATIC = Path(__file__).parent / "static"
+PARQUET = "application/vnd.apache.parquet"
+JSON_TYPES = ("application/json", "text/json")
+
+
+def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    return {code: {"model": Problem} for code in codes}
+
+
+def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
+    """The API over ``coordinator``, which it starts and stops with the server."""
+    limits = coordinator.limits
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await run_in_threadpool(coordinator.start)
+        yield
+        await run_in_threadpool(coordinator.stop)
+
+    app = FastAPI(
+        title="coopt coordinator",
+        summary="Co-optimise robot design and control under a fixed budget of simulation steps.",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    bearer = HTTPBearer(auto_error=False, description="COOPT_TOKEN; required for changes when the server has one")
+
+    def authorised(credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> None:
+        if token is None:
+            return
+        given = credentials.credentials if credentials is not None else ""
+        if not hmac.compare_digest(given.encode(), token.encode()):
+            raise HTTPException(
+                401, "authorization: a valid bearer token (COOPT_TOKEN) is required", {"WWW-Authenticate": "Bearer"}
+            )
+
+    @app.exception_handler(ServiceError)
+    async def service_error(request: Request, error: ServiceError) -> JSONResponse:
+        return JSONResponse({"detail": error.detail}, status_code=error.status_code)
+
+    def json_bytes(body: bytes) -> Response:
+        """Status JSON the coordinator rendered already, handed out as it is."""
+        return Response(body, media_type="application/json")
+
+    @app.get("/", include_in_schema=False)
+    async def dashboard() -> FileResponse:
+        return FileResponse(STATIC / "index.html")
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    @app.get("/healthz", response_model=Health, tags=["service"])
+    async def healthz() -> Health:
+        return coordinator.health()
+
+    @app.get("/workers", response_model=list[WorkerStatus], tags=["service"])
+    async def workers() -> list[WorkerStatus]:
+        """Each trainer actor: its node, its current task and how busy it has been."""
+        return coordinator.workers_status()
+
+    @app.get("/experiments", response_model=list[ExperimentStatus], tags=["experiments"])
+    async def experiments() -> Response:
+        return json_bytes(coordinator.statuses())
+
+    @app.post(
+        "/experiments",
+        status_code=201,
+        response_model=Submitted,
+        tags=["experiments"],
+        dependencies=[Depends(authorised)],
+        responses=_errors(400, 401, 409, 413, 422, 429),
+        openapi_extra={
+            "requestBody": {
+                "required": True,
+                "description": "the experiment spec, as for `coopt run`",
+                "content": {
+                    "application/json": {"schema": {"$ref": "#/components/schemas/ExperimentSpec"}},
+                    "application/yaml": {"schema": {"type": "string"}},
+                },
+            }
+        },
+    )
+    async def submit(request: Request) -> Response:
+        """Submit a spec; the experiment starts at once. The id is the spec's ``name``."""
+        body = await _read_body(request, limits.max_body_bytes)
+        experiment = await run_in_threadpool(admit, body, request.headers.get("content-type", ""), limits)
+        snapshot = await run_in_threadpool(coordinator.submit, experiment)
+        status = json.loads(snapshot)
+        submitted = Submitted(id=status["id"], status=status["status"], links=status["links"])
+        return Response(
+            submitted.model_dump_json(),
+            status_code=201,
+            media_type="application/json",
+            headers={"Location": submitted.links.status},
+        )
+
+    @app.get(
+        "/experiments/{experiment_id}",
+        response_model=ExperimentStatus,
+        tags=["experiments"],
+        responses=_errors(404),
+    )
+    async def experiment(experiment_id: str) -> Response:
+        """Status, and per run the ledger (used / reserved / total, by phase), designs and best fitness."""
+        return json_bytes(coordinator.status(experiment_id))
+
+    @app.post(
+        "/experiments/{experiment_id}/cancel",
+        response_model=ExperimentStatus,
+        tags=["experiments"],
+        dependencies=[Depends(authorised)],
+        responses=_errors(401, 404, 409, 503),
+    )
+    async def cancel(experiment_id: str) -> Response:
+        """Stop dispatching; in-flight reservations are released and the log exported."""
+        return json_bytes(await run_in_threadpool(coordinator.cancel, experiment_id))
+
+    async def subscription(
+        experiment_id: str, last_event_id: Annotated[str | None, Header()] = None
+    ) -> tuple[str, list, Any]:
+        loop = asyncio.get_running_loop()
+        backlog, live = await run_in_threadpool(coordinator.subscribe, experiment_id, loop, last_event_id)
+        return experiment_id, backlog, live
+
+    @app.get(
+        "/experiments/{experiment_id}/events",
+        response_class=EventSourceResponse,
+        tags=["experiments"],
+        responses=_errors(404),
+    )
+    async def events(subscribed: Annotated[tuple, Depends(subscription)]) -> AsyncIterable[ServerSentEvent]:
+        """Server-Sent Events, each an ``Event`` (``kind``, ``experiment``, ``data``) named by its kind.
+
+        First every durable event so far (``evaluation``, ``new_best``,
+        ``run_finished``), then live ones as they happen, including
+        ``task_started``, ``progress`` and ``result``; the stream ends with a
+        ``status`` event when the experiment stops. Reconnecting with
+        ``Last-Event-ID`` replays only what was missed."""
+        experiment_id, backlog, live = subscribed
+        try:
+            for event in backlog:
+                yield ServerSentEvent(event=event.kind, id=event.id, raw_data=event.payload)
+                if event.terminal:
+                    return
+            while live is not None:
+                event = await live.queue.get()
+                if event is None:  # fell too far behind: the client reconnects and is replayed the rest
+                    return
+                yield ServerSentEvent(event=event.kind, id=event.id, raw_data=event.payload)
+                if event.terminal:
+                    return
+        finally:
+            if live is not None:
+                coordinator.unsubscribe(experiment_id, live)
+
+    @app.get(
+        "/experiments/{experiment_id}/evaluations.parquet",
+        tags=["results"],
+        response_class=Response,
+        responses={200: {"content": {PARQUET: {}}, "description": "the evaluation log"}, **_errors(404)},
+    )
+    def evaluations(experiment_id: str) -> Response:
+        """The evaluation log so far (final once the experiment has stopped)."""
+        log = coordinator.evaluations(experiment_id)
+        filename = f"{experiment_id}-evaluations.parquet"
+        if isinstance(log, Path):
+            return FileResponse(log, media_type=PARQUET, filename=filename)
+        return Response(log, media_type=PARQUET, headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+
+    @app.get(
+        "/experiments/{experiment_id}/figures/{figure}.png",
+        tags=["results"],
+        response_class=Response,
+        responses={200: {"content": {"image/png": {}}, "description": "a figure of the report"}, **_errors(404, 409)},
+    )
+    def figure(experiment_id: str, figure: str) -> FileResponse:
+        """A figure of the study's report, drawn from the rows so far."""
+        return FileResponse(coordinator.figure(experiment_id, figure), media_type="image/png")
+
+    @app.get(
+        "/experiments/{experiment_id}/summary",
+        response_model=Summary,
+        tags=["results"],
+        responses=_errors(404, 409),
+    )
+    def summary(experiment_id: str) -> Summary:
+        """The report's summary (Markdown and its table), from the rows so far."""
+        return coordinator.summary(experiment_id)
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
+            spec = ExperimentSpec.model_json_schema(ref_template="#/components/schemas/{model}")
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            components.update(spec.pop("$defs", {}))
+            components["ExperimentSpec"] = spec
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app
+
+
+async def _read_body(request: Request, limit: int) -> bytes:
+    too_big = ServiceError(413, f"body: larger than this server's limit of {limit} bytes")
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit:
+        raise too_big
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise too_big
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def admit(body: bytes, content_type: str, limits: Limits) -> Experiment:
+    """Parse and check a submitted spec completely, before anything is written."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ServiceError(400, "spec: the body is not UTF-8 text") from None
+    try:
+        data = _parse(text, content_type)
+        spec = _model(data)
+        seeds = spec.seeds if isinstance(spec.seeds, int) else len(spec.seeds)
+        if seeds > limits.max_seeds:
+            raise ServiceError(422, f"seeds: {seeds} seeds, over this server's limit of {limits.max_seeds}")
+        if spec.total_steps > limits.max_total_steps:
+            raise ServiceError(
+                422, f"total_steps: {spec.total_steps}, over this server's limit of {limits.max_total_steps}"
+            )
+        return validate(spec)
+    except SpecError as err:
+        raise ServiceError(422, str(err)) from None
+
+
+def _parse(text: str, content_type: str) -> dict[str, Any]:
+    if content_type.split(";")[0].strip().lower() in JSON_TYPES:
+        try:
+            data = json.loads(text)
+        except (ValueError, RecursionError) as err:
+            raise SpecError(f"spec: not valid JSON ({err})") from None
+        if not isinstance(data, dict):
+            raise SpecError("spec: must be a mapping of fields")
+        return data
+    if _has_aliases(text):  # aliases can nest into an exponentially large document
+        raise SpecError("spec: YAML anchors and aliases are not accepted")
+    try:
+        return parse_spec_text(text)
+    except RecursionError:
+        raise SpecError("spec: nested too deeply") from None
+
+
+def _has_aliases(text: str) -> bool:
+    try:
+        return any(isinstance(event, yaml.AliasEvent) for event in yaml.parse(text, Loader=yaml.SafeLoader))
+    except yaml.YAMLError:
+        return False  # parse_spec_text says what is wrong with it
+
+
+def _model(data: dict[str, Any]) -> ExperimentSpec:
+    """The spec's fields, checked, without resolving it yet (so limits are checked first)."""
+    try:
+        return ExperimentSpec.model_validate(data)
+    except ValidationError:
+        validate(data)  # fails the same way, and words the error as `coopt run` does, naming the field
+        raise

@@ -1,0 +1,233 @@
+// The coopt dashboard: experiments and workers polled from the REST API, the
+// selected experiment's best-so-far curves and latest evaluations live from
+// its Server-Sent Events (/experiments/{id}/events). No framework, no CDN.
+"use strict";
+
+const POLL_MS = 1000;
+const GRID_POINTS = 100;
+const LATEST_ROWS = 15;
+const COLOURS = ["#2f6fdf", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#1098ad", "#e67700", "#495057"];
+
+const state = {
+  selected: null,        // experiment id whose curves are drawn
+  pinned: false,         // the user clicked a row: keep it selected
+  source: null,          // EventSource of the selected experiment
+  runs: new Map(),       // run_id -> {configuration, points: [[steps_total, best]], upTo: steps known}
+  seen: new Set(),       // task ids already drawn (a reconnect replays events)
+  latest: [],            // newest evaluations first
+  totalSteps: 0,
+  plot: null,
+  plotConfigurations: "",
+  redrawPending: false,
+};
+
+function el(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs)) {
+    if (key === "class") node.className = value;
+    else node.setAttribute(key, value);
+  }
+  for (const child of children) node.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  return node;
+}
+
+function number(value, digits = 4) {
+  return value === null || value === undefined ? "–" : Number(value).toPrecision(digits);
+}
+
+function count(value) {
+  return Number(value).toLocaleString("en");
+}
+
+async function getJSON(path) {
+  const response = await fetch(path, { headers: { Accept: "application/json" } });
+  if (!response.ok) throw new Error(`${path}: HTTP ${response.status}`);
+  return response.json();
+}
+
+// ---- experiments and workers (polled) ------------------------------------------
+
+function renderExperiments(experiments) {
+  const body = document.querySelector("#experiments tbody");
+  document.getElementById("no-experiments").hidden = experiments.length > 0;
+  body.replaceChildren(...experiments.map((x) => {
+    const progress = el("progress", { max: String(x.steps_total), value: String(x.steps_used), "data-id": x.id });
+    const best = el("td", { class: "best" }, ...Object.entries(x.best).map(([label, value]) => el("span", {}, `${label}: ${number(value)}`)));
+    const links = el("td", { class: "links" },
+      el("a", { href: x.links.evaluations }, "parquet"),
+      el("a", { href: x.links.summary }, "summary"),
+      el("a", { href: x.links.figures.best_so_far, target: "_blank" }, "figure"));
+    const row = el("tr", { "data-id": x.id, class: x.id === state.selected ? "selected" : "" },
+      el("td", {}, x.id),
+      el("td", { class: `status-${x.status}` }, x.error ? `${x.status}: ${x.error}` : x.status),
+      el("td", {}, progress, el("span", { class: "steps" }, `${count(x.steps_used)} / ${count(x.steps_total)}`)),
+      el("td", { class: "num" }, x.designs),
+      best,
+      links);
+    row.addEventListener("click", (event) => {
+      if (event.target.tagName === "A") return;
+      state.pinned = true;
+      select(x.id, x.steps_total / Math.max(x.runs.length, 1));
+    });
+    return row;
+  }));
+  if (!state.pinned && experiments.length) {
+    const running = experiments.filter((x) => x.status === "running");
+    const pick = running.length ? running[running.length - 1] : experiments[experiments.length - 1];
+    if (pick.id !== state.selected) select(pick.id, pick.steps_total / Math.max(pick.runs.length, 1));
+  }
+}
+
+function renderWorkers(workers) {
+  const body = document.querySelector("#workers tbody");
+  body.replaceChildren(...workers.map((w) => el("tr", {},
+    el("td", {}, w.worker),
+    el("td", {}, w.node_id.slice(0, 8)),
+    el("td", {}, w.task_id || "idle"),
+    el("td", {}, el("span", { class: "busy", title: `${(100 * w.busy_fraction).toFixed(0)}% busy` },
+      el("div", { style: `width: ${(100 * w.busy_fraction).toFixed(1)}%` })),
+      ` ${(100 * w.busy_fraction).toFixed(0)}%`))));
+}
+
+async function poll() {
+  const health = document.getElementById("health");
+  try {
+    const [experiments, workers, status] = await Promise.all([getJSON("/experiments"), getJSON("/workers"), getJSON("/healthz")]);
+    renderExperiments(experiments);
+    renderWorkers(workers);
+    health.textContent = `workers ${status.pool}: ${status.workers} · running ${status.experiments_running}`;
+    health.className = status.pool === "failed" ? "badge bad" : "badge ok";
+  } catch (error) {
+    health.textContent = "coordinator unreachable";
+    health.className = "badge bad";
+  }
+  setTimeout(poll, POLL_MS);
+}
+
+// ---- the selected experiment (Server-Sent Events) ------------------------------
+
+function select(id, runTotalSteps) {
+  if (state.source) state.source.close();
+  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps });
+  document.getElementById("chart-title").textContent = id;
+  for (const row of document.querySelectorAll("#experiments tbody tr")) row.classList.toggle("selected", row.dataset.id === id);
+  const source = new EventSource(`/experiments/${encodeURIComponent(id)}/events`);
+  source.addEventListener("evaluation", (message) => onEvaluation(JSON.parse(message.data).data));
+  source.addEventListener("run_finished", (message) => onRunFinished(JSON.parse(message.data).data));
+  source.addEventListener("status", () => source.close());  // the experiment stopped: nothing more will come
+  state.source = source;
+  scheduleRedraw();
+}
+
+function runState(id, configuration) {
+  if (!state.runs.has(id)) state.runs.set(id, { configuration, points: [], upTo: 0 });
+  return state.runs.get(id);
+}
+
+function onEvaluation(row) {
+  if (state.seen.has(row.task_id)) return;
+  state.seen.add(row.task_id);
+  state.totalSteps = row.total_steps;
+  const current = runState(row.run_id, row.configuration);
+  current.upTo = Math.max(current.upTo, row.steps_total);  // a curve goes no further than its run has
+  if (row.quality) current.points.push([row.steps_total, row.best_fitness]);
+  state.latest.unshift(row);
+  state.latest.length = Math.min(state.latest.length, LATEST_ROWS);
+  scheduleRedraw();
+}
+
+function onRunFinished(data) {
+  const current = state.runs.get(data.run_id);
+  if (current) current.upTo = state.totalSteps;  // a finished run's best stays as it is
+  scheduleRedraw();
+}
+
+function scheduleRedraw() {
+  if (state.redrawPending) return;
+  state.redrawPending = true;
+  setTimeout(() => { state.redrawPending = false; redraw(); }, 200);
+}
+
+function redraw() {
+  renderLatest();
+  drawCurves();
+}
+
+function renderLatest() {
+  document.querySelector("#latest tbody").replaceChildren(...state.latest.map((r) => el("tr", {},
+    el("td", {}, r.run_id),
+    el("td", {}, r.phase),
+    el("td", { class: "num" }, r.design_id),
+    el("td", { class: "num" }, r.complexity),
+    el("td", { class: "num" }, number(r.fitness)),
+    el("td", { class: "num" }, count(r.steps)))));
+}
+
+// Each run's quality is a step function of steps; a configuration's curve is
+// the mean over the runs that have a value at x, its band their min and max.
+function curves() {
+  const xs = Array.from({ length: GRID_POINTS + 1 }, (_, i) => (state.totalSteps * i) / GRID_POINTS);
+  const byConfiguration = new Map();
+  for (const run of state.runs.values()) {
+    if (!byConfiguration.has(run.configuration)) byConfiguration.set(run.configuration, []);
+    const points = [...run.points].sort((a, b) => a[0] - b[0]);
+    let i = -1;
+    byConfiguration.get(run.configuration).push(xs.map((x) => {
+      while (i + 1 < points.length && points[i + 1][0] <= x) i += 1;
+      return i >= 0 && x <= run.upTo ? points[i][1] : null;
+    }));
+  }
+  const series = [];
+  for (const [configuration, runs] of [...byConfiguration.entries()].sort()) {
+    const mean = [], lo = [], hi = [];
+    xs.forEach((_, j) => {
+      const values = runs.map((r) => r[j]).filter((v) => v !== null);
+      mean.push(values.length ? values.reduce((a, b) => a + b, 0) / values.length : null);
+      lo.push(values.length ? Math.min(...values) : null);
+      hi.push(values.length ? Math.max(...values) : null);
+    });
+    series.push({ configuration, mean, lo, hi });
+  }
+  return { xs, series };
+}
+
+function drawCurves() {
+  const container = document.getElementById("chart");
+  const { xs, series } = curves();
+  const key = series.map((s) => s.configuration).join("|");
+  const data = [xs];
+  for (const s of series) data.push(s.mean, s.lo, s.hi);
+  container.dataset.points = String(series.reduce((n, s) => n + s.mean.filter((v) => v !== null).length, 0));
+  if (!state.plot || state.plotConfigurations !== key) {
+    if (state.plot) state.plot.destroy();
+    container.replaceChildren();
+    const options = {
+      width: Math.max(container.clientWidth - 16, 300),
+      height: 320,
+      scales: { x: { time: false } },
+      axes: [{ label: "steps (search + retraining)" }, { label: "best fitness so far" }],
+      series: [{ label: "steps" }],
+      bands: [],
+      legend: { live: false },
+    };
+    series.forEach((s, k) => {
+      const colour = COLOURS[k % COLOURS.length];
+      const base = 1 + 3 * k;
+      options.series.push(
+        { label: s.configuration, stroke: colour, width: 2, points: { show: false } },
+        { label: `${s.configuration} min`, stroke: colour + "55", width: 1, points: { show: false } },
+        { label: `${s.configuration} max`, stroke: colour + "55", width: 1, points: { show: false } });
+      options.bands.push({ series: [base + 2, base + 1], fill: colour + "22" });
+    });
+    state.plot = new uPlot(options, data, container);
+    state.plotConfigurations = key;
+  } else {
+    state.plot.setData(data);
+  }
+}
+
+window.addEventListener("resize", () => {
+  if (state.plot) state.plot.setSize({ width: Math.max(document.getElementById("chart").clientWidth - 16, 300), height: 320 });
+});
+
+poll();
