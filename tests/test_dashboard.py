@@ -64,7 +64,8 @@ def test_dashboard_shows_progress_curves_workers_and_rows_live(page, tmp_path):
 
         page.wait_for_function("Number(document.getElementById('chart').dataset.points) > 0", timeout=60_000)
         wait_for(lambda: page.evaluate(CURVE_PIXELS) > 50, 30, "the first curve to be drawn")
-        assert page.locator("#workers tbody tr").count() == 2
+        assert page.locator("#workers tbody tr.worker").count() == 2
+        assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)

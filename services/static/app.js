@@ -79,14 +79,24 @@ function renderExperiments(experiments) {
 }
 
 function renderWorkers(workers) {
+  // Actors grouped by the Ray node they run on, so a lost or new node shows at a glance.
   const body = document.querySelector("#workers tbody");
-  body.replaceChildren(...workers.map((w) => el("tr", {},
-    el("td", {}, w.worker),
-    el("td", {}, w.node_id.slice(0, 8)),
-    el("td", {}, w.task_id || "idle"),
-    el("td", {}, el("span", { class: "busy", title: `${(100 * w.busy_fraction).toFixed(0)}% busy` },
-      el("div", { style: `width: ${(100 * w.busy_fraction).toFixed(1)}%` })),
-      ` ${(100 * w.busy_fraction).toFixed(0)}%`))));
+  const nodes = new Map();
+  for (const w of workers) nodes.set(w.node_id, [...(nodes.get(w.node_id) || []), w]);
+  const rows = [];
+  for (const [node, actors] of nodes) {
+    const busy = actors.reduce((sum, w) => sum + w.busy_fraction, 0) / actors.length;
+    rows.push(el("tr", { class: "node" },
+      el("th", { colspan: "4" }, `node ${node.slice(0, 8)} · ${actors.length} actor${actors.length > 1 ? "s" : ""} · ${(100 * busy).toFixed(0)}% busy`)));
+    for (const w of actors) rows.push(el("tr", { class: "worker" },
+      el("td", {}, w.worker),
+      el("td", {}, w.node_id.slice(0, 8)),
+      el("td", {}, w.task_id || "idle"),
+      el("td", {}, el("span", { class: "busy", title: `${(100 * w.busy_fraction).toFixed(0)}% busy` },
+        el("div", { style: `width: ${(100 * w.busy_fraction).toFixed(1)}%` })),
+        ` ${(100 * w.busy_fraction).toFixed(0)}%`)));
+  }
+  body.replaceChildren(...rows);
 }
 
 async function poll() {
