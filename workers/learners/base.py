@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.base import Design, EpisodeResult, Problem
+from envs.base import Design, ParametricProblem, Problem
 
 
 @dataclass(frozen=True)
@@ -51,24 +51,74 @@ class Learner(ABC):
         """Train from scratch; yield progress, then exactly one outcome."""
 
 
-class BestEpisode:
-    """Best episode so far, for learners over parametric controllers.
+class Episodes:
+    """Runs the episodes of one parametric training and keeps its books.
 
-    Any episode that did not fail beats every failed one, so a design is only
-    flagged failed when no episode of its training ran cleanly.
+    Episode ``k`` uses seed ``seed + 1 + k``; steps and physics steps add up;
+    the best episode is kept (any episode that did not fail beats every failed
+    one, so a design is only flagged failed when no episode ran cleanly).
     """
 
-    def __init__(self) -> None:
-        self.fitness = -np.inf
-        self.params = np.zeros(0)
-        self.failed = True
-        self.reason: str | None = None
+    def __init__(self, problem: ParametricProblem, design: Design, length: int, seed: int) -> None:
+        self.problem, self.design, self.length, self.seed = problem, design, length, seed
+        self.count = self.steps = self.physics_steps = 0
+        self.best_fitness = -np.inf
+        self.best_params = np.zeros(0)
+        self.best_failed = True
+        self.best_reason: str | None = None
 
-    def offer(self, result: EpisodeResult, params: np.ndarray) -> None:
-        if (self.failed and not result.failed) or (
-            result.failed == self.failed and result.fitness > self.fitness
+    def run(self, params: np.ndarray) -> float:
+        """Simulate one episode with ``params``; its fitness."""
+        result = self.problem.episode(self.design, params, self.length, self.seed + 1 + self.count)
+        self.count += 1
+        self.steps += result.steps
+        self.physics_steps += result.physics_steps
+        if (self.best_failed and not result.failed) or (
+            result.failed == self.best_failed and result.fitness > self.best_fitness
         ):
-            self.fitness = result.fitness
-            self.params = params
-            self.failed = result.failed
-            self.reason = result.reason
+            self.best_fitness, self.best_params = result.fitness, params
+            self.best_failed, self.best_reason = result.failed, result.reason
+        return result.fitness
+
+    def progress(self) -> TrainingProgress:
+        return TrainingProgress(self.steps, self.physics_steps, self.best_fitness)
+
+    def outcome(self, learner: str) -> TrainingOutcome:
+        return TrainingOutcome(
+            fitness=self.best_fitness,
+            steps=self.steps,
+            physics_steps=self.physics_steps,
+            controller={"learner": learner, "params": self.best_params.tolist()},
+            failed=self.best_failed,
+            failure_reason=self.best_reason,
+        )
+
+
+class ParametricLearner(Learner):
+    """A black-box optimiser over controller parameters in [0, 1]^n, one episode per evaluation.
+
+    quantity = episodes, length = steps per episode, so the allowance is
+    exactly quantity x length. A design without parameters gets one episode
+    (nothing to optimise; it shows how the passive body fares).
+    """
+
+    def allowance(self, problem: Problem, quantity: int, length: int) -> int:
+        return quantity * length
+
+    def train(
+        self, problem: ParametricProblem, design: Design, quantity: int, length: int, seed: int
+    ) -> Iterator[TrainingProgress | TrainingOutcome]:
+        episodes = Episodes(problem, design, length, seed)
+        n = problem.n_params(design)
+        if n == 0:
+            episodes.run(np.zeros(0))
+        else:
+            rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+            yield from self.optimise(episodes, n, quantity, rng)
+        yield episodes.outcome(self.name)
+
+    @abstractmethod
+    def optimise(
+        self, episodes: Episodes, n: int, quantity: int, rng: np.random.Generator
+    ) -> Iterator[TrainingProgress]:
+        """Spend exactly ``quantity`` calls of ``episodes.run``, yielding progress now and then."""

@@ -14,11 +14,10 @@ from collections.abc import Iterator
 import cma
 import numpy as np
 
-from envs.base import Design, ParametricProblem
-from workers.learners.base import BestEpisode, Learner, TrainingOutcome, TrainingProgress
+from workers.learners.base import Episodes, ParametricLearner, TrainingProgress
 
 
-class CMAES(Learner):
+class CMAES(ParametricLearner):
     name = "cmaes"
 
     def __init__(self, sigma0: float = 0.33, popsize: int | None = None) -> None:
@@ -29,54 +28,22 @@ class CMAES(Learner):
         self.sigma0 = sigma0
         self.popsize = popsize
 
-    def allowance(self, problem: ParametricProblem, quantity: int, length: int) -> int:
-        return quantity * length
-
-    def train(
-        self, problem: ParametricProblem, design: Design, quantity: int, length: int, seed: int
-    ) -> Iterator[TrainingProgress | TrainingOutcome]:
-        seeds = np.random.SeedSequence(seed)
-        rng = np.random.default_rng(seeds.spawn(1)[0])
-        n = problem.n_params(design)
-        best = BestEpisode()
-        steps = physics = 0
-        if n == 0:
-            # Nothing to optimise: one episode tells how the passive body fares.
-            result = problem.episode(design, np.zeros(0), length, seed)
-            best.offer(result, np.zeros(0))
-            steps, physics = result.steps, result.physics_steps
-        else:
-            options = {
-                "bounds": [0.0, 1.0],
-                # pycma treats seed 0 as "seed from the clock"; keep it nonzero.
-                "seed": int(rng.integers(1, 2**31 - 1)),
-                "verbose": -9,
-            }
-            if self.popsize is not None:
-                options["popsize"] = self.popsize
-            es = cma.CMAEvolutionStrategy(rng.uniform(0.0, 1.0, n), self.sigma0, options)
-            episode = 0
-            while episode < quantity:
-                candidates = es.ask()
-                take = min(len(candidates), quantity - episode)
-                fitnesses = []
-                for x in candidates[:take]:
-                    params = np.asarray(x, dtype=float)
-                    result = problem.episode(design, params, length, seed + 1 + episode)
-                    episode += 1
-                    steps += result.steps
-                    physics += result.physics_steps
-                    best.offer(result, params)
-                    fitnesses.append(result.fitness)
-                if take == len(candidates):
-                    es.tell(candidates, [-f for f in fitnesses])
-                yield TrainingProgress(steps, physics, best.fitness)
-        yield TrainingOutcome(
-            fitness=best.fitness,
-            steps=steps,
-            physics_steps=physics,
-            controller={"learner": self.name, "params": best.params.tolist()},
-            failed=best.failed,
-            failure_reason=best.reason,
-        )
-
+    def optimise(
+        self, episodes: Episodes, n: int, quantity: int, rng: np.random.Generator
+    ) -> Iterator[TrainingProgress]:
+        options = {
+            "bounds": [0.0, 1.0],
+            # pycma treats seed 0 as "seed from the clock"; keep it nonzero.
+            "seed": int(rng.integers(1, 2**31 - 1)),
+            "verbose": -9,
+        }
+        if self.popsize is not None:
+            options["popsize"] = self.popsize
+        es = cma.CMAEvolutionStrategy(rng.uniform(0.0, 1.0, n), self.sigma0, options)
+        while episodes.count < quantity:
+            candidates = es.ask()
+            take = min(len(candidates), quantity - episodes.count)
+            fitnesses = [episodes.run(np.asarray(x, dtype=float)) for x in candidates[:take]]
+            if take == len(candidates):
+                es.tell(candidates, [-f for f in fitnesses])
+            yield episodes.progress()

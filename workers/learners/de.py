@@ -20,11 +20,10 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from envs.base import Design, ParametricProblem
-from workers.learners.base import BestEpisode, Learner, TrainingOutcome, TrainingProgress
+from workers.learners.base import Episodes, ParametricLearner, TrainingProgress
 
 
-class DifferentialEvolution(Learner):
+class DifferentialEvolution(ParametricLearner):
     name = "de"
 
     def __init__(self, popsize: int | None = None) -> None:
@@ -32,47 +31,22 @@ class DifferentialEvolution(Learner):
             raise ValueError("learner_params.popsize must be an integer of at least 4")
         self.popsize = popsize
 
-    def allowance(self, problem: ParametricProblem, quantity: int, length: int) -> int:
-        return quantity * length
-
-    def train(
-        self, problem: ParametricProblem, design: Design, quantity: int, length: int, seed: int
-    ) -> Iterator[TrainingProgress | TrainingOutcome]:
+    def optimise(
+        self, episodes: Episodes, n: int, quantity: int, rng: np.random.Generator
+    ) -> Iterator[TrainingProgress]:
         import nevergrad as ng  # slow to import; only workers that train with DE pay for it
 
-        n = problem.n_params(design)
-        best = BestEpisode()
-        steps = physics = 0
-        if n == 0:
-            # Nothing to optimise: one episode tells how the passive body fares.
-            result = problem.episode(design, np.zeros(0), length, seed)
-            best.offer(result, np.zeros(0))
-            steps, physics = result.steps, result.physics_steps
-        else:
-            rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-            parametrization = ng.p.Array(shape=(n,), lower=0.0, upper=1.0)
-            parametrization.random_state = np.random.RandomState(int(rng.integers(2**31 - 1)))
-            family = ng.optimizers.TwoPointsDE
-            if self.popsize is not None:
-                family = ng.families.DifferentialEvolution(crossover="twopoints", popsize=self.popsize)
-            optimizer = family(parametrization=parametrization, budget=quantity, num_workers=1)
-            report_every = optimizer.llambda
-            for episode in range(quantity):
-                candidate = optimizer.ask()
-                # bounded by nevergrad already; the clip only guards against rounding at the edges
-                params = np.clip(np.asarray(candidate.value, dtype=float), 0.0, 1.0)
-                result = problem.episode(design, params, length, seed + 1 + episode)
-                steps += result.steps
-                physics += result.physics_steps
-                best.offer(result, params)
-                optimizer.tell(candidate, -result.fitness)
-                if (episode + 1) % report_every == 0 or episode + 1 == quantity:
-                    yield TrainingProgress(steps, physics, best.fitness)
-        yield TrainingOutcome(
-            fitness=best.fitness,
-            steps=steps,
-            physics_steps=physics,
-            controller={"learner": self.name, "params": best.params.tolist()},
-            failed=best.failed,
-            failure_reason=best.reason,
-        )
+        parametrization = ng.p.Array(shape=(n,), lower=0.0, upper=1.0)
+        parametrization.random_state = np.random.RandomState(int(rng.integers(2**31 - 1)))
+        family = ng.optimizers.TwoPointsDE
+        if self.popsize is not None:
+            family = ng.families.DifferentialEvolution(crossover="twopoints", popsize=self.popsize)
+        optimizer = family(parametrization=parametrization, budget=quantity, num_workers=1)
+        report_every = optimizer.llambda
+        while episodes.count < quantity:
+            candidate = optimizer.ask()
+            # bounded by nevergrad already; the clip only guards against rounding at the edges
+            params = np.clip(np.asarray(candidate.value, dtype=float), 0.0, 1.0)
+            optimizer.tell(candidate, -episodes.run(params))
+            if episodes.count % report_every == 0 or episodes.count == quantity:
+                yield episodes.progress()
