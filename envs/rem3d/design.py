@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from envs.base import Design, InvalidDesign
+from envs.module_tree import count_modules, validate_tree
 
 SITES: dict[str, tuple[str, ...]] = {
     "rect": ("front", "left", "right", "top", "bottom"),
@@ -75,34 +76,14 @@ def iter_modules(design: Design) -> Iterator[ModuleVisit]:
         index += 1
 
 
-def count_modules(design: Design) -> int:
-    """Number of modules in a validated design."""
-    return 1 + sum(count_modules(child) for child in design["children"].values())
-
-
 def subtree_height(design: Design) -> int:
     """Edges on the longest path from ``design`` down to a leaf."""
     return max((1 + subtree_height(child) for child in design["children"].values()), default=0)
 
 
 def validate_design(design: Any) -> None:
-    """Raise :class:`InvalidDesign` naming the first broken rule and where it is.
-
-    The walk stops as soon as the module or depth limit is passed, so even a
-    self-referencing dict is rejected instead of recursing forever.
-    """
-    stack: list[tuple[Any, str, int]] = [(design, "root", 0)]
-    n_modules = 0
-    while stack:
-        module, path, depth = stack.pop()
-        n_modules += 1
-        if n_modules > MAX_MODULES:
-            raise InvalidDesign(f"too many modules: more than {MAX_MODULES}")
-        if depth > MAX_DEPTH:
-            raise InvalidDesign(f"too deep: {path} is at depth {depth}, max depth is {MAX_DEPTH}")
-        _validate_module(module, path)
-        for site, child in module["children"].items():
-            stack.append((child, f"{path}.{site}", depth + 1))
+    """Raise :class:`InvalidDesign` naming the first broken rule and where it is."""
+    validate_tree(design, MAX_MODULES, MAX_DEPTH, _validate_module)
 
 
 def _validate_module(module: Any, path: str) -> None:
