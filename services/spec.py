@@ -183,6 +183,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
                     retrain_allowance=full,
                 )
             )
+    _check_population(spec, runs)
     return Experiment(
         spec=spec,
         problem_params=params,
@@ -192,6 +193,17 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         search_params=search_params,
         runs=runs,
     )
+
+
+def _check_population(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
+    """A generation larger than any run could ever train is a mistake (and a memory bomb)."""
+    population = spec.search_params.get("population")
+    most = spec.total_steps // min(run.search_allowance.steps for run in runs)
+    if isinstance(population, int) and population > most:
+        raise SpecError(
+            f"search_params.population: {population} designs per generation, but a run can train "
+            f"at most {most} designs within total_steps"
+        )
 
 
 def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> None:
