@@ -52,22 +52,29 @@ from pydantic import ValidationError
 
 from services.dispatcher import Dispatcher
 from services.engine import ExperimentEngine
-from services.ledger import Balance
-from services.progress import on_quality_curve, row_strategy
+from services.events import (
+    EVENT_COLUMNS,
+    StreamEvent,
+    Subscription,
+    finite_values,
+    row_events,
+)
 from services.runner import open_store
 from services.schemas import (
-    ExperimentStatus,
     Health,
-    LedgerStatus,
     Limits,
-    Links,
-    PhaseSteps,
-    RunStatus,
     Summary,
     WorkerStatus,
 )
 from services.spec import Experiment, ExperimentSpec, SpecError, validate
-from services.store import ExperimentStore, RunSummary, evaluation_rows, evaluations_table, open_read_only, write_parquet
+from services.status import FIGURES, render_status
+from services.store import (
+    ExperimentStore,
+    evaluation_rows,
+    evaluations_table,
+    open_read_only,
+    write_parquet,
+)
 from workers.pool import WorkerPool
 
 log = logging.getLogger(__name__)
@@ -75,14 +82,7 @@ log = logging.getLogger(__name__)
 LOG_NAME = "evaluations.parquet"
 POLL_S = 0.1  # longest wait for worker messages or commands
 SNAPSHOT_EVERY_S = 0.25  # a running experiment's status is re-rendered at most this often
-SUBSCRIBER_BACKLOG = 10_000  # events a slow SSE client may lag behind before its stream is ended
 TERMINAL = frozenset({"finished", "cancelled", "failed"})
-FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity")
-# What an evaluation event carries of a row (the big JSON columns stay in the Parquet).
-EVENT_COLUMNS = [
-    "run_id", "task_id", "strategy", "budget_per_design", "seed", "phase", "design_id", "complexity",
-    "quantity", "length", "steps", "steps_total", "total_steps", "fitness", "best_fitness", "is_new_best", "failed",
-]
 
 
 class ServiceError(Exception):
@@ -92,47 +92,6 @@ class ServiceError(Exception):
         super().__init__(detail)
         self.status_code = status_code
         self.detail = detail
-
-
-@dataclass(frozen=True)
-class StreamEvent:
-    """An event ready for the wire: its SSE id (durable events only), name and JSON payload."""
-
-    id: str | None
-    kind: str
-    payload: str
-
-    @property
-    def terminal(self) -> bool:
-        return self.kind == "status"
-
-
-class Subscription:
-    """One SSE client: events are pushed from any thread onto the client's event loop."""
-
-    def __init__(self, loop: asyncio.AbstractEventLoop, backlog: int = SUBSCRIBER_BACKLOG) -> None:
-        self.loop = loop
-        self.queue: asyncio.Queue[StreamEvent | None] = asyncio.Queue(backlog)
-        self.closed = False
-
-    def push(self, event: StreamEvent) -> None:
-        try:
-            self.loop.call_soon_threadsafe(self._deliver, event)
-        except RuntimeError:  # the client's loop is gone: the server is shutting down
-            self.closed = True
-
-    def _deliver(self, event: StreamEvent) -> None:
-        if self.closed:
-            return
-        if self.queue.full():
-            # A client this far behind gets its stream ended rather than unbounded memory;
-            # it reconnects with Last-Event-ID and is replayed what it missed.
-            while not self.queue.empty():
-                self.queue.get_nowait()
-            self.queue.put_nowait(None)
-            self.closed = True
-            return
-        self.queue.put_nowait(event)
 
 
 @dataclass
@@ -375,7 +334,7 @@ class Coordinator:
             rows = evaluation_rows(conn, EVENT_COLUMNS)
         finally:
             conn.close()
-        events = [(kind, data) for row in rows for kind, data in _row_events(row)]
+        events = [(kind, data) for row in rows for kind, data in row_events(row)]
         summary = json.loads(record.snapshot)
         for run in summary["runs"]:
             if run["status"] == "finished":
@@ -498,12 +457,12 @@ class Coordinator:
         """The engine's listener: translate, keep the durable events, fan out."""
         record.dirty = True
         if kind == "evaluation":
-            for event_kind, event_data in _row_events(data):
+            for event_kind, event_data in row_events(data):
                 self._publish(record, event_kind, event_data, durable=True)
         elif kind == "run_finished":
             self._publish(record, kind, data, durable=True)
         else:  # task_started, progress, result
-            self._publish(record, kind, _finite_values(data), durable=False)
+            self._publish(record, kind, finite_values(data), durable=False)
 
     def _publish(self, record: ExperimentRecord, kind: str, data: dict[str, Any], durable: bool) -> None:
         if not durable and not record.subscribers:
@@ -585,100 +544,6 @@ def draw_report(folder: Path) -> None:
     if done.returncode != 0:
         lines = done.stderr.strip().splitlines() or [f"exited with {done.returncode}"]
         raise ServiceError(409, f"report: {lines[-1].removeprefix('coopt: error: ')}")
-
-
-def render_status(record: ExperimentRecord, summaries: list[RunSummary]) -> ExperimentStatus:
-    """An experiment's status from its runs' standing in the store."""
-    experiment = record.experiment
-    stored = {s.run_id: s for s in summaries}
-    total = experiment.spec.total_steps
-    runs: list[RunStatus] = []
-    best: dict[str, float | None] = {}
-    for config in experiment.runs:
-        summary = stored.get(config.run_id) or RunSummary(
-            config.run_id, config.index, "pending", Balance(total, {}, {}), 0, 0, {"search": None, "retrain": None}
-        )
-        label = config.strategy.label
-        quality = summary.best["retrain" if config.strategy.retrains else "search"]
-        current = best.get(label)
-        best[label] = quality if current is None else current if quality is None else max(current, quality)
-        runs.append(
-            RunStatus(
-                run_id=config.run_id,
-                configuration=label,
-                seed=config.seed,
-                status=_run_state(summary.status, record.status),  # type: ignore[arg-type]
-                ledger=_ledger(summary.balance),
-                evaluations=summary.evaluations,
-                designs=summary.designs,
-                best_search_fitness=summary.best["search"],
-                best_retrain_fitness=summary.best["retrain"],
-            )
-        )
-    return ExperimentStatus(
-        id=record.name,
-        status=record.status,  # type: ignore[arg-type]
-        error=record.error,
-        problem=experiment.spec.problem,
-        submitted_at=record.submitted_at,
-        finished_at=record.finished_at,
-        steps_total=total * len(runs),
-        steps_used=sum(r.ledger.used for r in runs),
-        steps_reserved=sum(r.ledger.reserved for r in runs),
-        designs=sum(r.designs for r in runs),
-        evaluations=sum(r.evaluations for r in runs),
-        best=best,
-        runs=runs,
-        links=links(record.name),
-    )
-
-
-def links(name: str) -> Links:
-    base = f"/experiments/{name}"
-    return Links(
-        status=base,
-        events=f"{base}/events",
-        cancel=f"{base}/cancel",
-        evaluations=f"{base}/evaluations.parquet",
-        summary=f"{base}/summary",
-        figures={figure: f"{base}/figures/{figure}.png" for figure in FIGURES},
-    )
-
-
-def _run_state(stored: str, experiment_state: str) -> str:
-    if stored in ("finished", "cancelled", "failed"):
-        return stored
-    return "running" if experiment_state == "running" else "incomplete"
-
-
-def _ledger(balance: Balance) -> LedgerStatus:
-    used = PhaseSteps(search=balance.used.get("search", 0), retrain=balance.used.get("retrain", 0))
-    reserved = PhaseSteps(search=balance.reserved.get("search", 0), retrain=balance.reserved.get("retrain", 0))
-    return LedgerStatus(
-        total=balance.total,
-        used=used.search + used.retrain,
-        reserved=reserved.search + reserved.retrain,
-        remaining=balance.total - used.search - used.retrain - reserved.search - reserved.retrain,
-        used_by_phase=used,
-        reserved_by_phase=reserved,
-    )
-
-
-def _row_events(row: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-    """A committed row as the stream tells it: an evaluation, and a new best when it is one
-    on the run's quality curve."""
-    data = _finite_values({c: row[c] for c in EVENT_COLUMNS})
-    data["configuration"] = row_strategy(row).label
-    data["quality"] = on_quality_curve(row)
-    events = [("evaluation", data)]
-    if data["quality"] and row["is_new_best"]:
-        events.append(("new_best", data))
-    return events
-
-
-def _finite_values(data: dict[str, Any]) -> dict[str, Any]:
-    """JSON has no NaN or infinity: such a value is sent as null."""
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()}
 
 
 def _cell(text: str) -> float | str | None:

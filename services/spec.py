@@ -183,7 +183,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
                     retrain_allowance=full,
                 )
             )
-    _check_population(spec, runs)
+    _check_population(spec)
     return Experiment(
         spec=spec,
         problem_params=params,
@@ -195,15 +195,14 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     )
 
 
-def _check_population(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
-    """A generation larger than any run could ever train is a mistake (and a memory bomb)."""
+MAX_POPULATION = 100_000  # the study's largest is 100; a generation is sampled whole, in memory
+
+
+def _check_population(spec: ExperimentSpec) -> None:
+    """A population beyond any sensible size is a typo, and would exhaust memory at the first ask."""
     population = spec.search_params.get("population")
-    most = spec.total_steps // min(run.search_allowance.steps for run in runs)
-    if isinstance(population, int) and population > most:
-        raise SpecError(
-            f"search_params.population: {population} designs per generation, but a run can train "
-            f"at most {most} designs within total_steps"
-        )
+    if isinstance(population, int) and population > MAX_POPULATION:
+        raise SpecError(f"search_params.population: {population} is more than {MAX_POPULATION:,} designs per generation")
 
 
 def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> None:

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import httpx
 import psutil
-import pytest
 import yaml
 
 from workers.local_cluster import free_port

@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 from envs.base import InvalidDesign
 from envs.rem2d import Rem2DProblem
 from envs.rem2d.controller import joint_targets
-from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, SAMPLE_MODULES, count_modules, iter_modules
+from envs.module_tree import count_modules
+from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, SAMPLE_MODULES, iter_modules
 from envs.rem2d.episode import CHECK_INTERVAL, instability, run_episode
 from envs.rem2d.geometry import layout, spawn_offset
 from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain

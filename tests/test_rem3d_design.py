@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from envs.base import InvalidDesign
-from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, count_modules, iter_modules, random_design
+from envs.module_tree import count_modules
+from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, iter_modules, random_design
 from envs.rem3d.problem import Rem3DProblem
 from envs.rem3d.variation import crossover_designs, mutate_design
 

@@ -51,7 +51,7 @@ def test_a_good_spec_resolves_runs_and_allowances():
         (with_(problem_params={"gravity": 3}), "problem_params"),
         (with_(search_params={"population": 1}), "search_params.population"),
         (with_(search_params={"elitism": True}), "search_params"),
-        (with_(search_params={"population": 10**12}), "search_params.population: 1000000000000 designs per generation"),
+        (with_(search_params={"population": 10**12}), "search_params.population: 1000000000000 is more than 100,000 designs per generation"),
         (with_(learner="sgd"), "learner: unknown learner 'sgd'"),
         (with_(strategies=[]), "strategies"),
         (with_(name="../etc"), "name"),

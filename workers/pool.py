@@ -51,6 +51,7 @@ def start_ray(ray_address: str | None = None) -> None:
         ray.init(address=ray_address, runtime_env=runtime_env, log_to_driver=False)
     else:
         ray.init(
+            address="local",  # a new local Ray, never one that happens to run on this machine
             num_cpus=os.cpu_count(),
             include_dashboard=False,
             runtime_env=runtime_env,

@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from envs.base import Design
-from envs.rem3d.design import SITES, count_modules
+from envs.module_tree import count_modules
+from envs.rem3d.design import SITES
 
 RECT_SIZE = 0.061
 RECT_MASS = 0.1

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from envs.base import Design, InvalidDesign
-from envs.module_tree import count_modules, validate_tree
+from envs.module_tree import validate_tree
 
 SITES: dict[str, tuple[str, ...]] = {
     "rect": ("front", "left", "right", "top", "bottom"),

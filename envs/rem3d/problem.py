@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from envs.module_tree import count_modules
 from envs.rem3d import design as encoding
 from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
 from envs.rem3d.controller import joint_targets, n_controller_params
@@ -106,7 +107,7 @@ class Rem3DProblem(ParametricProblem):
         assembly = self.assemble(design)
         return Complexity(
             value=len(assembly.joints),
-            detail={"nodes": encoding.count_modules(design), "modules": assembly.modules},
+            detail={"nodes": count_modules(design), "modules": assembly.modules},
         )
 
     # -- parametric controller view -----------------------------------------

@@ -32,12 +32,12 @@ from __future__ import annotations
 import numpy as np
 
 from envs.base import Design
+from envs.module_tree import count_modules
 from envs.rem3d.design import (
     MAX_DEPTH,
     MAX_MODULES,
     ROTATIONS,
     canonical,
-    count_modules,
     free_sites,
     iter_modules,
     random_module,
