@@ -57,11 +57,9 @@ from envs.rem3d.controller import joint_targets  # noqa: E402
 from envs.rem3d.design import random_design  # noqa: E402
 from envs.rem3d.problem import Rem3DProblem  # noqa: E402
 from envs.rem3d.world import DT  # noqa: E402
-from services.dispatcher import Dispatcher  # noqa: E402
 from services.engine import ExperimentEngine  # noqa: E402
-from services.runner import open_store  # noqa: E402
+from services.runner import drive, open_store  # noqa: E402
 from services.spec import validate  # noqa: E402
-from workers.pool import WorkerPool  # noqa: E402
 
 
 def _module(kind: str, rotation: int = 0, **children) -> Design:
@@ -202,21 +200,11 @@ def part_two(total_steps: int, workers: int, seed: int) -> None:
     with tempfile.TemporaryDirectory() as scratch:
         store = open_store(experiment, Path(scratch))
         try:
-            engine = ExperimentEngine(experiment, store)
-            start = time.perf_counter()
-            pool = WorkerPool(workers)
-            started = time.perf_counter()
-            try:
-                dispatcher = Dispatcher(pool)
-                dispatcher.add(engine)
-                dispatcher.run_until_done()
-            finally:
-                pool.shutdown()
-            run_wall = time.perf_counter() - started
+            done = drive(ExperimentEngine(experiment, store), workers=workers)
             rows = store.evaluations_table().to_pandas()
         finally:
             store.close()
-    startup = started - start
+    run_wall, startup = done.seconds, done.startup_s
     trained = rows[rows["physics_steps"] > 0]
     steps = int(rows["physics_steps"].sum())
     problem = Rem3DProblem()

@@ -20,7 +20,6 @@ import json
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -40,26 +39,19 @@ def spec(total_steps: int) -> dict:
 
 def measure(address: str, total_steps: int) -> dict:
     """Run the spec on the cluster at ``address``; steps per second of the dispatch loop."""
-    from services.dispatcher import Dispatcher
     from services.engine import ExperimentEngine
+    from services.runner import drive
     from services.spec import validate
     from services.store import ExperimentStore
-    from workers.pool import WorkerPool
 
     experiment = validate(spec(total_steps))
     with tempfile.TemporaryDirectory() as tmp:
         store = ExperimentStore(Path(tmp) / "state.sqlite")
-        engine = ExperimentEngine(experiment, store)
-        pool = WorkerPool(ray_address=address)
-        dispatcher = Dispatcher(pool)
-        dispatcher.add(engine)
-        start = time.perf_counter()
-        dispatcher.run_until_done()
-        elapsed = time.perf_counter() - start
+        done = drive(ExperimentEngine(experiment, store), ray_address=address)
         steps = sum(store.balance(run.run_id).used_total for run in experiment.runs)
-        nodes = len({info.node_id for info in pool.info.values()})
-        pool.shutdown()
-    return {"steps": steps, "seconds": elapsed, "steps_per_s": steps / elapsed, "nodes": nodes, "workers": pool.size}
+    nodes = len({w.node_id for w in done.workers})
+    return {"steps": steps, "seconds": done.seconds, "steps_per_s": steps / done.seconds,
+            "nodes": nodes, "workers": len(done.workers)}
 
 
 def on_cluster(nodes: int, total_steps: int) -> dict:

@@ -28,6 +28,7 @@ Run: ``python benchmarks/throughput.py [--iterations 30 180] [--modules 8] [--ru
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import time
 from collections.abc import Callable
@@ -110,12 +111,9 @@ def print_episode_section(iterations: list[int], designs: list[Design], length: 
     print("(steps/s on one core; ratio = episode / raw space.step)")
 
 
-def peak_rss_mb(pid: int | str = "self") -> float:
-    """Peak resident set (VmHWM) of a process, in MB."""
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) / 1024
-    raise RuntimeError(f"no VmHWM for {pid}")
+def peak_rss_mb() -> float:
+    """Peak resident set of this process (the coordinator), in MB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def print_run_section(spec_path: Path, workers: int, total_steps: int | None) -> None:
@@ -125,12 +123,11 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
 
     import yaml
 
-    from services.dispatcher import Dispatcher
     from services.engine import ExperimentEngine
+    from services.runner import drive
     from services.spec import validate
     from services.store import ExperimentStore
     from workers.actor import Trainer
-    from workers.pool import WorkerPool
     from workers.protocol import Task
 
     data = yaml.safe_load(spec_path.read_text())
@@ -139,19 +136,10 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
     experiment = validate(data)
     with tempfile.TemporaryDirectory() as tmp:
         store = ExperimentStore(Path(tmp) / "state.sqlite")
-        engine = ExperimentEngine(experiment, store)
-        pool = WorkerPool(workers)
-        dispatcher = Dispatcher(pool)
-        dispatcher.add(engine)
-        start = time.perf_counter()
-        dispatcher.run_until_done()
-        elapsed = time.perf_counter() - start
-        busy = {name: info.busy_fraction(time.monotonic()) for name, info in pool.info.items()}
-        worker_rss = {name: peak_rss_mb(info.pid) for name, info in pool.info.items()}
-        n_workers = pool.size
-        pool.shutdown()
+        done = drive(ExperimentEngine(experiment, store), workers=workers)
         coordinator_rss = peak_rss_mb()
         rows = store.evaluations_table().to_pylist()
+    elapsed, n_workers = done.seconds, len(done.workers)
     steps = sum(r["steps"] for r in rows)
     service = steps / elapsed
 
@@ -171,8 +159,8 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
     print(f"{'through Ray (steps/s)':<40}{service:>12,.0f}")
     print(f"{'single process x workers (steps/s)':<40}{single * n_workers:>12,.0f}")
     print(f"{'efficiency (target >= 0.9)':<40}{service / (single * n_workers):>12.2f}")
-    for name in sorted(busy):
-        print(f"{name + ' busy share / peak RSS (MB)':<40}{busy[name]:>12.2f}{worker_rss[name]:>10.0f}")
+    for w in done.workers:
+        print(f"{w.worker + ' busy share / peak RSS (MB)':<40}{w.busy_fraction:>12.2f}{w.peak_rss_mb:>10.0f}")
     print(f"{'coordinator peak RSS (MB)':<40}{coordinator_rss:>12.0f}")
 
 

@@ -8,9 +8,25 @@ here; each problem supplies its own check of a single module.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from envs.base import Design, InvalidDesign
+
+
+@dataclass(frozen=True)
+class ModuleVisit:
+    """One module met by a problem's ``iter_modules`` walk (its own visit order).
+
+    ``parent`` is the index (in visit order) of the parent module, -1 for the
+    root; ``site`` is the parent's site this module hangs from (None for root).
+    """
+
+    index: int
+    parent: int
+    site: str | None
+    depth: int
+    module: dict[str, Any]
 
 
 def count_modules(design: Design) -> int:

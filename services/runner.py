@@ -7,6 +7,8 @@ the same folder resumes it (the stored results are replayed).
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from services.dispatcher import Dispatcher
@@ -31,6 +33,54 @@ def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
     return store
 
 
+@dataclass(frozen=True)
+class WorkerReport:
+    worker: str
+    node_id: str
+    pid: int
+    busy_fraction: float
+    peak_rss_mb: float | None  # None when the worker runs on another machine
+
+
+@dataclass(frozen=True)
+class Drive:
+    """What driving an experiment to its end took: the dispatch loop's time (Ray's
+    start-up apart) and each worker's share of it, for the benchmarks and the notes."""
+
+    seconds: float
+    startup_s: float
+    workers: list[WorkerReport]
+
+
+def drive(engine: ExperimentEngine, *, workers: int | None = None, ray_address: str | None = None) -> Drive:
+    """Start a worker pool, dispatch ``engine``'s runs until they are done, stop the pool."""
+    start = time.perf_counter()
+    pool = WorkerPool(workers, ray_address)
+    started = time.perf_counter()
+    try:
+        dispatcher = Dispatcher(pool)
+        dispatcher.add(engine)
+        dispatcher.run_until_done()
+        seconds = time.perf_counter() - started
+        now = time.monotonic()
+        reports = [
+            WorkerReport(i.worker, i.node_id, i.pid, i.busy_fraction(now), _peak_rss_mb(i.pid))
+            for i in pool.info.values()
+        ]
+    finally:
+        pool.shutdown()
+    return Drive(seconds, started - start, reports)
+
+
+def _peak_rss_mb(pid: int) -> float | None:
+    """Peak resident set (VmHWM) of a process on this machine, in MB."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    return next((int(line.split()[1]) / 1024 for line in status.splitlines() if line.startswith("VmHWM:")), None)
+
+
 def run_experiment(
     experiment: Experiment,
     out: Path,
@@ -44,14 +94,7 @@ def run_experiment(
     folder = store.path.parent
     bar = ProgressBar(experiment.name, experiment.spec.total_steps * len(experiment.runs), enabled=progress)
     try:
-        engine = ExperimentEngine(experiment, store, listener=bar.on_event)
-        pool = WorkerPool(workers, ray_address)
-        try:
-            dispatcher = Dispatcher(pool)
-            dispatcher.add(engine)
-            dispatcher.run_until_done()
-        finally:
-            pool.shutdown()
+        drive(ExperimentEngine(experiment, store, listener=bar.on_event), workers=workers, ray_address=ray_address)
         store.set_meta("status", "finished")
         store.export_parquet(folder / "evaluations.parquet")
     finally:

@@ -204,7 +204,8 @@ def test_bootstrap_band_is_reproducible_and_nan_aware():
         np.testing.assert_array_equal(a, b)
     mean, low, high = first
     np.testing.assert_allclose(mean[:2], [3.0, 5.0])
-    assert 1.0 <= low[0] <= 3.0 <= high[0] <= 5.0 and 4.0 <= low[1] <= high[1] <= 6.0
+    assert low[0] >= 1.0 and low[0] <= 3.0 <= high[0] <= 5.0
+    assert low[1] >= 4.0 and low[1] <= high[1] <= 6.0
     assert np.isnan(mean[2]) and np.isnan(low[2]) and np.isnan(high[2])
 
 

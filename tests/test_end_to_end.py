@@ -13,19 +13,9 @@ import pytest
 from services.evaluation_log import COLUMNS, TIMING_COLUMNS
 from services.runner import run_experiment
 from services.spec import validate
+from tests.service_harness import TINY
 
-SPEC = {
-    "name": "tiny",
-    "problem": "rem2d",
-    "total_steps": 6_000,
-    "seeds": [1, 2],
-    "strategies": [
-        {"name": "single_phase", "budget_per_design": 1.0},
-        {"name": "retrain_every_new_best", "budget_per_design": 0.5},
-    ],
-    "problem_params": {"quantity": 6, "length": 100},
-    "search_params": {"population": 4},
-}
+SPEC = TINY  # two strategies (one retraining) x two seeds, shared with the service tests
 
 
 def rows(folder):

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from envs.base import Design, InvalidDesign
-from envs.module_tree import count_modules, validate_tree
+from envs.module_tree import ModuleVisit, count_modules, validate_tree
 
 SITES: tuple[str, ...] = ("left", "right", "top")
 MAX_MODULES = 40
@@ -54,21 +54,6 @@ SHAPES: tuple[str, ...] = tuple(SIZE_RANGES)
 # than the 8 joints the controller drives, around the size upstream's random
 # initialisation grows (about 6 modules).
 SAMPLE_MODULES: tuple[int, int] = (2, 12)
-
-
-@dataclass(frozen=True)
-class ModuleVisit:
-    """One module met by :func:`iter_modules`.
-
-    ``parent`` is the index (in visit order) of the parent module, -1 for the
-    root; ``site`` is the parent's site this module hangs from (None for root).
-    """
-
-    index: int
-    parent: int
-    site: str | None
-    depth: int
-    module: dict[str, Any]
 
 
 def iter_modules(design: Design) -> Iterator[ModuleVisit]:

@@ -29,13 +29,12 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from envs.base import Design, InvalidDesign
-from envs.module_tree import validate_tree
+from envs.module_tree import ModuleVisit, validate_tree
 
 SITES: dict[str, tuple[str, ...]] = {
     "rect": ("front", "left", "right", "top", "bottom"),
@@ -45,21 +44,6 @@ MODULE_TYPES: tuple[str, ...] = tuple(SITES)
 ROTATIONS = 4
 MAX_MODULES = 20
 MAX_DEPTH = 4
-
-
-@dataclass(frozen=True)
-class ModuleVisit:
-    """One module met by :func:`iter_modules`.
-
-    ``parent`` is the index (in visit order) of the parent module, -1 for the
-    root; ``site`` is the parent's site this module hangs from (None for root).
-    """
-
-    index: int
-    parent: int
-    site: str | None
-    depth: int
-    module: dict[str, Any]
 
 
 def iter_modules(design: Design) -> Iterator[ModuleVisit]:
