@@ -49,9 +49,22 @@ def test_log_has_every_column_and_matches_the_ledger(one_worker):
     assert (frame[frame.phase == "search"].query("strategy != 'single_phase'").quantity == 3).all()
 
 
-def test_outputs_include_figure_and_summary(one_worker):
-    assert (one_worker / "figures" / "best_so_far.png").stat().st_size > 0
+def test_outputs_include_every_figure_and_the_summary(one_worker):
+    for figure in ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"):
+        assert (one_worker / "figures" / f"{figure}.png").stat().st_size > 0
     assert "single_phase @ 1" in (one_worker / "summary.md").read_text()
+    assert "retrain_every_new_best @ 0.5" in (one_worker / "summary.csv").read_text()
+
+
+def test_coopt_report_redraws_from_the_parquet_alone(one_worker, tmp_path):
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    (copy / "evaluations.parquet").write_bytes((one_worker / "evaluations.parquet").read_bytes())
+    done = coopt("report", str(copy), "--format", "png,svg", "--reconstruct-retrain-end", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    for figure in ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"):
+        assert (copy / "figures" / f"{figure}.svg").exists() and (copy / "figures" / f"{figure}.png").exists()
+    assert "reconstructed" in (copy / "summary.md").read_text()
 
 
 def test_running_again_resumes_from_the_stored_results(ray_session, one_worker):
