@@ -31,13 +31,31 @@ def run(search, problem, iterations):
 
 
 def test_asks_valid_designs_one_at_a_time_and_learns_from_their_results(problem):
-    designs = run(MCTS(problem, np.random.default_rng(0)), problem, 40)
+    designs = run(MCTS(problem, np.random.default_rng(0)), problem, 60)
     for design in designs:
         problem.validate(design)
         assert len(design["rules"]) <= problem.max_rules
     scores = [dof(problem, d) for d in designs]
     # rewarded for degrees of freedom, the search moves towards robots with more of them
-    assert np.mean(scores[20:]) > np.mean(scores[:20]) + 1.0
+    assert np.mean(scores[40:]) > np.mean(scores[:20]) + 1.5
+
+
+def test_rollouts_follow_the_tree_policy_inside_the_tree_as_upstream(problem):
+    # upstream examples/design_search/mcts.py:39-62 (select_action: UCT when the state has a node,
+    # random.choice otherwise) and :104-113 (the rollout starts at the node just added, so its first
+    # rule is that node's first applicable rule: untried actions score inf, max keeps the first)
+    start = problem.start()
+    first = problem.step(start, problem.applicable_rules(start)[0])
+    choices = problem.applicable_rules(first)
+    for seed in range(4):
+        search = MCTS(problem, np.random.default_rng(seed))
+        one, two = run(search, problem, 2)
+        # iteration 1 adds `first`; its rollout takes first's first rule
+        assert one["rules"][:2] == ["make_robot", choices[0]]
+        # iteration 2 descends to `first` and takes its next untried rule, adding that state;
+        # the rollout's first rule from there is again the first applicable one
+        second = problem.step(first, choices[1])
+        assert two["rules"][:3] == ["make_robot", choices[1], problem.applicable_rules(second)[0]]
 
 
 def test_same_seed_same_designs(problem):

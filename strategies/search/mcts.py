@@ -3,9 +3,16 @@
 States are partial derivations (keyed by their graph, so rule sequences that
 derive the same graph share a node); actions are the applicable rules. One
 iteration: descend the tree by UCT while the state is in it, add the first
-state that is not, finish the derivation by uniformly random rules (the
-rollout), and train the resulting robot; its fitness is backed up along the
-path and, for AMAF, credited to every rule used after each node.
+state that is not, finish the derivation (the rollout), and train the
+resulting robot; its fitness is backed up along every node of the path and,
+for AMAF, credited to every rule used after each node.
+
+The rollout picks rules as upstream's ``TreeSearch.select_action`` does
+(``examples/design_search/mcts.py:39-62``): by UCT at a state that is in the
+tree, uniformly at random elsewhere. The state just added is in the tree with
+no visits, so the rollout's first rule from it is always its first
+applicable rule in grammar order (untried actions score infinity and ties go
+to the first); the tree thus widens in grammar order.
 
 UCT scores on the best result, not the mean, blended with AMAF:
 
@@ -19,12 +26,9 @@ a failed try. After ``max_tries`` failures the node is blocked: the tree
 policy and the rollouts no longer enter it. When every action from the root
 is blocked the search is over.
 
-Differences from upstream, both deliberate: there the first rollout step
-from a fresh node is taken by the tree policy, whose infinite scores for
-untried actions make it always the grammar's first applicable rule; here the
-whole rollout is random, as the method describes. And there a rejected result
-is retried at once; here it is told (its training spent budget) and the next
-``ask`` retries.
+Upstream retries a rejected result at once; here it is told (its training
+spent budget) and the next ``ask`` retries, which is the same sequence of
+tries.
 
 Asks one design per batch: ``{"rules": [...], "graph": {...}}``.
 """
@@ -161,12 +165,19 @@ class MCTS(Search):
             node = self.nodes[key]
 
     def _rollout(self, path: list[Derivation], actions: list[str]) -> tuple[list[Derivation], list[str]]:
+        """Finish the derivation: UCT at states in the tree, uniformly random rules elsewhere."""
         states, actions = list(path), list(actions)
-        while choices := self._available(states[-1]):
-            action = choices[int(self.rng.integers(len(choices)))]
+        while True:
+            node = self.nodes.get(states[-1].key)
+            choices = self._available(states[-1], node)
+            if not choices:
+                return states, actions
+            if node is not None:
+                action = max(choices, key=lambda a: self._uct(node, a))
+            else:
+                action = choices[int(self.rng.integers(len(choices)))]
             states.append(self.grammar.step(states[-1], action))
             actions.append(action)
-        return states, actions
 
     def _update(self, node: _Node, actions_after: list[str], result: float) -> None:
         node.visits += 1
