@@ -79,6 +79,20 @@ def test_a_rejected_result_is_retried_from_the_same_node_without_backing_it_up(p
     assert root.visits == visits + 1
 
 
+def test_a_result_above_the_problems_bound_is_a_failed_try():
+    # upstream design_search.py@94245f4:290: get_result returns None for result > task.result_bound,
+    # and mcts.py's rollout loop then tries again without backing anything up
+    bounded = RoboGrammarProblem(result_bound=3.0)
+    search = MCTS(bounded, np.random.default_rng(0))
+    root = search.nodes[search.root_key]
+    search.ask(0.0)
+    search.tell([3.5])
+    assert root.visits == 0
+    search.ask(0.0)
+    search.tell([3.0])
+    assert root.visits == 1
+
+
 def test_dead_ends_are_blocked_until_nothing_is_left():
     cramped = RoboGrammarProblem(max_rules=3)  # the smallest robot takes 4 rules
     search = MCTS(cramped, np.random.default_rng(0), max_tries=5)

@@ -52,6 +52,20 @@ def test_same_seed_same_result_with_any_number_of_threads(problem):
     assert one.controller != train(problem, MPPI(first_samples=8, horizon=4), 6, 6, seed=4)[-1].controller
 
 
+def test_a_longer_training_with_the_same_seed_replays_the_shorter_one_and_continues_it(problem):
+    # the study retrains with the search training's seed (design_search.py@94245f4:195, simulate(robot,
+    # task, opt_seed, ...)) and the length knob only ends the control loop earlier (:143, for j in
+    # range(task.episode_len)), so a retrain at full length repeats the reduced training's control
+    # steps exactly, then goes on
+    learner = MPPI(first_samples=8, horizon=4)
+    short = train(problem, learner, quantity=4, length=8, seed=5)[-1]
+    long = train(problem, learner, quantity=4, length=16, seed=5)[-1]
+    assert long.controller["inputs"][:8] == short.controller["inputs"]
+    assert long.controller["inputs"][8:] != long.controller["inputs"][:8]
+    assert problem.replay(WALKER, np.array(long.controller["inputs"][:8])).fitness == short.fitness
+    assert (short.steps, long.steps) == (4 * 8, 4 * 16)
+
+
 def test_beats_standing_still_and_its_controller_replays_to_its_fitness(problem):
     outcome = train(problem, MPPI(first_samples=16), quantity=8, length=24, seed=1)[-1]
     still = problem.replay(WALKER, np.zeros((24, 4)))
@@ -72,6 +86,12 @@ def test_results_above_the_bound_are_flagged_and_scored_with_the_penalty():
     outcome = train(strict, MPPI(first_samples=4, horizon=2), quantity=2, length=3)[-1]
     assert outcome.failed and "instability" in outcome.failure_reason
     assert outcome.fitness == strict.failure_fitness and outcome.steps == 6
+    # the study's choice: simulate() logs the result as the design's fitness (design_search.py@94245f4:186)
+    # and only get_result() rejects it for the search (:290)
+    keeping = RoboGrammarProblem(result_bound=3.0, above_bound="keep")
+    kept = train(keeping, MPPI(first_samples=4, horizon=2), quantity=2, length=3)[-1]
+    assert kept.failed and "kept" in kept.failure_reason
+    assert kept.fitness > 3.0 and kept.fitness == keeping.replay(WALKER, np.array(kept.controller["inputs"])).fitness
 
 
 class Exploding(RoboGrammarProblem):

@@ -257,6 +257,8 @@ def test_random_designs_and_mutants_are_valid_and_reproducible(problem):
 def test_problem_params_are_checked():
     with pytest.raises(ValueError, match="max_rules"):
         make_problem("robogrammar", {"max_rules": 0})
+    with pytest.raises(ValueError, match="above_bound"):
+        make_problem("robogrammar", {"above_bound": "clip"})
     with pytest.raises(ValueError, match="wings"):
         make_problem("robogrammar", {"wings": 2})
 

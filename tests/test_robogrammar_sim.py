@@ -99,3 +99,5 @@ def test_replay_scores_an_open_loop_controller_and_flags_instability(problem):
     assert still.fitness == pytest.approx(4.0, abs=1e-3)
     strict = RoboGrammarProblem(result_bound=3.0).replay(design, np.zeros((8, 4)))
     assert strict.failed and strict.fitness == -10.0 and "instability" in strict.reason
+    kept = RoboGrammarProblem(result_bound=3.0, above_bound="keep").replay(design, np.zeros((8, 4)))
+    assert kept.failed and kept.fitness == still.fitness and "kept" in kept.reason

@@ -21,6 +21,8 @@ Failure fitness is -10.0: the objective is about 4 for a robot standing still
 (2 for facing forward + 2 for being upright + 2 x forward speed), can go down
 to about -4 for a robot flipped backwards, and results above +10 are taken as
 simulation instability, so -10 is below anything a real trajectory scores.
+By default a result above the bound scores it too; the study kept such a
+result as the design's fitness (``above_bound="keep"``).
 """
 
 from __future__ import annotations
@@ -47,7 +49,13 @@ class RoboGrammarProblem(Problem):
 
     - ``max_rules`` (40): longest rule sequence, the study's MCTS depth.
     - ``substeps`` (16): physics steps per control step.
-    - ``result_bound`` (10.0): results above it are rejected as instability.
+    - ``result_bound`` (10.0): results above it are taken as simulation
+      instability: flagged, and a design search retries the design
+      (the study: ``design_search.py`` ``get_result``, ``result > task.result_bound``).
+    - ``above_bound`` ("penalty"): what such a result scores. "penalty":
+      ``failure_fitness``, so it never becomes the best design. "keep": its own
+      value, as in the study, where ``simulate`` logs the result (it may become
+      the best and be retrained) before ``get_result`` rejects it for the search.
     - ``sample_tries`` (1000): random derivations tried by ``sample_design``
       and ``mutate`` before giving up.
     """
@@ -60,7 +68,7 @@ class RoboGrammarProblem(Problem):
     failure_fitness = -10.0
 
     def __init__(self, *, max_rules: int = 40, substeps: int = 16, result_bound: float = 10.0,
-                 sample_tries: int = 1000) -> None:
+                 above_bound: str = "penalty", sample_tries: int = 1000) -> None:
         for name, value in (("max_rules", max_rules), ("substeps", substeps), ("sample_tries", sample_tries)):
             if isinstance(value, bool) or not isinstance(value, int):
                 raise TypeError(f"{name} must be an int, got {value!r}")
@@ -68,9 +76,12 @@ class RoboGrammarProblem(Problem):
                 raise ValueError(f"{name} must be >= 1, got {value}")
         if isinstance(result_bound, bool) or not isinstance(result_bound, (int, float)):
             raise TypeError(f"result_bound must be a number, got {result_bound!r}")
+        if above_bound not in ("penalty", "keep"):
+            raise ValueError(f'above_bound must be "penalty" or "keep", got {above_bound!r}')
         self.max_rules = max_rules
         self.substeps = substeps
         self.result_bound = float(result_bound)
+        self.above_bound = above_bound
         self.sample_tries = sample_tries
         self.grammar = shipped_grammar()
 
@@ -167,7 +178,8 @@ class RoboGrammarProblem(Problem):
         """The design as a MuJoCo model at rest on the floor, with the task's objective."""
         self.validate(design)
         model = build_model(self.robot(design))
-        return RolloutModel(model, initial_state(model), self.substeps, self.result_bound)
+        return RolloutModel(model, initial_state(model), self.substeps, self.result_bound, self.failure_fitness,
+                            keep_above_bound=self.above_bound == "keep")
 
     def replay(self, design: Design, inputs: np.ndarray) -> EpisodeResult:
         """Play an open-loop sequence of joint targets (one row per control step), e.g. a trained controller's."""
@@ -178,10 +190,7 @@ class RoboGrammarProblem(Problem):
         controls = np.repeat(inputs, self.substeps, axis=0)[None]
         states, _ = rollout.rollout(view.model, mujoco.MjData(view.model), view.initial_state[None], controls)
         fitness, reason = view.score(view.rewards(states[0]))
-        steps, physics = len(inputs), controls.shape[1]
-        if reason is not None:
-            return EpisodeResult(self.failure_fitness, steps, physics, failed=True, reason=reason)
-        return EpisodeResult(fitness, steps, physics)
+        return EpisodeResult(fitness, len(inputs), controls.shape[1], failed=reason is not None, reason=reason)
 
 
 @lru_cache(maxsize=4096)

@@ -174,6 +174,8 @@ class RolloutModel:
     initial_state: np.ndarray
     substeps: int
     result_bound: float
+    failure_fitness: float
+    keep_above_bound: bool = False
 
     def rewards(self, states: np.ndarray) -> np.ndarray:
         """RoboGrammar's per-step objective for states of shape (..., nstate) after each physics step.
@@ -190,12 +192,18 @@ class RolloutModel:
         return -2.0 * x_axis_x + 2.0 * up_y + 2.0 * forward
 
     def score(self, rewards: np.ndarray) -> tuple[float, str | None]:
-        """Fitness of a trajectory (mean reward per physics step) and why it is rejected, if it is."""
+        """Fitness of a trajectory and why it is flagged, if it is.
+
+        The fitness is the mean reward per physics step. A non-finite mean
+        scores ``failure_fitness``; so does a mean above ``result_bound``,
+        unless ``keep_above_bound``, when it keeps its value (flagged either way).
+        """
         fitness = float(np.mean(rewards))
         if not np.isfinite(fitness):
-            return fitness, "simulation diverged (non-finite state)"
+            return self.failure_fitness, "simulation diverged (non-finite state)"
         if fitness > self.result_bound:
-            return fitness, f"result {fitness:.3g} above {self.result_bound:g}: simulation instability"
+            reason = f"result {fitness:.3g} above {self.result_bound:g}: simulation instability"
+            return (fitness, reason + " (kept)") if self.keep_above_bound else (self.failure_fitness, reason)
         return fitness, None
 
 

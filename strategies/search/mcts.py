@@ -21,8 +21,9 @@ UCT scores on the best result, not the mean, blended with AMAF:
 with untried actions first (in grammar order). A rollout that does not give
 a valid robot (incomplete at the depth limit, or self-colliding) is retried
 from the same node, for free; a trained robot whose result is rejected
-(the problem's penalty fitness, e.g. simulation instability) also counts as
-a failed try. After ``max_tries`` failures the node is blocked: the tree
+(the problem's penalty fitness, or a result above the problem's
+``result_bound`` if it has one: upstream's ``get_result`` returns None for
+``result > task.result_bound``) also counts as a failed try. After ``max_tries`` failures the node is blocked: the tree
 policy and the rollouts no longer enter it. When every action from the root
 is blocked the search is over.
 
@@ -61,6 +62,7 @@ class GrammarProblem(Protocol):
     """The view of a problem that MCTS searches: derivations by rules (e.g. RoboGrammarProblem)."""
 
     failure_fitness: float
+    result_bound: float  # optional: results above it are rejected (infinite if absent)
 
     def start(self) -> Derivation: ...
     def applicable_rules(self, derivation: Derivation) -> list[str]: ...
@@ -105,6 +107,7 @@ class MCTS(Search):
         self.grammar: GrammarProblem = problem  # type: ignore[assignment]
         self.max_tries = max_tries
         self.amaf_threshold = float(amaf_threshold)
+        self.result_bound = float(getattr(problem, "result_bound", math.inf))
         root = self.grammar.start()
         self.root_key = root.key
         self.nodes: dict[str, _Node] = {self.root_key: _Node(root)}
@@ -136,7 +139,7 @@ class MCTS(Search):
         states, actions = iteration.asked
         iteration.asked = None
         result = float(fitnesses[0])
-        if not math.isfinite(result) or result <= self.grammar.failure_fitness:
+        if not math.isfinite(result) or result <= self.grammar.failure_fitness or result > self.result_bound:
             return  # a failed try: the next ask rolls out from the same node again
         for i, state in enumerate(states[:-1]):
             node = self.nodes.get(state.key)

@@ -14,10 +14,11 @@ over the horizon) with noise std 0.05, odd-numbered ones are the warm-started
 plan with noise std 0.25; noise is low-pass filtered with its 5-tap FIR
 (passband below 2 Hz at 15 Hz control rate). Samples whose return is not
 finite get weight 0. Fitness is the mean per-physics-step objective along
-the executed trajectory; the problem rejects non-finite results and results
-above its bound as instability, and those score the problem's penalty
-(MuJoCo also reports a diverging simulation on stdout and in MUJOCO_LOG.TXT
-in the working directory).
+the executed trajectory, as the problem's ``score`` gives it: it flags
+non-finite results and results above its bound as instability, and says
+what they score (MuJoCo also reports a diverging simulation on stdout and in
+MUJOCO_LOG.TXT in the working directory). A simulation that diverges stops
+the training at once and scores the problem's penalty.
 
 Step accounting. ``steps`` is the study's unit, samples x control steps:
 ``quantity x length`` (8,192 at 64 x 128). The study did not count the
@@ -68,7 +69,8 @@ class RolloutModel(Protocol):
         """Objective after each physics step, for states of shape (..., nstate)."""
 
     def score(self, rewards: np.ndarray) -> tuple[float, str | None]:
-        """Fitness of an executed trajectory's rewards, and why it is rejected, if it is."""
+        """Fitness of an executed trajectory's rewards (the problem's penalty if it rejects them), and why
+        it is flagged, if it is."""
 
 
 @runtime_checkable
@@ -145,9 +147,11 @@ class MPPI(Learner):
                 if done % PROGRESS_EVERY == 0 and done < length:
                     yield TrainingProgress(steps, physics, float(np.mean(rewards[: done * substeps])))
         fitness, reason = view.score(rewards[: done * substeps])
+        if failure:
+            fitness = problem.failure_fitness
         failure = failure or reason
         yield TrainingOutcome(
-            fitness=problem.failure_fitness if failure else fitness,
+            fitness=fitness,
             steps=steps,
             physics_steps=physics,
             controller={"learner": self.name, "substeps": substeps, "inputs": applied[:done].tolist()},
