@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import random
+
 import numpy as np
 import pytest
-from evogym import get_full_connectivity, hashable, is_connected
+from evogym import get_full_connectivity, hashable, is_connected, sample_robot
 
 from envs.base import InvalidDesign
 from envs.evogym.design import mutate_body, sample_body
@@ -45,18 +47,54 @@ def test_sampled_bodies_are_valid_5x5_and_follow_the_seed():
         PROBLEM.validate(design)
     assert designs[3] == PROBLEM.sample_design(np.random.default_rng(3))
     assert len({PROBLEM.design_key(d) for d in designs}) == 40
-    # evogym's distribution: empty 60%, every other type 10% (before the validity filter)
-    empty = np.mean([np.mean(np.array(d["body"]) == 0) for d in designs])
-    assert 0.3 < empty < 0.7
+
+
+def frequencies(bodies) -> np.ndarray:
+    """The share of each voxel type (0..4) over all the bodies' voxels."""
+    voxels = np.concatenate([np.asarray(b, dtype=int).ravel() for b in bodies])
+    return np.bincount(voxels, minlength=5) / voxels.size
+
+
+@pytest.fixture(scope="module")
+def evogyms_own_bodies():
+    """1,000 bodies from evogym's own sample_robot, which draws with Python's global random."""
+    state = random.getstate()
+    random.seed(0)
+    try:
+        return [sample_robot((5, 5))[0] for _ in range(1000)]
+    finally:
+        random.setstate(state)
+
+
+def test_sampled_bodies_have_evogyms_voxel_frequencies(evogyms_own_bodies):
+    # The study samples with evogym's sample_robot: pd = [0.6, 0.2, 0.2, 0.2, 0.2], normalised by draw()
+    # (other_repos/evogym/evogym/utils.py:106-108, 80), then rejects invalid bodies (utils.py:115).
+    # Accepted bodies are about a third empty (0.6 / 1.4 before the rejection).
+    ours = frequencies(sample_body(np.random.default_rng(s)) for s in range(1000))
+    theirs = frequencies(evogyms_own_bodies)
+    np.testing.assert_allclose(ours, theirs, atol=0.03)
+    assert 0.30 < theirs[0] < 0.37
+
+
+def test_mutation_draws_new_voxels_from_evogyms_distribution(evogyms_own_bodies):
+    # The GA's mutate redraws a voxel from the same pd (examples/utils/algo_utils.py:37-38, 47), so
+    # redrawing every voxel once and keeping the valid children is sample_robot's distribution again.
+    rng = np.random.default_rng(4)
+    children = []
+    while len(children) < 1000:
+        child = mutate_body(np.full((5, 5), 3), rng, rate=1.0, attempts=1)
+        if child is not None:
+            children.append(child)
+    np.testing.assert_allclose(frequencies(children), frequencies(evogyms_own_bodies), atol=0.03)
 
 
 def test_mutation_redraws_each_voxel_with_probability_rate():
     rng = np.random.default_rng(0)
     parent = np.full((5, 5), 3)
     changed = [np.sum(mutate_body(parent, rng, rate=0.1, attempts=1) != parent) for _ in range(500)]
-    # one attempt: a redraw keeps type 3 with probability 0.1, so 25 x 0.1 x 0.9 = 2.25 voxels change
-    # (a little more among the children that come out valid, since the full body rarely breaks)
-    assert 2.0 < np.mean(changed) < 2.6
+    # one attempt: a redraw keeps type 3 with probability 0.2 / 1.4, so 25 x 0.1 x (1 - 1/7) = 2.14 voxels
+    # change (a little more among the children that come out valid, since the full body rarely breaks)
+    assert 1.9 < np.mean(changed) < 2.4
     assert mutate_body(parent, rng, rate=1e-12, attempts=50).tolist() == parent.tolist()
 
 

@@ -52,7 +52,10 @@ def test_children_mutate_the_best_survivors_and_survivors_are_not_asked_again():
     first = ga.ask(0.0)
     fitness = list(np.random.default_rng(2).permutation(25).astype(float))
     ga.tell(fitness)
-    children = ga.ask(0.0)  # 15 survive, 10 children
+    # The study sets the survivor count at the top of its generation loop, before training the generation
+    # (other_repos/evogym/examples/ga/run.py:155-156) and keeps that many after it (run.py:237): generation
+    # 0 was asked at 0.0, so 15 survive however much of the budget its training spent.
+    children = ga.ask(0.5)  # 15 survive, 10 children
     assert len(children) == 10
     best = {problem.design_key(first[i]) for i in np.argsort(fitness)[::-1][:15]}
     assert problem.parents and set(keys(problem, problem.parents)) <= best
@@ -61,7 +64,7 @@ def test_children_mutate_the_best_survivors_and_survivors_are_not_asked_again():
 
     ga.tell([100.0 + i for i in range(10)])  # the children are now the best
     problem.parents.clear()
-    third = ga.ask(0.5)  # 8 survive: the 8 best children
+    third = ga.ask(0.9)  # the second generation was asked at 0.5: ceil(25 x 0.3) = 8 survive, the 8 best children
     assert len(third) == 17
     assert set(keys(problem, problem.parents)) <= set(keys(problem, children[2:]))
 
@@ -124,5 +127,5 @@ def test_a_bad_body_in_a_spec_is_refused_at_the_door_naming_it():
     spec["search_params"] = {}
     experiment = validate(spec)
     assert (experiment.learner, experiment.search, experiment.search_params) == ("ppo", "evogym_ga", {"population": 25})
-    # the study's budget per design: 1000 updates x 128 steps + 20 evaluations x 500 steps
-    assert experiment.runs[0].search_allowance.steps == 138_000
+    # the study's budget per design: 1001 updates x 128 steps + at most 21 evaluations x 500 steps
+    assert experiment.runs[0].search_allowance.steps == 1001 * 128 + 21 * 500

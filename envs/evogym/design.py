@@ -21,8 +21,10 @@ from envs.base import Design, InvalidDesign
 SHAPE = (5, 5)
 VOXEL_NAMES = {0: "empty", 1: "rigid", 2: "soft", 3: "horizontal actuator", 4: "vertical actuator"}
 ACTUATORS = (3, 4)
-# evogym's voxel distribution for sampling and mutation: empty is 6x as likely as each other type.
-VOXEL_PROBABILITIES = np.array([0.6, 0.1, 0.1, 0.1, 0.1])
+# evogym's voxel distribution for sampling and mutation: ``pd = get_uniform(5); pd[0] = 0.6``, which
+# ``draw`` normalises: [0.6, 0.2, 0.2, 0.2, 0.2] / 1.4, so empty 0.43 and each other type 0.14
+# (other_repos/evogym/evogym/utils.py:106-108 and 80; examples/utils/algo_utils.py:37-38).
+VOXEL_PROBABILITIES = np.array([0.6, 0.2, 0.2, 0.2, 0.2]) / 1.4
 
 
 def body_of(design: Design) -> np.ndarray:

@@ -4,7 +4,11 @@ Generation 0 is ``population`` unique random designs. After each generation
 the best ``survivors(budget_used)`` of the population survive: the fraction
 falls linearly from ``high_survival`` (60%) to 0% as the run's search budget
 is spent, never fewer than 2 (upstream counts evaluations; the study counts
-steps). The rest of the population is refilled with children, each a mutation
+steps). As in the study, ``budget_used`` is the search budget spent when the
+generation *started*, before its designs were trained: the study computes the
+survivor count at the top of its generation loop and applies it after
+training (other_repos/evogym/examples/ga/run.py:155-156, 237), so the 25 random
+designs of generation 0 always leave 15 survivors. The rest of the population is refilled with children, each a mutation
 of a uniformly random survivor that must be a body never seen before in the
 run (by the problem's hash). A problem whose mutation can give up on a parent
 offers ``try_mutate`` (returning None then), as evogym's does; the GA then
@@ -74,6 +78,7 @@ class EvogymGA(Search):
         self._fitness: list[float] = []
         self._asked: list[Design] = []
         self._started = False
+        self._generation_start = 0.0  # budget_used when the generation being told was asked
 
     def ask(self, budget_used: float) -> list[Design]:
         if not self._started:
@@ -81,11 +86,12 @@ class EvogymGA(Search):
             sampled = [self._new(self.problem.sample_design) for _ in range(self.population - len(self._initial))]
             self._asked = self._initial + sampled
         else:
-            keep = survivors(self.population, budget_used, self.high_survival)
+            keep = survivors(self.population, self._generation_start, self.high_survival)
             order = sorted(range(len(self._members)), key=lambda i: self._fitness[i], reverse=True)[:keep]
             self._members = [self._members[i] for i in order]
             self._fitness = [self._fitness[i] for i in order]
             self._asked = [self._new(self._child) for _ in range(self.population - keep)]
+        self._generation_start = budget_used
         return list(self._asked)
 
     def tell(self, fitnesses: Sequence[float]) -> None:
