@@ -1,8 +1,13 @@
-"""The PPO learner on real Walker-v0: exact step accounting, reproducibility, replay, bad input.
+"""The PPO learner on real Walker-v0: the study's schedule and settings, exact step accounting,
+reproducibility, a longer training replaying a shorter one, replay of a controller, bad input.
 
 Trainings here are a few updates long (Walker-v0 steps at a few hundred per
 second); each deterministic evaluation episode is 500 steps unless the
-simulator ends it.
+simulator ends it, or 20 on :class:`ShortWalker`, whose episodes finish fast
+enough for the study's evaluation rule (two finished training episodes).
+
+The study's code cited below is other_repos/evogym/examples/ppo/ (run.py,
+arguments.py) and its externals/pytorch_a2c_ppo_acktr_gail/a2c_ppo_acktr/.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import io
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -20,7 +26,7 @@ from envs.base import InvalidDesign
 from envs.evogym.problem import EvogymProblem
 from workers.actor import Trainer
 from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.ppo import PPO, _Actor, _Normaliser, replay
+from workers.learners.ppo import PPO, _Actor, _Normaliser, _TimeLimitIsTerminal, replay
 from workers.protocol import Task
 
 PROBLEM = EvogymProblem()
@@ -34,33 +40,96 @@ def train(learner: PPO, problem, design, quantity: int, length: int, seed: int):
     return items
 
 
+class ShortWalker(EvogymProblem):
+    """Walker-v0 with 20-step episodes, so training episodes finish within a few short rollouts."""
+
+    episode_cap = 20
+
+    def make_env(self, design):
+        return gym.wrappers.TimeLimit(super().make_env(design), max_episode_steps=self.episode_cap)
+
+
+SHORT = ShortWalker()
+
+
 @pytest.fixture(scope="module")
 def two_updates():
-    """2 updates of the study's 128-step rollout, evaluated after each."""
-    return train(PPO(eval_interval=1), PROBLEM, WALKER, 2, 128, seed=7)
+    """quantity 2 of 16-step rollouts: updates 0, 1 and 2, then the one evaluation (no training episode ended)."""
+    return train(PPO(), PROBLEM, WALKER, 2, 16, seed=7)
 
 
-def test_charges_exactly_k_rollouts_plus_its_evaluation_steps(two_updates):
-    first, outcome = two_updates[0], two_updates[-1]
-    assert len(two_updates) == 3  # one progress per evaluation, then the outcome
-    first_eval = first.steps - 128
-    second_eval = outcome.steps - first.steps - 128
-    assert first_eval == second_eval == 500  # nothing ends these episodes early
-    assert outcome.steps == 2 * 128 + 2 * 500 == PPO(eval_interval=1).allowance(PROBLEM, 2, 128)
+def test_quantity_n_is_n_plus_1_rollouts_and_a_training_without_due_evaluation_is_evaluated_at_its_end(
+    two_updates,
+):
+    # run.py:128, 204: update j = 0, 1, ... and the loop returns once quantity <= j, after update j = quantity.
+    # Its evaluations need 2 finished training episodes (run.py:184); none finished in 48 steps of a 500-step
+    # episode, so the study would score -inf: coopt evaluates once after the last update instead.
+    (progress, outcome) = two_updates
+    assert progress.steps == outcome.steps == (2 + 1) * 16 + 500
+    assert outcome.controller["updates"] == 3
     assert outcome.physics_steps == 30 * outcome.steps
     assert not outcome.failed and np.isfinite(outcome.fitness)
 
 
+def test_evaluations_follow_the_studys_rule_and_steps_are_charged_exactly():
+    # run.py:184-185: after update j when j % eval_interval == 0 and more than one training episode has ended;
+    # every training and evaluation step is charged (run.py:148, evaluate.py:48).
+    items = train(PPO(eval_interval=2), SHORT, WALKER, 6, 16, seed=1)
+    *progress, outcome = items
+    # j = 0: 16 steps, no 20-step episode ended yet; j = 2, 4, 6: 48, 80, 112 steps, at least 2 ended
+    assert [p.steps for p in progress] == [3 * 16 + 20, 5 * 16 + 40, 7 * 16 + 60]
+    assert outcome.steps == 7 * 16 + 3 * 20 <= PPO(eval_interval=2).allowance(SHORT, 6, 16) == 7 * 16 + 4 * 20
+    assert outcome.controller["updates"] in (3, 5, 7)
+    assert outcome.fitness == max(p.best_fitness for p in progress) == progress[-1].best_fitness
+
+
 def test_allowance_is_the_studys_budget_per_design():
-    assert PPO().evaluations(1000) == 20 and PPO().evaluations(3) == 1 and PPO().evaluations(101) == 3
-    assert PPO().allowance(PROBLEM, 1000, 128) == 1000 * 128 + 20 * 500
+    # quantity 1000 of 128 steps: 1001 rollouts and evaluations after updates 0, 50, ..., 1000 at most
+    assert PPO().evaluations(1000) == 21 and PPO().evaluations(3) == 1 and PPO().evaluations(101) == 3
+    assert PPO().allowance(PROBLEM, 1000, 128) == 1001 * 128 + 21 * 500
 
 
 def test_same_seed_same_result_and_other_seed_other_policy(two_updates):
-    again = train(PPO(eval_interval=1), PROBLEM, WALKER, 2, 128, seed=7)
+    again = train(PPO(), PROBLEM, WALKER, 2, 16, seed=7)
     assert again == two_updates
-    other = train(PPO(eval_interval=1), PROBLEM, WALKER, 2, 128, seed=8)[-1]
+    other = train(PPO(), PROBLEM, WALKER, 2, 16, seed=8)[-1]
     assert other.controller["policy"] != two_updates[-1].controller["policy"]
+
+
+class Watched(PPO):
+    """The real learner, keeping a handle on its SB3 model so a test can read the policy mid-training."""
+
+    def _model(self, venv, length, seed):
+        self.model = super()._model(venv, length, seed)
+        return self.model
+
+
+def snapshots(quantity: int, **params):
+    """(progress, policy weights, observation means) at each evaluation of a ShortWalker training with seed 3."""
+    learner = Watched(eval_interval=2, **params)
+    out = []
+    for item in learner.train(SHORT, WALKER, quantity, 16, seed=3):
+        if isinstance(item, TrainingProgress):
+            weights = {k: v.clone() for k, v in learner.model.policy.state_dict().items()}
+            out.append((item, weights, learner.model.get_vec_normalize_env().obs_rms.mean.copy()))
+    return out
+
+
+def same(a, b) -> bool:
+    (p, w, m), (q, v, n) = a, b
+    return p == q and all(torch.equal(w[k], v[k]) for k in w) and np.array_equal(m, n)
+
+
+def test_a_longer_training_with_the_same_seed_replays_the_shorter_and_continues_it():
+    # The retrain uses the search training's seed (the study's: torch seed args.seed, run.py:61, for both
+    # run_ppo calls of ga/run.py:191, 201), so quantity 8 must pass through quantity 4's states exactly.
+    short, long = snapshots(4), snapshots(8)
+    assert len(short) == 2 and len(long) == 4  # evaluations after updates j = 2, 4 (and 6, 8)
+    assert all(same(a, b) for a, b in zip(short, long))
+    assert long[-1][0].steps > short[-1][0].steps
+    # a schedule that depends on quantity would break it: the rate at update 2 differs (1 - 2/4 vs 1 - 2/8)
+    short, long = snapshots(4, lr_decay_updates=4), snapshots(8, lr_decay_updates=8)
+    assert not same(short[0], long[0])
 
 
 def test_the_stored_controller_replays_its_fitness(two_updates):
@@ -81,17 +150,49 @@ def test_evaluation_actions_are_predicts_deterministic_actions(two_updates):
         np.testing.assert_array_equal(act(obs), expected)
 
 
-def test_learning_rate_decays_linearly_over_updates_across_training_chunks():
-    learner = PPO()
+def rates(learner: PPO, length: int) -> list[float]:
+    """The learning rate of updates j = 1 and j = 3, trained in two chunks as train() runs between evaluations."""
     venv = VecNormalize(DummyVecEnv([lambda: PROBLEM.make_env(WALKER)]))
-    model = learner._model(venv, quantity=4, length=16, seed=0)
-    rates = []
-    for _ in range(2):  # two chunks of two updates, as train() runs between evaluations
-        model.learn(2 * 16, reset_num_timesteps=False, log_interval=None)
-        rates.append(model.policy.optimizer.param_groups[0]["lr"])
+    model = learner._model(venv, length=length, seed=0)
+    out = []
+    for _ in range(2):
+        model.learn(2 * length, reset_num_timesteps=False, log_interval=None)
+        out.append(model.policy.optimizer.param_groups[0]["lr"])
     venv.close()
-    # update j of 4 runs at 2.5e-4 x (1 - j/4): the last update of each chunk is j = 1, then j = 3
-    assert rates == pytest.approx([2.5e-4 * 0.75, 2.5e-4 * 0.25])
+    return out
+
+
+def test_learning_rate_decays_over_the_studys_horizon_whatever_the_quantity():
+    # run.py:119-120, 133-135 and ppo/utils.py:48-52: update j runs at lr (1 - j / num_updates) with
+    # num_updates = num_env_steps (10e6, arguments.py:124) // num_steps (the length), 78,125 at 128 steps
+    assert PPO().decay_horizon(128) == 78_125 and PPO().decay_horizon(16) == 625_000
+    assert rates(PPO(), 16) == pytest.approx([2.5e-4 * (1 - 1 / 625_000), 2.5e-4 * (1 - 3 / 625_000)], rel=1e-12)
+    # lr_decay_updates = quantity: the rate falls to 0 at the end of the training (coopt's former schedule)
+    assert rates(PPO(lr_decay_updates=4), 16) == pytest.approx([2.5e-4 * 0.75, 2.5e-4 * 0.25])
+
+
+def test_initial_heads_and_value_loss_weight_are_the_studys():
+    # distributions.py:80-83: the action mean's layer is orthogonal with gain 1 (SB3: 0.01); model.py:205-216:
+    # the value head with gain sqrt(2) (SB3: 1); algo/ppo.py:74-80 weighs 0.5 x squared error by
+    # value_loss_coef 0.5 (arguments.py:62), i.e. SB3's vf_coef 0.25.
+    venv = VecNormalize(DummyVecEnv([lambda: PROBLEM.make_env(WALKER)]))
+    model = PPO()._model(venv, length=16, seed=0)
+    venv.close()
+    action, value = model.policy.action_net, model.policy.value_net
+    weight = action.weight.detach().numpy()
+    np.testing.assert_allclose(weight @ weight.T, np.eye(action.out_features), atol=1e-5)
+    assert float(value.weight.detach().norm()) == pytest.approx(np.sqrt(2), rel=1e-5)
+    assert not action.bias.any() and not value.bias.any()
+    assert model.vf_coef == 0.25
+
+
+def test_the_time_limit_ends_a_training_episode_as_terminal():
+    # run.py:175-176 with use_proper_time_limits False (arguments.py:144-146): no bootstrap at the cap
+    env = _TimeLimitIsTerminal(SHORT.make_env(WALKER))
+    env.reset(seed=0)
+    ends = [env.step(np.ones(env.action_space.shape))[2:4] for _ in range(SHORT.episode_cap)]
+    env.close()
+    assert ends[:-1] == [(False, False)] * (SHORT.episode_cap - 1) and ends[-1] == (True, False)
 
 
 class SunkenWalker(EvogymProblem):
@@ -112,7 +213,8 @@ def test_an_unstable_simulation_scores_evogyms_penalty_and_is_flagged():
     outcome = train(PPO(), SunkenWalker(), BLOCK, 1, 16, seed=0)[-1]
     assert outcome.fitness == pytest.approx(PROBLEM.failure_fitness, abs=0.01)  # -3 plus a step's movement
     assert outcome.failed and "unstable" in outcome.failure_reason
-    assert outcome.steps == 16 + 1  # the evaluation episode ends on its first step
+    # every training episode ends at once, so the evaluation after update 0 is due; it ends on its first step
+    assert outcome.steps == (1 + 1) * 16 + 1
 
 
 def test_reaching_the_goal_is_not_an_instability():
@@ -140,7 +242,8 @@ def test_a_bad_body_is_an_error_naming_the_rule_before_any_step():
 @pytest.mark.parametrize(
     "params, message",
     [({"clip_range": 0}, "clip_range"), ({"eval_interval": 0}, "eval_interval"), ({"gamma": 1.5}, "gamma"),
-     ({"normalize_reward": "yes"}, "normalize_reward")],
+     ({"normalize_reward": "yes"}, "normalize_reward"), ({"lr_decay_updates": 0}, "lr_decay_updates"),
+     ({"lr_decay_updates": 7.5}, "lr_decay_updates"), ({"lr_decay_updates": True}, "lr_decay_updates")],
 )
 def test_learner_params_are_checked_by_name(params, message):
     with pytest.raises(ValueError, match=f"learner_params.{message}"):

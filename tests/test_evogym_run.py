@@ -38,8 +38,9 @@ def test_quick_evogym_example_runs_through_ray(ray_session, tmp_path):
     assert set(rows["run_id"]) == {run.run_id for run in experiment.runs}
     assert set(rows["problem"]) == {"evogym"} and set(rows["learner"]) == {"ppo"}
     assert not rows["failed"].any() and np.isfinite(rows["fitness"]).all()
-    # training steps exactly, plus one evaluation of at most 500 steps (quantity <= 50 updates)
-    evaluation_steps = rows["steps"] - rows["quantity"] * rows["length"]
+    # quantity + 1 rollouts exactly (the study's), plus one evaluation of at most 500 steps: below 50 updates
+    # only the one after update 0 can be due, and without it the learner evaluates after the last
+    evaluation_steps = rows["steps"] - (rows["quantity"] + 1) * rows["length"]
     assert ((evaluation_steps >= 1) & (evaluation_steps <= 500)).all()
     assert (rows["physics_steps"] == 30 * rows["steps"]).all()
     assert (rows["phase"] == "retrain").any()

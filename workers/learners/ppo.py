@@ -1,34 +1,66 @@
 """PPO (stable-baselines3) with the study's Evogym settings (evogym 1.0's PPO).
 
 quantity = PPO updates, length = rollout steps per update (1 environment).
-Settings: Adam lr 2.5e-4 decayed linearly (update j of N runs at
-lr * (1 - j/N), as evogym 1.0's ``update_linear_schedule``), clip 0.1,
-4 epochs of 4 minibatches (batch = length // 4: 32 for the 128-step rollout),
-gamma 0.99, GAE lambda 0.95, entropy 0.01, value coefficient 0.5, gradient
-norm 0.5, a 64x64 tanh MLP for actor and critic, and VecNormalize.
-Observations are normalised as the study says; evogym 1.0's code (which the
-study ran) also normalises rewards with gamma, and so do we by default
-(``normalize_reward=False`` gives observation normalisation only).
+As the study's ``examples/ppo/run.py`` (other_repos/evogym/examples/ppo/
+run.py:128, 204), a training of quantity N runs updates j = 0..N, i.e. N + 1
+rollouts: its loop tests ``get_inner_quantity() <= j`` after update j.
 
-Every ``eval_interval`` updates (50), and after the last update, the policy
-plays one deterministic episode (at most ``problem.episode_cap`` steps) in a
-separate env with the normaliser frozen. Those steps are charged too. Fitness
-is the best evaluation return, and the controller kept is the policy and
-normaliser statistics at that evaluation, so :func:`replay` reproduces the
-fitness exactly. Where the study differs: it runs N+1 updates for quantity N
-and skips evaluations until two training episodes have finished.
+Settings: Adam lr 2.5e-4 (eps 1e-5), clip 0.1, 4 epochs of 4 minibatches
+(batch = length // 4: 32 for the 128-step rollout), gamma 0.99, GAE lambda
+0.95, entropy 0.01, gradient norm 0.5, a 64x64 tanh MLP for actor and
+critic, and VecNormalize on observations and (with gamma) rewards, as the
+study's ``make_vec_envs`` (``normalize_reward=False`` normalises observations
+only). The pieces where stable-baselines3's defaults differ from the study's
+code are set to the study's:
 
-Accounting is exact: ``steps`` = quantity x length training steps plus every
-evaluation step; ``physics_steps`` = steps x the problem's substeps (30 for
-Evogym; a step on which the simulator goes unstable stops within it but is
-counted whole). The allowance, quantity x length + evaluations x cap, is the
-bound a training can reach when every evaluation runs the full episode.
+- learning rate: update j runs at lr x (1 - j / lr_decay_updates), the
+  study's ``update_linear_schedule(j, num_updates)`` with ``num_updates =
+  10e6 // length`` (run.py:119-135): 78,125 updates at length 128, so the rate
+  barely decays and a shorter training is the same training stopped earlier.
+  The default (None) is that horizon; ``lr_decay_updates`` = quantity decays
+  to 0 at the end of the training instead (what coopt did before);
+- value loss: the study's is value_loss_coef 0.5 x 0.5 x squared error
+  (a2c_ppo_acktr/algo/ppo.py:74-80), so ``vf_coef`` (SB3 multiplies the
+  squared error itself) defaults to 0.25;
+- initial weights: the action mean's layer is orthogonal with gain 1
+  (a2c_ppo_acktr/distributions.py:80-83) and the value head with gain sqrt(2)
+  (model.py:205-216), not SB3's 0.01 and 1. With SB3's 0.01 every early mean
+  is near 0 and evogym clips it to 0.6, so an early deterministic policy plays
+  one constant action whatever it has learnt;
+- time limits: the study ignores them (``use_proper_time_limits`` False), so
+  the 500-step cap ends an episode like a terminal state, without SB3's
+  bootstrap from the value of the truncated state.
+
+Evaluations follow run.py:184-201: after update j, when j is a multiple of
+``eval_interval`` (50) and at least two training episodes have finished, the
+policy plays one deterministic episode (at most ``problem.episode_cap``
+steps) in a separate env with the normaliser frozen. Fitness is the best
+evaluation return, and the controller kept is the policy and normaliser
+statistics at that evaluation, so :func:`replay` reproduces the fitness
+exactly. Where the study would end a training with no evaluation at all (a
+quantity below the interval; it then scores -inf) one evaluation follows the
+last update instead.
+
+Accounting is exact, the study's: ``steps`` = (quantity + 1) x length
+training steps plus every evaluation step; ``physics_steps`` = steps x the
+problem's substeps (30 for Evogym; a step on which the simulator goes
+unstable stops within it but is counted whole). The allowance, (quantity + 1)
+x length + (quantity // eval_interval + 1) x cap, is the bound a training can
+reach when every possible evaluation runs the full episode.
+
+Training depends on the seed and the update count only, never on quantity
+(which only says where to stop), so a longer training with the same seed
+replays a shorter one exactly and continues it.
 
 A simulation that goes unstable scores evogym's penalty (in its reward) and,
 if it happens in the evaluation that gives the fitness, flags the result.
 A training that breaks (NaN in the network, a simulator error) ends there,
 flagged, with the steps it used and its best evaluation so far (or the
 problem's failure fitness), so the run goes on.
+
+Remaining differences from the study's PPO (a2c_ppo_acktr): it normalises
+advantages once over the whole rollout, SB3 per minibatch; it clips the value
+loss (the larger of the clipped and unclipped squared errors), SB3 does not.
 """
 
 from __future__ import annotations
@@ -44,6 +76,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import PPO as SB3PPO
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -72,6 +105,10 @@ class Evaluation:
     unstable: bool
 
 
+# The study's num_env_steps: the learning rate's horizon is this many steps' worth of updates (run.py:119-120).
+STUDY_ENV_STEPS = 10_000_000
+
+
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
 
@@ -84,10 +121,11 @@ class PPO(Learner):
         gamma: float = 0.99,
         gae_lambda: float = 0.95,
         ent_coef: float = 0.01,
-        vf_coef: float = 0.5,
+        vf_coef: float = 0.25,
         max_grad_norm: float = 0.5,
         eval_interval: int = 50,
         normalize_reward: bool = True,
+        lr_decay_updates: int | None = None,
     ) -> None:
         for name, value in (("n_epochs", n_epochs), ("minibatches", minibatches), ("eval_interval", eval_interval)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -106,6 +144,13 @@ class PPO(Learner):
                 raise ValueError(f"learner_params.{name} must be a non-negative number, got {value!r}")
         if not isinstance(normalize_reward, bool):
             raise ValueError(f"learner_params.normalize_reward must be a bool, got {normalize_reward!r}")
+        if lr_decay_updates is not None and (
+            isinstance(lr_decay_updates, bool) or not isinstance(lr_decay_updates, int) or lr_decay_updates < 1
+        ):
+            raise ValueError(
+                "learner_params.lr_decay_updates must be a positive int (or null: the study's"
+                f" {STUDY_ENV_STEPS} // length), got {lr_decay_updates!r}"
+            )
         self.learning_rate = float(learning_rate)
         self.clip_range = float(clip_range)
         self.n_epochs = n_epochs
@@ -117,44 +162,50 @@ class PPO(Learner):
         self.max_grad_norm = float(max_grad_norm)
         self.eval_interval = eval_interval
         self.normalize_reward = normalize_reward
+        self.lr_decay_updates = lr_decay_updates
 
     def evaluations(self, quantity: int) -> int:
-        """Evaluation episodes in a training of ``quantity`` updates: every interval, and after the last."""
-        return math.ceil(quantity / self.eval_interval)
+        """The most evaluation episodes a training of ``quantity`` can play: after updates 0, interval, ..."""
+        return quantity // self.eval_interval + 1
 
     def allowance(self, problem: RLProblem, quantity: int, length: int) -> int:
-        return quantity * length + self.evaluations(quantity) * problem.episode_cap
+        return (quantity + 1) * length + self.evaluations(quantity) * problem.episode_cap
+
+    def decay_horizon(self, length: int) -> int:
+        """Updates over which the learning rate falls to 0: the study's 10e6 // length unless set."""
+        return self.lr_decay_updates or max(1, STUDY_ENV_STEPS // length)
 
     def train(
         self, problem: RLProblem, design: Design, quantity: int, length: int, seed: int
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
         problem.validate(design)  # a bad body is the caller's error, not a failed training
         _configure_torch()
+        # Monitor records finished training episodes (the study's too: ppo/envs.py:51-55, run.py:151-153).
         venv = VecNormalize(
-            DummyVecEnv([lambda: problem.make_env(design)]),
+            DummyVecEnv([lambda: Monitor(_TimeLimitIsTerminal(problem.make_env(design)))]),
             norm_obs=True,
             norm_reward=self.normalize_reward,
             gamma=self.gamma,
         )
         eval_env = problem.make_env(design)
-        model = self._model(venv, quantity, length, seed)
+        model = self._model(venv, length, seed)
         evaluation_steps = _Counter()
         best: Evaluation | None = None
         controller: dict[str, Any] = {}
         error: str | None = None
-        updates = 0
         try:
-            while updates < quantity:
-                chunk = min(self.eval_interval, quantity - updates)
-                model.learn(chunk * length, reset_num_timesteps=False, log_interval=None)
-                updates += chunk
+            for j in _evaluation_points(quantity, self.eval_interval):
+                model.learn((j + 1) * length - model.num_timesteps, reset_num_timesteps=False, log_interval=None)
                 _check_finite(model.policy)
+                due = j % self.eval_interval == 0 and len(model.ep_info_buffer) >= 2  # run.py:184-185
+                if not (due or (j == quantity and best is None)):
+                    continue
                 evaluation = run_episode(
                     _Actor(model.policy, _Normaliser.of(venv)), eval_env, problem.episode_cap, evaluation_steps
                 )
                 if best is None or evaluation.episode_return > best.episode_return:
                     best = evaluation
-                    controller = self._controller(model.policy, _Normaliser.of(venv), updates, evaluation)
+                    controller = self._controller(model.policy, _Normaliser.of(venv), j + 1, evaluation)
                 steps = model.num_timesteps + evaluation_steps.value
                 yield TrainingProgress(steps, steps * problem.physics_substeps, best.episode_return)
         except Exception as err:  # the design's training broke; the run goes on with the steps it used
@@ -173,7 +224,7 @@ class PPO(Learner):
             failure_reason=error or ("simulation unstable in the best evaluation episode" if failed else None),
         )
 
-    def _model(self, venv: VecNormalize, quantity: int, length: int, seed: int) -> SB3PPO:
+    def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
         batch_size = max(1, length // self.minibatches)
         model = SB3PPO(
             "MlpPolicy",
@@ -195,14 +246,19 @@ class PPO(Learner):
             device="cpu",
             verbose=0,
         )
-        lr0 = self.learning_rate
+        # The study's initial heads (see the module docstring); seeded, so part of the replay.
+        with torch.no_grad():
+            for head, gain in ((model.policy.action_net, 1.0), (model.policy.value_net, math.sqrt(2))):
+                torch.nn.init.orthogonal_(head.weight, gain=gain)
+                head.bias.zero_()
+        lr0, horizon = self.learning_rate, self.decay_horizon(length)
 
         # SB3 decays by the progress of one learn() call; training runs in chunks
         # between evaluations, so the schedule reads the update count instead.
         # train() runs right after update j's rollout, when num_timesteps = (j + 1) x length.
         def linear_decay(_progress_remaining: float) -> float:
             update = max(model.num_timesteps // length - 1, 0)
-            return lr0 * (1.0 - update / quantity)
+            return lr0 * max(0.0, 1.0 - update / horizon)
 
         model.lr_schedule = linear_decay
         return model
@@ -221,6 +277,22 @@ class PPO(Learner):
             "evaluation_return": evaluation.episode_return,
             "evaluation_steps": evaluation.steps,
         }
+
+
+def _evaluation_points(quantity: int, interval: int) -> list[int]:
+    """The updates after which training pauses: every possible evaluation (0, interval, ...) and the last, quantity."""
+    return sorted({*range(0, quantity + 1, interval), quantity})
+
+
+class _TimeLimitIsTerminal(gym.Wrapper):
+    """An episode cut by the time limit ends as if terminal, as in the study (``use_proper_time_limits`` False).
+
+    SB3 would otherwise bootstrap the last reward with the value of the cut-off state.
+    """
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated or truncated, False, info
 
 
 @dataclass(frozen=True)
