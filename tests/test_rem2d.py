@@ -15,26 +15,27 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from envs.base import InvalidDesign
-from envs.rem2d import Rem2DProblem
-from envs.rem2d.controller import joint_targets
 from envs.module_tree import count_modules
-from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, SAMPLE_MODULES, iter_modules
+from envs.rem2d import Rem2DProblem
+from envs.rem2d.controller import N_PARAMS, joint_targets, waves
+from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design
 from envs.rem2d.episode import CHECK_INTERVAL, instability, run_episode
-from envs.rem2d.geometry import layout, spawn_offset
+from envs.rem2d.geometry import SPAWN, layout
 from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
-from envs.rem2d.world import DT, GROUND_MARGIN, JOINT_LIMIT
+from envs.rem2d.world import DT, GROUND_MARGIN
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM = Rem2DProblem()
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
+WAVE = {"amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}
 
 
-def rect(width: float = 0.8, height: float = 0.6, **children: dict) -> dict:
-    return {"shape": "rectangle", "width": width, "height": height, "children": children}
+def rect(width: float = 0.8, height: float = 0.6, angle: float = math.pi / 2, **children: dict) -> dict:
+    return {"shape": "rectangle", "width": width, "height": height, "angle": angle, **WAVE, "children": children}
 
 
-def circle(radius: float = 0.3, **children: dict) -> dict:
-    return {"shape": "circle", "radius": radius, "children": children}
+def circle(radius: float = 0.3, angle: float = math.pi / 2) -> dict:
+    return {"shape": "circle", "radius": radius, "angle": angle, **WAVE, "children": {}}
 
 
 def chain(n_modules: int) -> dict:
@@ -48,14 +49,21 @@ def chain(n_modules: int) -> dict:
 def bush(depth: int) -> dict:
     """Every site filled down to ``depth``: (3 ** (depth + 1) - 1) / 2 modules."""
     if depth == 0:
-        return circle()
+        return rect()
     return rect(left=bush(depth - 1), right=bush(depth - 1), top=bush(depth - 1))
 
 
-# A three-module upright chain: every joint starts at angle 0, a target of 0 holds it.
+def gait(seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(0, 1, N_PARAMS)
+
+
+# Heights 22 and 199 of upstream's terrain for env.seed(4), printed by the study's own code.
+STUDY_TERRAIN_4 = (5.0406684850448995, 15.468517129531305)
+
+# A three-module upright chain: every joint starts at angle 0.
 TOWER = rect(top=rect(top=circle()))
-# A sinusoid gait for TOWER found by random search; it moves the root by about 1.8 m.
-TOWER_GAIT = np.array([0.56, 0.39, 0.79, 0.61, 0.86, 0.73, 0.6, 0.29])
+# A gait for TOWER found by random search over 40 seeds; it moves the root by about 1.1 m.
+TOWER_GAIT = gait(9)
 
 
 # -- episodes ---------------------------------------------------------------
@@ -63,7 +71,7 @@ TOWER_GAIT = np.array([0.56, 0.39, 0.79, 0.61, 0.86, 0.73, 0.6, 0.29])
 
 def test_episode_is_deterministic_and_independent_of_history():
     first = PROBLEM.episode(TOWER, TOWER_GAIT, 200, seed=0)
-    PROBLEM.episode(rect(left=circle(), right=circle()), np.full(8, 0.3), 100, seed=1)
+    PROBLEM.episode(rect(left=circle(), right=circle()), gait(1), 100, seed=1)
     again = PROBLEM.episode(TOWER, TOWER_GAIT, 200, seed=5)
     assert again == first
 
@@ -80,22 +88,44 @@ def test_episode_is_identical_in_another_process():
     assert out.stdout.strip() == PROBLEM.episode(TOWER, TOWER_GAIT, 200, 0).fitness.hex()
 
 
-def test_zero_amplitude_barely_moves_and_a_gait_moves():
-    """Amplitude 0 and offset 0 hold TOWER's spawn pose whatever frequency and phase."""
-    params = np.random.default_rng(1).uniform(0, 1, 8)
-    params[0::4] = params[1::4] = 0.0
-    still = PROBLEM.episode(TOWER, params, 424, 0)
-    assert abs(still.fitness) < 0.05
+def test_fitness_is_the_root_x_position():
+    """Upstream's reward is components[0].position[0] (Modular2DEnv.py:670); the root spawns at x = 5."""
+    still = np.zeros(N_PARAMS)  # amplitude 0, offset 0: TOWER holds its upright spawn pose
+    result = PROBLEM.episode(TOWER, still, 424, 0)
+    assert result.fitness == pytest.approx(SPAWN[0], abs=0.05)
     walking = PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0)
-    assert abs(walking.fitness) > 0.5
+    assert abs(walking.fitness - SPAWN[0]) > 0.5
     assert (walking.steps, walking.physics_steps, walking.failed) == (424, 424, False)
 
 
-def test_design_without_joints_has_no_params_and_stays_put():
-    lone = circle(0.4)
-    assert PROBLEM.n_params(lone) == 0
-    result = PROBLEM.episode(lone, np.zeros(0), 100, 0)
-    assert result.steps == 100 and abs(result.fitness) < 1e-3
+def test_root_behind_the_start_ends_the_episode_with_the_last_positive_x():
+    """REM2D_main.py:519-526 with Modular2DEnv.py:672-674: x < 0 gives reward -99 and a break."""
+    world = PROBLEM.build_world(TOWER)
+    for body in world.bodies:
+        body.velocity = (-100.0, 0.0)  # about 2 m per step: x 5 -> 3 -> 1 -> below 0
+    rollout = run_episode(world, np.zeros((50, 2)), PROBLEM.motor_gain)
+    assert rollout.steps <= 4 and 0.0 < rollout.fitness < 2.0 and rollout.unstable is None
+    assert world.bodies[0].position.x < 0
+
+
+def test_root_past_x_100_ends_with_upstreams_bonus():
+    """REM2D_main.py:521-524: reward > 100 adds (length - i) / length and breaks."""
+    world = PROBLEM.build_world(TOWER)
+    for body in world.bodies:
+        body.position = (body.position.x + 90.0, body.position.y + 50.0)  # x 95, high above the terrain's end
+        body.velocity = (100.0, 0.0)
+    rollout = run_episode(world, np.zeros((10, 2)), PROBLEM.motor_gain)
+    assert rollout.steps == 3
+    x = world.bodies[0].position.x
+    assert rollout.fitness == pytest.approx(x + (10 - 2) / 10)
+
+
+def test_a_robot_without_joints_still_takes_32_params():
+    """REM2D_main.py:91: params_array has len(moduleList) * 4 = 32 entries for every design."""
+    lone = rect()
+    assert PROBLEM.n_params(lone) == N_PARAMS == 32
+    result = PROBLEM.episode(lone, gait(2), 100, 0)
+    assert result.steps == 100 and result.fitness == pytest.approx(SPAWN[0], abs=0.01)
 
 
 def test_motor_drives_joint_to_target():
@@ -108,31 +138,51 @@ def test_motor_drives_joint_to_target():
     assert child.angle - root.angle == pytest.approx(target, abs=0.05)
 
 
-def test_targets_follow_the_reference_mapping():
-    params = np.array([0.5, 0.25, 0.5, 1.0])  # amplitude 0.5, offset pi/4, frequency 0.05, phase 1
-    targets = joint_targets(params, np.zeros(1), 3, JOINT_LIMIT)
+def test_targets_follow_the_reference_mapping_unclipped():
+    """m_controller.py:16-22 (state += frequency, then the sinusoid); REM2D_main.py:107-110 scales."""
+    params = np.zeros(N_PARAMS)
+    params[4:8] = [0.5, 0.25, 0.5, 1.0]  # row 1: amplitude 0.5, offset pi/4, frequency 0.05, phase 1
+    params[8:12] = [1.0, 1.0, 0.0, 1.0]  # row 2: sin(1) + pi, beyond the joint limit, not clipped
+    targets = joint_targets(waves(params, [rect()] * 3, [1, 2]), 3)
     expected = [0.5 * math.sin(0.05 * k + 1.0) + math.pi / 4 for k in (1, 2, 3)]
     assert targets[:, 0] == pytest.approx(expected)
-    assert joint_targets(np.array([1.0, 1.0, 0.0, 0.0]), np.zeros(1), 2, JOINT_LIMIT).max() == JOINT_LIMIT
+    assert targets[:, 1] == pytest.approx([math.sin(1.0) + math.pi] * 3)
 
 
-def test_only_first_eight_joints_are_controlled():
+def test_cmaes_rows_go_to_the_first_eight_modules_and_the_rest_run_their_genes():
+    """REM2D_main.py:485-489 zips the 8 rows onto the first 8 tree nodes (row 0 on the root);
+    Modular2DEnv.py:648-660 drives joint i with node i + 1's controller."""
     design = bush(2)
-    assert PROBLEM.n_params(design) == 32
-    rest = np.arange(12) / 100
-    targets = joint_targets(np.zeros(32), rest, 4, JOINT_LIMIT)
-    assert (targets[:, :8] == 0).all() and (targets[:, 8:] == rest[8:]).all()
+    modules = [visit.module for visit in iter_modules(design)]
+    modules[9] = {**modules[9], "amplitude": 0.7, "offset": -0.2, "frequency": 0.03, "phase": 0.4}
+    params = np.arange(N_PARAMS) / N_PARAMS
+    table = waves(params, modules, list(range(1, 13)))
+    scaled = (params.reshape(8, 4) * [1.0, math.pi, 0.1, 1.0])[1:]
+    assert table[:7] == pytest.approx(scaled)
+    assert table[8].tolist() == [0.7, -0.2, 0.03, 0.4]
+    assert table[7].tolist() == [WAVE["amplitude"], WAVE["offset"], WAVE["frequency"], WAVE["phase"]]
+
+
+def test_a_module_that_is_not_built_keeps_its_row():
+    """Modular2DEnv.py:651 skips nodes without a component, but the zip (REM2D_main.py:485) counts them."""
+    hanging = rect(width=1.0, height=1.0)
+    design = rect(angle=math.pi, left=hanging, top=rect())  # angle pi: 'left' points straight down
+    placements = layout(design)
+    assert [p.expressed for p in placements] == [True, False, True]
+    world = PROBLEM.build_world(design)
+    assert world.joint_modules == [2] and len(world.bodies) == 2
 
 
 def test_fast_loop_matches_public_pymunk_api():
     """The episode's direct Chipmunk calls give exactly what pymunk's properties give."""
     steps = CHECK_INTERVAL - 1
     design = rect(left=circle(), top=rect(right=circle()))
-    params = np.random.default_rng(3).uniform(0, 1, PROBLEM.n_params(design))
+    modules = [visit.module for visit in iter_modules(design)]
+    params = gait(3)
     fast = PROBLEM.build_world(design)
-    run_episode(fast, joint_targets(params, fast.rest_angles, steps, JOINT_LIMIT), PROBLEM.motor_gain)
+    targets = joint_targets(waves(params, modules, fast.joint_modules), steps)
+    run_episode(fast, targets, PROBLEM.motor_gain)
     slow = PROBLEM.build_world(design)
-    targets = joint_targets(params, slow.rest_angles, steps, JOINT_LIMIT)
     for row in targets:
         for j, (motor, parent) in enumerate(zip(slow.motors, slow.parents)):
             motor.rate = PROBLEM.motor_gain * (slow.bodies[j + 1].angle - slow.bodies[parent].angle - row[j])
@@ -142,7 +192,8 @@ def test_fast_loop_matches_public_pymunk_api():
 
 def test_ground_is_present_wherever_the_robot_goes():
     world = PROBLEM.build_world(TOWER)
-    run_episode(world, joint_targets(TOWER_GAIT, world.rest_angles, 424, JOINT_LIMIT), PROBLEM.motor_gain)
+    modules = [visit.module for visit in iter_modules(TOWER)]
+    run_episode(world, joint_targets(waves(TOWER_GAIT, modules, world.joint_modules), 424), PROBLEM.motor_gain)
     covered = [s for s in world.space.shapes if s.body is world.space.static_body]
     low, high = min(s.a.x for s in covered), max(s.b.x for s in covered)
     xs = [body.position.x for body in world.bodies]
@@ -150,9 +201,9 @@ def test_ground_is_present_wherever_the_robot_goes():
 
 
 def test_ground_window_gives_the_full_terrain_result(monkeypatch):
-    gait = PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0)
+    result = PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0)
     monkeypatch.setattr("envs.rem2d.world.GROUND_MARGIN", 1000.0)  # the whole terrain at spawn
-    assert PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0) == gait
+    assert PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0) == result
 
 
 def test_body_states_follow_module_order():
@@ -163,9 +214,9 @@ def test_body_states_follow_module_order():
 
 def test_params_are_checked():
     with pytest.raises(ValueError, match="shape"):
-        PROBLEM.episode(TOWER, np.zeros(4), 10, 0)
+        PROBLEM.episode(TOWER, np.zeros(8), 10, 0)
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        PROBLEM.episode(TOWER, np.full(8, 1.5), 10, 0)
+        PROBLEM.episode(TOWER, np.full(N_PARAMS, 1.5), 10, 0)
 
 
 # -- instability ------------------------------------------------------------
@@ -173,10 +224,10 @@ def test_params_are_checked():
 
 def test_absurd_motor_blows_up_and_is_flagged():
     problem = Rem2DProblem(motor_gain=1e30, max_motor_torque=1e30)
-    result = problem.episode(TOWER, np.full(8, 0.7), 424, 0)
+    result = problem.episode(TOWER, np.full(N_PARAMS, 0.7), 424, 0)
     assert result.failed and result.fitness == Rem2DProblem.failure_fitness
     assert result.steps < 424 and result.steps == result.physics_steps
-    assert "runaway" in result.reason
+    assert "runaway" in result.reason or "NaN" in result.reason
 
 
 def test_instability_detects_nan_inf_and_runaway():
@@ -199,12 +250,52 @@ def test_instability_detects_nan_inf_and_runaway():
 
 @settings(max_examples=40, deadline=None)
 @given(seeds)
-def test_sampled_designs_are_valid(seed):
+def test_sampled_designs_are_valid_rectangle_rooted_trees(seed):
     rng = np.random.default_rng(seed)
     design = PROBLEM.sample_design(rng)
     PROBLEM.validate(design)
-    assert SAMPLE_MODULES[0] <= count_modules(design) <= SAMPLE_MODULES[1]
+    assert design["shape"] == "rectangle"
     assert json.loads(json.dumps(design)) == design
+
+
+def test_sampled_designs_grow_like_upstreams_random_individual():
+    """DirectEncoding.__init__ (direct_encoding.py:59-60): 5 mutations at 0.5 from one root.
+    Each mutation can add at most one module per free site of every module it visits."""
+    rng = np.random.default_rng(0)
+    sizes = [count_modules(PROBLEM.sample_design(rng)) for _ in range(300)]
+    assert min(sizes) >= 1 and max(sizes) <= MAX_MODULES
+    assert 3 < np.mean(sizes) < 12
+
+
+def test_fresh_modules_are_upstreams_prototypes_until_mutated():
+    """Standard2D/Circular2D __init__: 0.2 x 0.8 and radius 0.25, angle pi/2; limitWH clamps on mutation."""
+    rng = np.random.default_rng(4)
+    grown = mutate_design(rect(), rng, MutationRates(0.0, 1.0, 0.1))  # morph rate 1: every free site grows
+    kids = list(grown["children"].values())
+    # 'left' grows surely (rate 1 / 1 module); that skips 'right' (direct_encoding.py:100-110).
+    assert "left" in grown["children"] and "right" not in grown["children"]
+    for kid in kids:
+        body = {k: kid[k] for k in ("width", "height", "radius", "angle") if k in kid}
+        assert body in ({"width": 0.2, "height": 0.8, "angle": math.pi / 2}, {"radius": 0.25, "angle": math.pi / 2})
+    again = mutate_design(grown, rng, MutationRates(0.0, 0.0, 0.1))
+    for kid in again["children"].values():
+        assert kid.get("width", 0.5) == 0.5  # clamped up to MIN_WIDTH although nothing was drawn
+
+
+def test_the_roots_children_are_never_removed():
+    """direct_encoding.py:86-88: removal is skipped at depth 0."""
+    rng = np.random.default_rng(1)
+    design = rect(left=rect(top=rect()), top=circle())
+    for _ in range(20):
+        child = mutate_design(design, rng, MutationRates(0.0, 1.0, 0.1))
+        assert {"left", "top"} <= child["children"].keys()
+
+
+def test_offset_is_clamped_to_half_the_angle():
+    """m_controller.py:212-215: minMax clamps the offset to +-angle/2 on every mutation."""
+    design = {**rect(angle=1.0), "offset": 3.0}
+    child = mutate_design(design, np.random.default_rng(0), MutationRates(0.0, 0.0, 0.1))
+    assert child["offset"] == 0.5
 
 
 @settings(max_examples=40, deadline=None)
@@ -237,25 +328,29 @@ def test_upstream_rates_without_force_change_mostly_return_the_parent():
     rng = np.random.default_rng(0)
     parent = chain(5)
     unchanged = sum(problem.mutate(parent, rng) == parent for _ in range(50))
-    assert unchanged > 35
+    assert unchanged > 25
 
 
 @pytest.mark.parametrize(
     ("design", "message"),
     [
         ({"shape": "triangle", "children": {}}, "unknown shape 'triangle'"),
-        (rect(width=1.2), "size out of range: root width = 1.2"),
-        (rect(top=circle(radius=0.1)), "size out of range: root.top radius"),
-        (rect(height=math.nan), "size out of range: root height"),
+        (rect(width=1.2), "gene out of range: root width = 1.2"),
+        (rect(width=0.3), "gene out of range: root width = 0.3"),
+        (rect(top=circle(radius=0.1)), "gene out of range: root.top radius"),
+        (rect(height=math.nan), "gene out of range: root height"),
+        ({**rect(), "frequency": 0.2}, "gene out of range: root frequency"),
         (rect(left=bush(3)), "too many modules"),
         (chain(MAX_DEPTH + 2), "too deep"),
         ({**rect(), "children": {"bottom": circle()}}, "bad site name 'bottom' at root"),
         ([1, 2], "malformed design: root is a list"),
-        ({"shape": "circle", "children": {}}, "lacks ['radius']"),
-        ({**circle(), "colour": "red"}, "unknown keys ['colour']"),
+        ({"shape": "circle", "children": {}}, "lacks ['amplitude', 'angle', 'frequency', 'offset', 'phase', 'radius']"),
+        ({**rect(), "colour": "red"}, "unknown keys ['colour']"),
         (rect(width="wide"), "root width is 'wide', not a number"),
         ({**rect(), "children": [circle()]}, "children is a list"),
         (rect(left=rect(right="x")), "malformed design: root.left.right is a str"),
+        (rect(top={**circle(), "children": {"top": circle()}}), "circle with children at root.top"),
+        (circle(), "root is a circle"),
     ],
 )
 def test_validate_names_the_problem(design, message):
@@ -269,16 +364,17 @@ def test_limits_themselves_are_valid():
     PROBLEM.validate(chain(MAX_DEPTH + 1))
     assert count_modules(bush(3)) == MAX_MODULES
     PROBLEM.validate(bush(3))
+    PROBLEM.validate(rect(width=0.2, height=0.8))  # a fresh prototype
 
 
-def test_complexity_counts():
+def test_complexity_is_the_module_count():
+    """REM2D_main.py:360: morphology_size = genome.n_modules; controller_size = len(moduleList) = 8."""
     design = rect(left=circle(), right=rect(top=circle()), top=circle())
     complexity = PROBLEM.complexity(design)
-    assert complexity.value == 4 and complexity.detail == {"modules": 5, "joints": 4}
-    assert PROBLEM.n_params(design) == 16
-    assert PROBLEM.complexity(bush(2)).detail == {"modules": 13, "joints": 12}
-    assert PROBLEM.complexity(bush(2)).value == 8
-    assert PROBLEM.complexity(circle()).detail == {"modules": 1, "joints": 0}
+    assert complexity.value == 5
+    assert complexity.detail == {"modules": 5, "built_modules": 5, "joints": 4, "controller_size": 8}
+    hanging = rect(angle=math.pi, left=rect(width=1.0, height=1.0))
+    assert PROBLEM.complexity(hanging).detail["built_modules"] == 1
 
 
 def test_visit_order_is_depth_first_left_right_top():
@@ -291,7 +387,7 @@ def test_visit_order_is_depth_first_left_right_top():
 
 
 def test_children_hang_from_their_parent_site():
-    design = rect(left=circle(right=rect()), right=rect(top=circle()), top=circle(left=circle()))
+    design = rect(angle=1.1, left=rect(right=circle()), right=rect(top=circle()), top=rect(left=circle()))
     world = PROBLEM.build_world(design)
     for placement, child in zip(layout(design)[1:], world.bodies[1:]):
         parent = world.bodies[placement.parent]
@@ -301,18 +397,36 @@ def test_children_hang_from_their_parent_site():
         assert child.angle - parent.angle == placement.rest_angle
 
 
+def test_sites_follow_the_parents_angle_gene():
+    """simple_module.py get_global_position_of_connection_site: ray at con.x * angle + pi/2, left = -1."""
+    parent = rect(width=0.8, height=0.6, angle=math.pi / 2)
+    left, right, top = layout(rect(**{**parent, "children": {}}, left=circle(), right=circle(), top=circle()))[1:]
+    assert left.anchor_parent == pytest.approx((0.4, 0.0)) and left.rest_angle == -math.pi / 2
+    assert right.anchor_parent == pytest.approx((-0.4, 0.0)) and right.rest_angle == math.pi / 2
+    assert top.anchor_parent == pytest.approx((0.0, 0.3)) and top.rest_angle == 0.0
+    tilted = layout(rect(angle=math.pi / 4, left=circle()))[1]
+    assert tilted.anchor_parent == pytest.approx((0.3, 0.3))  # the ray at 45 degrees meets the top edge
+
+
 @settings(max_examples=30, deadline=None)
 @given(seeds)
-def test_robots_spawn_above_the_ground(seed):
-    design = PROBLEM.sample_design(np.random.default_rng(seed))
-    placements = layout(design)
-    x0, y0 = spawn_offset(placements, PROBLEM.terrain)
-    assert (x0, y0) == (5.0, max(y0, TERRAIN_HEIGHT + 2))
+def test_built_modules_clear_the_ground_by_their_reach(seed):
+    """Standard2D.create / Circular2D.create drop a module whose centre is within reach of TERRAIN_HEIGHT."""
+    placements = layout(PROBLEM.sample_design(np.random.default_rng(seed)))
+    assert placements[0].position == SPAWN == (5.0, TERRAIN_HEIGHT + 2)
     for placement in placements:
-        half_x, half_y = placement.half_extents()
-        x, y = x0 + placement.position[0], y0 + placement.position[1]
-        ground = PROBLEM.terrain.max_height(x - half_x, x + half_x)
-        assert ground is None or y - half_y > ground
+        if placement.expressed:
+            assert placement.position[1] - placement.reach() >= TERRAIN_HEIGHT
+            assert placements[placement.parent].expressed or placement.parent < 0
+
+
+def test_terrain_is_upstreams_for_seed_4():
+    """gym 0.21 seeding.np_random(4) + Modular2DEnv._generate_terrain, run by
+    benchmarks/rem2d_reference/study_env.py: these heights are the study's own."""
+    terrain = make_terrain(4)
+    assert PROBLEM.terrain == terrain and PROBLEM.terrain_seed == 4
+    assert terrain.heights[22] == pytest.approx(STUDY_TERRAIN_4[0], abs=1e-12)
+    assert terrain.heights[199] == pytest.approx(STUDY_TERRAIN_4[1], abs=1e-12)
 
 
 def test_terrain_is_fixed_flat_at_the_start_and_rough_later():
@@ -321,7 +435,7 @@ def test_terrain_is_fixed_flat_at_the_start_and_rough_later():
     assert len(terrain.heights) == TERRAIN_POINTS
     assert set(terrain.heights[: TERRAIN_STARTPAD + 1]) == {TERRAIN_HEIGHT}
     steps = np.abs(np.diff(terrain.heights))
-    assert steps[150:].mean() > 3 * steps[25:75].mean()
+    assert steps[150:].mean() > 2 * steps[25:75].mean()
 
 
 # -- problem parameters -----------------------------------------------------

@@ -1,4 +1,4 @@
-"""One rem2d episode: step the world under precomputed joint targets.
+"""One rem2d episode: step the world under precomputed joint targets, score it as the study does.
 
 The loop holds only physics and control. Per step, every joint motor gets
 ``rate = gain * (joint angle - target)`` (pymunk's sign for upstream's
@@ -28,6 +28,8 @@ from pymunk._chipmunk_cffi import lib
 from envs.rem2d.world import DT, GROUND_MARGIN, World
 
 CHECK_INTERVAL = 25
+# Upstream's success exit: a root beyond x = 100 ends the episode with a bonus.
+EXIT_X = 100.0
 # Runaway: farther than this from the origin (the terrain is 93 m long) ...
 RUNAWAY_POSITION = 1e4
 # ... or faster than this (joints turn at a few rad/s, bodies move at a few m/s).
@@ -38,9 +40,9 @@ _LIMITS = np.array([RUNAWAY_POSITION, RUNAWAY_POSITION, RUNAWAY_SPEED, RUNAWAY_S
 
 @dataclass(frozen=True)
 class Rollout:
-    """What happened: root x displacement, steps taken, and why it stopped early."""
+    """What happened: the study's fitness, steps taken, and why the simulation was unusable (if it was)."""
 
-    distance: float
+    fitness: float
     steps: int
     unstable: str | None
 
@@ -62,23 +64,45 @@ def instability(states: np.ndarray) -> str | None:
 
 
 def run_episode(world: World, targets: np.ndarray, gain: float) -> Rollout:
-    """Simulate ``len(targets)`` steps; ``targets[k, j]`` is joint j's target at step k."""
+    """Simulate up to ``len(targets)`` steps; ``targets[k, j]`` is joint j's target at step k.
+
+    Fitness is upstream's (``REM2D_main.evaluate`` with ``Modular2D.step``'s
+    reward, the root's x position): the root's x after the last step. The
+    episode ends early when the root's x drops below 0 (reward -99; fitness
+    stays the last positive x, 0 if there was none) or exceeds 100 (fitness x
+    plus the share of the episode left, ``(length - k) / length``).
+    """
     step, space = lib.cpSpaceStep, world.space._space
-    get_angle, set_rate = lib.cpBodyGetAngle, lib.cpSimpleMotorSetRate
+    get_angle, set_rate, get_position = lib.cpBodyGetAngle, lib.cpSimpleMotorSetRate, lib.cpBodyGetPosition
     bodies = [body._body for body in world.bodies]
+    root = bodies[0]
     joints = [(motor._constraint, parent, j + 1) for j, (motor, parent) in enumerate(zip(world.motors, world.parents))]
-    start_x = world.bodies[0].position.x
     rows = targets.tolist()
-    for start in range(0, len(rows), CHECK_INTERVAL):
-        for row in rows[start : start + CHECK_INTERVAL]:
+    length = len(rows)
+    fitness = 0.0
+    for start in range(0, length, CHECK_INTERVAL):
+        for k, row in enumerate(rows[start : start + CHECK_INTERVAL], start):
             angles = list(map(get_angle, bodies))
             for (motor, parent, child), target in zip(joints, row):
                 set_rate(motor, gain * (angles[child] - angles[parent] - target))
             step(space, DT)
+            x = get_position(root).x
+            if x < 0.0:
+                return _checked(world, Rollout(fitness, k + 1, None))
+            if x > EXIT_X:
+                return _checked(world, Rollout(x + (length - k) / length, k + 1, None))
+            if x > 0.0:
+                fitness = x
         states = world.body_states()
         reason = instability(states)
         if reason is not None:
-            return Rollout(math.nan, min(start + CHECK_INTERVAL, len(rows)), reason)
+            return Rollout(math.nan, min(start + CHECK_INTERVAL, length), reason)
         reach = GROUND_MARGIN + 2 * CHECK_INTERVAL * DT * float(np.abs(states[:, 2]).max())
         world.ground.cover(float(states[:, 0].min()) - reach, float(states[:, 0].max()) + reach)
-    return Rollout(world.bodies[0].position.x - start_x, len(rows), None)
+    return Rollout(fitness, length, None)
+
+
+def _checked(world: World, rollout: Rollout) -> Rollout:
+    """``rollout``, unless the bodies' state at this early end is unusable."""
+    reason = instability(world.body_states())
+    return rollout if reason is None else Rollout(math.nan, rollout.steps, reason)

@@ -1,21 +1,26 @@
-"""Where each module of a design sits when the robot is spawned (pure geometry).
+"""Where each module of a design sits when the robot is spawned, and which modules exist.
 
 Frames follow upstream gym_rem2D: a module's body x axis runs along a
-rectangle's width, its y axis along the height. Connection sites sit on the
-module's boundary: ``left`` at -x, ``right`` at +x, ``top`` at +y (for a circle
-at the radius in those directions). A child is turned so that its own +y axis
-points away from the site (``left`` +pi/2, ``right`` -pi/2, ``top`` 0 relative
-to the parent) and touches the site with the middle of its bottom edge (a
-circle with its rim). The joint sits at the site.
+rectangle's width, its y axis along the height. Only rectangles have sites
+(see :mod:`.design`). Each site has a rotation ``theta`` relative to its
+parent (``Standard2D.get_global_position_of_connection_site``,
+morph/simple_module.py): ``top`` 0, ``left`` ``-angle``, ``right`` ``+angle``
+(the ``Connection`` enum's x sign), where ``angle`` is the parent's angle gene.
+With the prototype angle pi/2 ``left`` is at the +x side, ``right`` at -x.
 
-Joint angle = child angle - parent angle, with no reference offset, as
-upstream's Box2D joints (referenceAngle 0): a ``top`` child starts at 0, side
-children start at the +-pi/2 limit. Upstream names the two side sites of
-rectangles and circles in opposite directions; here both use one convention,
-which only renames sites.
+The site is where the ray from the parent's centre at ``theta + pi/2`` (from
+the parent's x axis) leaves the rectangle, on the nearer of its edges. The child is turned by
+``theta`` (so its +y axis points along the ray) and touches the site with the
+middle of its bottom edge (a circle with its rim). The joint sits at the site;
+joint angle = child angle - parent angle (Box2D referenceAngle 0), so a joint
+starts at ``theta``, possibly beyond its +-pi/2 limit (which then pulls it in).
 
-Upstream drops modules that would spawn below the ground; here no module is
-dropped - the whole robot is lifted instead (see :func:`spawn_offset`).
+Spawn (``Modular2D.create_component``): the root at (5, TERRAIN_HEIGHT + 2)
+= (5, 7), angle 0. A module whose centre is less than its reach above
+TERRAIN_HEIGHT (the rectangle's full diagonal, the circle's radius) is not
+built, and neither is anything below it (``create`` returns no component;
+``create_robot`` skips children of a parent without one). Such modules stay in
+the design and keep their place in the visit order.
 """
 
 from __future__ import annotations
@@ -25,24 +30,22 @@ from dataclasses import dataclass
 
 from envs.base import Design
 from envs.rem2d.design import iter_modules
-from envs.rem2d.terrain import TERRAIN_HEIGHT, Terrain
+from envs.rem2d.terrain import TERRAIN_HEIGHT
 
-SITE_ROTATION: dict[str, float] = {"left": math.pi / 2, "right": -math.pi / 2, "top": 0.0}
-SPAWN_X = 5.0
-# Upstream spawns the root at TERRAIN_HEIGHT + 2.
-SPAWN_Y = TERRAIN_HEIGHT + 2.0
-# Minimum gap between the lowest module and the ground below it at spawn.
-SPAWN_CLEARANCE = 0.05
+SPAWN = (5.0, TERRAIN_HEIGHT + 2.0)
+# The x sign of each site's rotation (the Connection enum's first component).
+SITE_SIGN: dict[str, float] = {"left": -1.0, "right": 1.0, "top": 0.0}
 
 
 @dataclass(frozen=True)
 class Placement:
-    """One module at spawn, in the robot frame (root at the origin, angle 0).
+    """One module at spawn, in world coordinates.
 
     ``anchor_parent`` / ``anchor_child`` are the joint's position in the
     parent's and the child's body frames; ``rest_angle`` the joint angle at
-    spawn. The root has ``parent`` -1 and no joint. Sizes the shape does
-    not have (a circle's width and height, a rectangle's radius) are 0.
+    spawn. The root has ``parent`` -1 and no joint. Sizes the shape does not
+    have (a circle's width and height, a rectangle's radius) are 0.
+    ``expressed`` is False for a module upstream does not build.
     """
 
     shape: str
@@ -55,6 +58,7 @@ class Placement:
     anchor_parent: tuple[float, float]
     anchor_child: tuple[float, float]
     rest_angle: float
+    expressed: bool
 
     def half_extents(self) -> tuple[float, float]:
         """Half width and half height of the module's axis-aligned bounding box."""
@@ -63,19 +67,29 @@ class Placement:
         c, s = abs(math.cos(self.angle)), abs(math.sin(self.angle))
         return (self.width * c + self.height * s) / 2, (self.width * s + self.height * c) / 2
 
+    def reach(self) -> float:
+        """Upstream's spawn test distance: the rectangle's full diagonal or the circle's radius."""
+        return self.radius if self.shape == "circle" else math.hypot(self.width, self.height)
+
 
 def _rotate(v: tuple[float, float], angle: float) -> tuple[float, float]:
     c, s = math.cos(angle), math.sin(angle)
     return c * v[0] - s * v[1], s * v[0] + c * v[1]
 
 
-def _site_position(module: Placement, site: str) -> tuple[float, float]:
-    """The site in the module's own frame."""
-    if module.shape == "circle":
-        half_x = half_y = module.radius
-    else:
-        half_x, half_y = module.width / 2, module.height / 2
-    return {"left": (-half_x, 0.0), "right": (half_x, 0.0), "top": (0.0, half_y)}[site]
+def site_rotation(module: dict, site: str) -> float:
+    """The rotation ``theta`` of a child at ``site`` relative to its (rectangle) parent ``module``."""
+    return SITE_SIGN[site] * module["angle"]
+
+
+def _site_position(module: dict, theta: float) -> tuple[float, float]:
+    """The site at rotation ``theta`` in the rectangle's own frame."""
+    ray = theta + math.pi / 2
+    # Upstream takes 10000 for an edge the ray is parallel to.
+    to_top = module["height"] / (2 * abs(math.sin(ray))) if math.sin(ray) != 0 else 10000.0
+    to_side = module["width"] / (2 * abs(math.cos(ray))) if math.cos(ray) != 0 else 10000.0
+    distance = min(to_top, to_side)
+    return distance * math.cos(ray), distance * math.sin(ray)
 
 
 def _bottom(module: dict) -> float:
@@ -84,45 +98,31 @@ def _bottom(module: dict) -> float:
 
 
 def layout(design: Design) -> list[Placement]:
-    """Placements of a validated design's modules in visit (joint) order."""
+    """Placements of a validated design's modules in visit order."""
     placements: list[Placement] = []
+    modules: list[dict] = []
     for visit in iter_modules(design):
         module = visit.module
         sizes = (module.get("width", 0.0), module.get("height", 0.0), module.get("radius", 0.0))
         if visit.parent < 0:
-            placements.append(Placement(module["shape"], *sizes, (0.0, 0.0), 0.0, -1, (0.0, 0.0), (0.0, 0.0), 0.0))
-            continue
-        parent = placements[visit.parent]
-        site_local = _site_position(parent, visit.site)
-        site_world = _rotate(site_local, parent.angle)
-        angle = parent.angle + SITE_ROTATION[visit.site]
-        to_centre = _rotate((0.0, _bottom(module)), angle)
-        position = (
-            parent.position[0] + site_world[0] + to_centre[0],
-            parent.position[1] + site_world[1] + to_centre[1],
-        )
-        placements.append(
-            Placement(
-                module["shape"], *sizes, position, angle, visit.parent,
-                site_local, (0.0, -_bottom(module)), SITE_ROTATION[visit.site],
+            placement = Placement(module["shape"], *sizes, SPAWN, 0.0, -1, (0.0, 0.0), (0.0, 0.0), 0.0, True)
+        else:
+            parent, parent_module = placements[visit.parent], modules[visit.parent]
+            theta = site_rotation(parent_module, visit.site)
+            site_local = _site_position(parent_module, theta)
+            site_world = _rotate(site_local, parent.angle)
+            angle = parent.angle + theta
+            to_centre = _rotate((0.0, _bottom(module)), angle)
+            position = (
+                parent.position[0] + site_world[0] + to_centre[0],
+                parent.position[1] + site_world[1] + to_centre[1],
             )
-        )
+            placement = Placement(
+                module["shape"], *sizes, position, angle, visit.parent,
+                site_local, (0.0, -_bottom(module)), theta, parent.expressed,
+            )
+        if placement.position[1] - placement.reach() < TERRAIN_HEIGHT:
+            placement = Placement(**{**placement.__dict__, "expressed": False})
+        placements.append(placement)
+        modules.append(module)
     return placements
-
-
-def spawn_offset(placements: list[Placement], terrain: Terrain) -> tuple[float, float]:
-    """Translation from the robot frame to the world at spawn.
-
-    The root goes to x = 5 and, as upstream, y = 7 (2 above the flat start
-    pad); if any module would then be closer than SPAWN_CLEARANCE to the ground
-    under it, the whole robot is lifted until none is. Modules past either end
-    of the terrain have no ground under them and impose nothing.
-    """
-    lift = SPAWN_Y
-    for placement in placements:
-        half_x, half_y = placement.half_extents()
-        x = SPAWN_X + placement.position[0]
-        ground = terrain.max_height(x - half_x, x + half_x)
-        if ground is not None:
-            lift = max(lift, ground + SPAWN_CLEARANCE + half_y - placement.position[1])
-    return SPAWN_X, lift

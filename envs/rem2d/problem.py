@@ -1,22 +1,27 @@
 """gym-rem 2D (Veenstra et al.) as a coopt problem: modular 2D robots on rough terrain.
 
-Design: a direct tree encoding of rectangles and circles (:mod:`.design`).
-Control: per-joint open-loop sinusoids optimised from scratch (:mod:`.controller`).
-Episode: ``length`` steps of 1/50 s on the fixed rough terrain; fitness is the
-x distance the root module travels. Episodes are deterministic: ``seed`` is
-accepted for the contract but nothing in an episode is random, so the same
-design, parameters, length and problem parameters give bit-identical results
-in any process.
+Design: the study's direct tree encoding of rectangles and circles, with each
+module's own sinusoid genes (:mod:`.design`). Control: 32 CMA-ES numbers for
+the first 8 modules in visit order, the design's genes for the rest
+(:mod:`.controller`). Episode: ``length`` steps of 1/50 s on the fixed rough
+terrain (terrain seed 4 by default, upstream's own); fitness is upstream's,
+the root module's x position at the end (it spawns at x = 5), with upstream's
+early ends (:func:`.episode.run_episode`). Episodes are deterministic:
+``seed`` is accepted for the contract but nothing in an episode is random, so
+the same design, parameters, length and problem parameters give bit-identical
+results in any process.
 
-The terrain spans x in [0, 92.9] without walls. A robot can tumble off its
-left end (5 m behind the spawn point) and fall; upstream ends such an episode
-with its game-over reward, here the fall simply counts as distance (about
--5 to -20 m). Upstream's "wall of death" is not reproduced either.
+Steps: an episode of ``length`` is charged ``length`` steps, its physics
+steps. Upstream's ``evaluate`` takes ``length + 1`` env steps and charges them
+all, but the last one only ends the episode (the wall of death fires when
+``current_steps`` reaches ``length``; its reward is discarded), so the fitness
+is that of ``length`` steps.
 
-Failure fitness is -100.0, upstream's game-over reward: below anything a real
-episode gives (random gaits move a few metres), so an exploding design never
-looks good to a learner or the design search, while the row's ``failed`` flag
-still tells it apart from a bad walker.
+Failure fitness is -100.0 for a simulation that blows up (NaN, runaway
+bodies), below anything upstream's reward gives (>= 0), so an exploding design
+never looks good to a learner or the design search, while the row's
+``failed`` flag still tells it apart from a bad walker. (Box2D's NaN would
+leave upstream's fitness at the last finite x.)
 """
 
 from __future__ import annotations
@@ -25,13 +30,16 @@ import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
 from envs.rem2d import design as encoding
-from envs.rem2d.controller import MAX_CONTROLLED_JOINTS, joint_targets, n_controller_params
+from envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
 from envs.rem2d.episode import run_episode
+from envs.rem2d.geometry import layout
 from envs.rem2d.terrain import make_terrain
-from envs.rem2d.world import JOINT_LIMIT, MAX_MOTOR_TORQUE, World, build_world
+from envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
 
 DEFAULT_SOLVER_ITERATIONS = 30
 MOTOR_GAIN = 1.9
+# REM2D_main.evaluate calls env.seed(4) before every episode.
+STUDY_TERRAIN_SEED = 4
 
 
 class Rem2DProblem(ParametricProblem):
@@ -51,15 +59,16 @@ class Rem2DProblem(ParametricProblem):
       contact-rich gaits are chaotic and any solver change moves them - not a
       low-iteration exploit. 30 iterations cost about twice 10 and are about
       4.5 times cheaper than 180.
-    - ``terrain_seed`` (0): seed of the fixed rough terrain.
+    - ``terrain_seed`` (4): seed of the fixed rough terrain; 4 is upstream's
+      (``env.seed(4)``), through gym's seeding, so the terrain is upstream's.
     - ``force_change`` (True): mutate() redraws the upstream mutation until
       the child differs from its parent. With upstream's rates most single
       draws return the parent unchanged, and since every design is trained
       from scratch, an unchanged child would only spend budget re-evaluating
       its parent. False gives upstream's behaviour.
-    - ``param_mutation_prob`` (0.01), ``morph_mutation_prob`` (0.01),
-      ``mutation_sigma`` (0.1, as a fraction of each size's range): the
-      upstream mutation rates.
+    - ``param_mutation_prob`` (0.01, sinusoid genes), ``morph_mutation_prob``
+      (0.01, structure and body genes), ``mutation_sigma`` (0.1, absolute):
+      upstream's ``mutation_prob``, ``morphmutation_prob``, ``mutation_sigma``.
     - ``motor_gain`` (1.9) and ``max_motor_torque`` (50): upstream's
       proportional motor law and torque cap.
     """
@@ -75,7 +84,7 @@ class Rem2DProblem(ParametricProblem):
         self,
         *,
         solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
-        terrain_seed: int = 0,
+        terrain_seed: int = STUDY_TERRAIN_SEED,
         force_change: bool = True,
         param_mutation_prob: float = 0.01,
         morph_mutation_prob: float = 0.01,
@@ -126,17 +135,24 @@ class Rem2DProblem(ParametricProblem):
         encoding.validate_design(design)
 
     def complexity(self, design: Design) -> Complexity:
-        """Controlled joints (the study's controller size), plus module and joint counts."""
+        """Module count (upstream's ``morphology_size``, ``genome.n_modules``), plus built modules and joints.
+
+        Upstream's ``controller_size`` is ``len(moduleList)``, 8 for every design.
+        """
         self.validate(design)
         modules = encoding.count_modules(design)
-        joints = modules - 1
-        return Complexity(value=min(MAX_CONTROLLED_JOINTS, joints), detail={"modules": modules, "joints": joints})
+        built = sum(placement.expressed for placement in layout(design))
+        return Complexity(
+            value=modules,
+            detail={"modules": modules, "built_modules": built, "joints": built - 1, "controller_size": CMAES_MODULES},
+        )
 
     # -- parametric controller view -----------------------------------------
 
     def n_params(self, design: Design) -> int:
+        """Always 32, as upstream's CMA-ES (4 numbers x the 8 prototype modules)."""
         self.validate(design)
-        return n_controller_params(encoding.count_modules(design) - 1)
+        return N_PARAMS
 
     def build_world(self, design: Design) -> World:
         """The episode's world with the robot assembled and motors at rest (no controller)."""
@@ -148,18 +164,18 @@ class Rem2DProblem(ParametricProblem):
         _require_int("length", length, minimum=1)
         world = self.build_world(design)
         params = np.asarray(params, dtype=float)
-        expected = n_controller_params(len(world.motors))
-        if params.shape != (expected,):
-            raise ValueError(f"params must have shape ({expected},) for this design, got {params.shape}")
+        if params.shape != (N_PARAMS,):
+            raise ValueError(f"params must have shape ({N_PARAMS},), got {params.shape}")
         if not np.all((params >= 0.0) & (params <= 1.0)):
             raise ValueError("params must lie in [0, 1]")
-        targets = joint_targets(params, world.rest_angles, length, JOINT_LIMIT)
+        modules = [visit.module for visit in encoding.iter_modules(design)]
+        targets = joint_targets(waves(params, modules, world.joint_modules), length)
         rollout = run_episode(world, targets, self.motor_gain)
         if rollout.unstable is not None:
             return EpisodeResult(
                 self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable
             )
-        return EpisodeResult(rollout.distance, rollout.steps, rollout.steps)
+        return EpisodeResult(rollout.fitness, rollout.steps, rollout.steps)
 
 
 def _is_number(value: object) -> bool:

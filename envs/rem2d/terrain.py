@@ -9,14 +9,20 @@ ground is flat under the spawn point and rougher the further a robot walks.
 Every few points (5-9, drawn at random) the height pauses for one point, as
 upstream's grass counter does.
 
-Upstream draws from gym's ``np_random``; here a ``numpy`` Generator seeded by
-the problem's terrain seed, so the profile is fixed and identical everywhere.
+Upstream draws from gym's ``np_random`` after ``env.seed(4)`` before every
+episode (``REM2D_main.evaluate``). gym's ``seeding.np_random(seed)`` (gym
+0.18-0.21, whose ``RandomState`` API the terrain code needs) seeds a legacy
+``numpy.random.RandomState`` with the first 8 bytes of ``sha512(str(seed))``
+read as a little-endian integer and split into 32-bit words, low word first
+(:func:`study_random_state`), so a terrain seed gives upstream's terrain
+bit for bit; the study's is seed 4.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+import hashlib
 from functools import cached_property
 
 import numpy as np
@@ -40,28 +46,20 @@ class Terrain:
     def points(self) -> list[tuple[float, float]]:
         return [(i * TERRAIN_STEP, y) for i, y in enumerate(self.heights)]
 
-    @property
-    def x_end(self) -> float:
-        return (len(self.heights) - 1) * TERRAIN_STEP
 
-    def height_at(self, x: float) -> float:
-        """Ground height at ``x`` (which must lie on the terrain)."""
-        i = min(int(x / TERRAIN_STEP), len(self.heights) - 2)
-        t = x / TERRAIN_STEP - i
-        return self.heights[i] * (1 - t) + self.heights[i + 1] * t
-
-    def max_height(self, x_low: float, x_high: float) -> float | None:
-        """Highest ground over ``[x_low, x_high]``; None where there is no ground."""
-        x_low, x_high = max(x_low, 0.0), min(x_high, self.x_end)
-        if x_low > x_high:
-            return None
-        inner = self.heights[math.ceil(x_low / TERRAIN_STEP) : math.floor(x_high / TERRAIN_STEP) + 1]
-        return max(self.height_at(x_low), self.height_at(x_high), *inner)
+def study_random_state(seed: int) -> np.random.RandomState:
+    """The generator gym's ``seeding.np_random(seed)`` returns, for an int seed >= 0."""
+    value = int.from_bytes(hashlib.sha512(str(seed % 2**64).encode("utf8")).digest()[:8], "little")
+    words = []
+    while value > 0:
+        value, word = divmod(value, 2**32)
+        words.append(word)
+    return np.random.RandomState(words or [0])
 
 
 def make_terrain(seed: int) -> Terrain:
     """The terrain for ``seed``: upstream's generator, non-hardcore (grass only)."""
-    rng = np.random.default_rng(seed)
+    rng = study_random_state(seed)
     heights = []
     velocity = 0.0
     y = TERRAIN_HEIGHT
@@ -78,6 +76,6 @@ def make_terrain(seed: int) -> Terrain:
         heights.append(y)
         counter -= 1
         if counter == 0:
-            counter = int(rng.integers(TERRAIN_GRASS // 2, TERRAIN_GRASS))
+            counter = int(rng.randint(TERRAIN_GRASS // 2, TERRAIN_GRASS))
             pause = True
     return Terrain(tuple(heights))

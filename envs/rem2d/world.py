@@ -31,7 +31,7 @@ import pymunk
 import pymunk.batch
 
 from envs.base import Design
-from envs.rem2d.geometry import Placement, layout, spawn_offset
+from envs.rem2d.geometry import Placement, layout
 from envs.rem2d.terrain import TERRAIN_STEP, Terrain
 
 DT = 1 / 50
@@ -107,8 +107,10 @@ class Ground:
 class World:
     """A ready-to-step space and the handles an episode drives.
 
-    ``bodies`` are in module visit order (root first); joint ``j`` connects
-    ``bodies[parents[j]]`` to ``bodies[j + 1]`` and is driven by ``motors[j]``.
+    ``bodies`` are the built modules in visit order (root first); joint ``j``
+    connects ``bodies[parents[j]]`` to ``bodies[j + 1]``, is driven by
+    ``motors[j]`` and belongs to the design's module ``joint_modules[j]``
+    (its visit index, counting modules that were not built).
     A pymunk motor's ``rate`` is parent minus child angular velocity, the
     opposite sign of Box2D's ``motorSpeed``.
     """
@@ -118,11 +120,11 @@ class World:
     bodies: list[pymunk.Body]
     motors: list[pymunk.SimpleMotor]
     parents: list[int]
-    rest_angles: np.ndarray
+    joint_modules: list[int]
     _states: pymunk.batch.Buffer
 
     def body_states(self) -> np.ndarray:
-        """``(n_modules, 5)``: x, y, vx, vy, angular velocity of every module, in one call.
+        """``(n_bodies, 5)``: x, y, vx, vy, angular velocity of every body, in one call.
 
         Chipmunk lists dynamic bodies first, in the order they were added,
         then the static ground body, which is dropped.
@@ -138,19 +140,27 @@ def build_world(
     solver_iterations: int,
     max_motor_torque: float = MAX_MOTOR_TORQUE,
 ) -> World:
-    """The (validated) design spawned above the terrain, motors at rest."""
+    """The (validated) design's built modules at their spawn poses, motors at rest."""
     space = pymunk.Space()
     space.gravity = GRAVITY
     space.iterations = solver_iterations
     space.collision_slop = COLLISION_SLOP
 
     placements = layout(design)
-    offset = spawn_offset(placements, terrain)
-    bodies = [_module_body(space, placement, offset) for placement in placements]
+    body_of: dict[int, int] = {}  # visit index -> index in bodies
+    bodies: list[pymunk.Body] = []
     motors: list[pymunk.SimpleMotor] = []
     parents: list[int] = []
-    for placement, child in zip(placements[1:], bodies[1:]):
-        parent = bodies[placement.parent]
+    joint_modules: list[int] = []
+    for index, placement in enumerate(placements):
+        if not placement.expressed:
+            continue
+        body_of[index] = len(bodies)
+        child = _module_body(space, placement)
+        bodies.append(child)
+        if placement.parent < 0:
+            continue
+        parent = bodies[body_of[placement.parent]]
         motor = pymunk.SimpleMotor(parent, child, 0.0)
         motor.max_force = max_motor_torque
         space.add(
@@ -159,21 +169,21 @@ def build_world(
             motor,
         )
         motors.append(motor)
-        parents.append(placement.parent)
+        parents.append(body_of[placement.parent])
+        joint_modules.append(index)
 
     ground = Ground(space, terrain)
-    extents = [(offset[0] + p.position[0], p.half_extents()[0]) for p in placements]
+    extents = [(p.position[0], p.half_extents()[0]) for p in placements if p.expressed]
     ground.cover(
         min(x - half for x, half in extents) - GROUND_MARGIN,
         max(x + half for x, half in extents) + GROUND_MARGIN,
     )
-    rest_angles = np.array([placement.rest_angle for placement in placements[1:]])
-    return World(space, ground, bodies, motors, parents, rest_angles, pymunk.batch.Buffer())
+    return World(space, ground, bodies, motors, parents, joint_modules, pymunk.batch.Buffer())
 
 
-def _module_body(space: pymunk.Space, placement: Placement, offset: tuple[float, float]) -> pymunk.Body:
+def _module_body(space: pymunk.Space, placement: Placement) -> pymunk.Body:
     body = pymunk.Body()
-    body.position = (placement.position[0] + offset[0], placement.position[1] + offset[1])
+    body.position = placement.position
     body.angle = placement.angle
     if placement.shape == "circle":
         shape: pymunk.Shape = pymunk.Circle(body, placement.radius)
