@@ -2,7 +2,8 @@
 # (pybullet), with short episodes (2 s instead of 20 s) and few of them, so
 # the comparison is visible quickly. Defaults from the registry: CMA-ES
 # controllers (set `learner: de` for the study code's TwoPointsDE) and the
-# tournament GA (tournament 2, crossover 0.05), here with a population of 20.
+# tournament GA (tournament 2, crossover 0.05, the random generation varied
+# before any selection, as the study's loop), here with a population of 20.
 name: quick-rem3d
 problem: rem3d
 total_steps: 240000
@@ -14,4 +15,4 @@ strategies:
   - {name: retrain_end, budget_per_design: 0.25}
   - {name: retrain_every_new_best, budget_per_design: 0.25}
 problem_params: {quantity: 16, length: 480}
-search_params: {population: 20}
+search_params: {population: 20, select_initial: false}

@@ -10,6 +10,7 @@ import pytest
 
 from envs.base import InvalidDesign
 from envs.module_tree import count_modules
+from envs.rem3d import design as encoding
 from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, iter_modules, random_design
 from envs.rem3d.problem import Rem3DProblem
 from envs.rem3d.variation import crossover_designs, mutate_design
@@ -40,8 +41,21 @@ def test_samples_are_valid_json_trees_within_the_limits():
         problem.validate(design)
         assert json.loads(json.dumps(design)) == design
         assert depth(design) <= MAX_DEPTH
-    assert min(sizes) == 1 and max(sizes) == MAX_MODULES
     assert {m["module"] for d in designs for m in (v.module for v in iter_modules(d))} == {"rect", "servo"}
+
+
+def test_random_designs_grow_as_the_studys():
+    # modular_er/encoding/direct.py:131-150: root = Rect() (rotation 0), then randint(1, max_size) = 1..19
+    # modules, each np.random.choice([Rect, Servo])() (rotation 0) at a uniformly drawn free site.
+    rng = np.random.default_rng(10)
+    designs = [encoding.sample_design(rng) for _ in range(2000)]
+    sizes = np.array([count_modules(d) for d in designs])
+    assert sizes.min() == 2 and sizes.max() == MAX_MODULES
+    assert abs(np.mean(sizes) - 11.0) < 0.3  # uniform over 2..20
+    assert all(d["module"] == "rect" for d in designs)
+    assert all(v.module["rotation"] == 0 for d in designs for v in iter_modules(d))
+    kinds = [v.module["module"] for d in designs for v in iter_modules(d) if v.depth > 0]
+    assert abs(kinds.count("servo") / len(kinds) - 0.5) < 0.02
 
 
 def test_breadth_first_order_numbers_modules_level_by_level():
@@ -111,21 +125,25 @@ def test_mutation_and_crossover_stay_within_the_limits():
 
 
 def test_each_operator_does_what_it_says():
+    # direct.py:54-97: add / remove / rotate drawn uniformly; an added module is at rotation 0;
+    # a rotation adds randint(0, 4) quarter turns, so a quarter of rotations change nothing.
     design = module("rect", front=module("servo", front=module("rect")))
     rng = np.random.default_rng(4)
-    seen = {"add": 0, "remove": 0, "rotate": 0}
-    for _ in range(300):
+    seen = {"add": 0, "remove": 0, "rotate": 0, "unchanged": 0}
+    for _ in range(3000):
         child = mutate_design(design, rng, morph_prob=1.0)
         n = count_modules(child)
         if n == 4:
+            assert all(v.module["rotation"] == 0 for v in iter_modules(child))
             seen["add"] += 1
         elif n < 3:
             seen["remove"] += 1
         else:
             rotations = [v.module["rotation"] for v in iter_modules(child)]
-            assert sum(r != 0 for r in rotations) == 1
-            seen["rotate"] += 1
-    assert all(count > 60 for count in seen.values()), seen
+            assert sum(r != 0 for r in rotations) <= 1
+            seen["rotate" if any(rotations) else "unchanged"] += 1
+    assert all(abs(seen[op] / 3000 - 1 / 3) < 0.03 for op in ("add", "remove")), seen
+    assert abs(seen["unchanged"] / 3000 - 1 / 12) < 0.015, seen
 
 
 def test_crossover_grafts_a_subtree_of_the_second_parent_into_the_first():
@@ -138,6 +156,25 @@ def test_crossover_grafts_a_subtree_of_the_second_parent_into_the_first():
         kinds = [v.module["module"] for v in iter_modules(child)]
         assert "servo" in kinds and kinds.count("rect") in (1, 2)
     assert crossover_designs(module("servo"), b, rng) == module("servo")  # no cut point
+
+
+def test_crossover_cuts_and_donates_only_non_root_modules_above_the_depth_limit():
+    # direct.py:187-192: both lists keep modules with depth < max_depth (4) and skip index 0, the root;
+    # the graft is pruned to the depth limit afterwards (direct.py:32-45, modular_er/ea/single.py:109).
+    a = chain(MAX_DEPTH + 1)  # rects at depths 0..4
+    b = module("servo", 3, front=module("servo", 1, front=module("servo", 2, front=module("servo", 1, front=module("servo", 1)))))
+    rng = np.random.default_rng(9)
+    cut_depths, depths = set(), set()
+    for _ in range(400):
+        child = crossover_designs(a, b, rng)
+        assert all(v.module["rotation"] != 3 for v in iter_modules(child))  # b's root is never donated
+        first_servo = min(v.depth for v in iter_modules(child) if v.module["module"] == "servo")
+        cut_depths.add(first_servo)
+        depths.add(depth(child))
+    assert cut_depths == {1, 2, 3}  # never at the depth-4 leaf
+    # b's depth-1 graft has 3 modules below it: at cut depth 3 it is pruned to fit, not refused
+    assert max(depths) == MAX_DEPTH
+    assert crossover_designs(a, module("rect"), rng) == a  # a lone-root donor: no crossover
 
 
 def test_crossover_respects_the_depth_limit_at_the_cut():

@@ -33,7 +33,7 @@ CRAWLER = module(
     right=module("servo", front=module("rect")),
     front=module("servo", 1, front=module("servo")),
 )
-# Both servos at full amplitude, 1.64 Hz, the second a quarter period behind.
+# Both servos at full amplitude, 1.64 rad/s, the second's phase value 2 pi / 4 (an angle of pi^2).
 WAVE = np.array([1.0, 0.5, 0.8, 0.5, 1.0, 0.5, 0.8, 0.625])
 
 
@@ -49,16 +49,37 @@ def still(n_joints: int, rng: np.random.Generator) -> np.ndarray:
     return params.ravel()
 
 
-def test_controller_scales_and_clips():
-    # amplitude 1.57, offset 1.57, 2 Hz, phase pi/2: 1.57 cos(4 pi t) + 1.57, clipped to 1.57 from above
-    targets = joint_targets(np.array([1.0, 1.0, 1.0, 0.625]), 1, 241, DT, SERVO_LIMIT)
-    assert targets.shape == (241, 1)
-    assert targets[0, 0] == SERVO_LIMIT and targets.max() == SERVO_LIMIT
-    assert targets.min() == pytest.approx(0.0, abs=1e-9)  # at t = 0.25 s
-    assert targets[45, 0] == pytest.approx(1.57 * math.cos(4 * math.pi * 45 * DT) + 1.57)  # t = 3/16 s, unclipped
-    assert 0.4 < targets[45, 0] < 0.5
-    slowest = joint_targets(np.array([1.0, 0.5, 0.0, 0.5]), 1, 1201, DT, SERVO_LIMIT)  # 0.2 Hz sine
-    assert slowest[1200, 0] == pytest.approx(0.0, abs=1e-9) and slowest[300, 0] == pytest.approx(1.57)
+def study_wave(params: np.ndarray, t: float) -> float:
+    """The study's target, transcribed: modular_er/eval.py:235-249 (from_array_to_individual) scales the
+    four numbers to amplitude and offset in [-1.57, 1.57], frequency in [0.2, 2.0] and phase in
+    [-2 pi, 2 pi]; modular_er/control/wave.py:225-229 returns
+    clip(amplitude * sin(t * frequency + phase * 2 pi) + offset, -1.57, 1.57)."""
+    a, o, f, p = params
+    amplitude, offset = -1.57 + 3.14 * a, -1.57 + 3.14 * o
+    frequency, phase = 0.2 + 1.8 * f, -2 * math.pi + 4 * math.pi * p
+    return min(max(amplitude * math.sin(t * frequency + phase * 2 * math.pi) + offset, -1.57), 1.57)
+
+
+def test_controller_is_the_studys_wave():
+    rng = np.random.default_rng(3)
+    params = rng.uniform(0.0, 1.0, (3, 4))
+    targets = joint_targets(params.ravel(), 3, 2400, DT, SERVO_LIMIT)
+    assert targets.shape == (2400, 3)
+    for k in (0, 1, 60, 777, 2399):  # step k is sent the target for t = k * dt (eval.py:403-405)
+        for j in range(3):
+            assert targets[k, j] == pytest.approx(study_wave(params[j], k * DT), abs=1e-12)
+
+
+def test_controller_frequency_is_in_rad_per_second_and_phase_turns_twice_over():
+    # 2.0 rad/s, no phase, no offset: 1.57 sin(0.5) at t = 0.25 s (with a 2 pi on the frequency it would be 0)
+    fastest = joint_targets(np.array([1.0, 0.5, 1.0, 0.5]), 1, 61, DT, SERVO_LIMIT)
+    assert fastest[60, 0] == pytest.approx(1.57 * math.sin(0.5))
+    # phase value 1/4 (parameter (1/(8 pi) + 1) / 2): the sine starts at 2 pi / 4, i.e. at its top
+    quarter = joint_targets(np.array([1.0, 0.5, 0.0, (1 / (8 * math.pi) + 1) / 2]), 1, 1, DT, SERVO_LIMIT)
+    assert quarter[0, 0] == pytest.approx(1.57)
+    # full amplitude and offset: clipped at the servo limit
+    clipped = joint_targets(np.array([1.0, 1.0, 1.0, 0.625]), 1, 800, DT, SERVO_LIMIT)
+    assert clipped.max() == SERVO_LIMIT and clipped.min() >= 0.0
 
 
 def test_zero_amplitude_controllers_barely_move(problem):
@@ -73,7 +94,7 @@ def test_a_travelling_wave_moves_the_snake(problem):
     moving = problem.episode(SNAKE, WAVE, LENGTH, seed=0)
     standing = problem.episode(SNAKE, still(2, np.random.default_rng(1)), LENGTH, seed=0)
     assert not moving.failed and (moving.steps, moving.physics_steps) == (LENGTH, LENGTH)
-    assert moving.fitness > 0.1  # metres in 2 s
+    assert moving.fitness > 0.02  # metres in 2 s: at 1.64 rad/s that is a third of a period
     assert moving.fitness > 100 * standing.fitness
 
 

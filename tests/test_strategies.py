@@ -105,3 +105,81 @@ def test_budget_per_design_must_leave_something_to_train():
         Strategy("single_phase", 1.5)
     with pytest.raises(ValueError, match="unknown strategy"):
         Strategy("retrain_sometimes", 0.5)
+
+
+# -- the tournament GA's loop, as the studies' DEAP code runs it ---------------------------------------
+
+
+class LabelProblem(VectorProblem):
+    """Designs are labels; mutation and crossover record what was done to whom."""
+
+    def __init__(self) -> None:
+        super().__init__(size=1)
+        self.count = 0
+
+    def sample_design(self, rng):
+        self.count += 1
+        return {"genes": [self.count]}
+
+    def mutate(self, design, rng):
+        return {"genes": design["genes"], "mutated": design.get("mutated", 0) + 1, **_kept(design)}
+
+    def crossover(self, a, b, rng):
+        return {"genes": a["genes"], "crossed_with": b["genes"][0]}
+
+
+def _kept(design):
+    return {"crossed_with": design["crossed_with"]} if "crossed_with" in design else {}
+
+
+def generation(ga: TournamentGA, fitness) -> list:
+    batch = ga.ask(0.0)
+    ga.tell([fitness(d) for d in batch])
+    return batch
+
+
+def test_tournament_contestants_are_drawn_with_replacement():
+    # DEAP's selTournament (used by both studies: REM2D_main.py:395, modular_er/ea/single.py:21)
+    # draws each contestant with random.choice, so a size-2 tournament over 2 designs is won
+    # by the worse one whenever it is drawn twice: 1 time in 4 (never, without replacement).
+    ga = TournamentGA(LabelProblem(), np.random.default_rng(0), population=2, tournament_size=2)
+    generation(ga, lambda d: float(d["genes"][0]))  # design 2 is the better one
+    wins = [ga._tournament()["genes"][0] for _ in range(4000)]
+    assert 0.22 < wins.count(1) / len(wins) < 0.28
+
+
+def test_every_child_is_mutated_and_pairs_cross_over_as_pairs():
+    # varAnd (deap.algorithms, called at modular_er/ea/single.py:101): pairs (0, 1), (2, 3), ... cross
+    # with probability cxpb, both children kept; then every child is mutated (mutation_prob 1.0).
+    ga = TournamentGA(LabelProblem(), np.random.default_rng(1), population=6, tournament_size=2, crossover_rate=1.0)
+    generation(ga, lambda d: 0.0)
+    children = ga.ask(0.0)
+    assert all(child["mutated"] == 1 for child in children)
+    for i in (0, 2, 4):
+        a, b = children[i], children[i + 1]
+        assert (a["crossed_with"], b["crossed_with"]) == (b["genes"][0], a["genes"][0])
+
+
+def test_gym_rem_3d_varies_the_random_generation_without_selecting_it():
+    # modular_er/ea/single.py:81-119: the random population is evaluated, then varAnd makes one child
+    # of every member in turn, and only the offspring are selected (selTournament, line 119).
+    ga = TournamentGA(LabelProblem(), np.random.default_rng(2), population=8, tournament_size=4, select_initial=False)
+    label = lambda d: float(d["genes"][0])  # noqa: E731 - the higher the label, the fitter
+    first = generation(ga, label)
+    children = generation(ga, label)
+    assert [c["genes"] for c in children] == [d["genes"] for d in first]  # labels 1..8, in order
+    grandchildren = ga.ask(0.0)
+    assert np.mean([label(c) for c in grandchildren]) > 6  # from here on tournaments select
+
+
+def test_gym_rem_2d_selects_the_random_generation():
+    # REM2D_main.py:424: offspring = select(population) before any mutation, from the first generation.
+    ga = TournamentGA(LabelProblem(), np.random.default_rng(3), population=8, tournament_size=4)
+    label = lambda d: float(d["genes"][0])  # noqa: E731
+    generation(ga, label)
+    assert np.mean([label(c) for c in ga.ask(0.0)]) > 6  # the random generation's mean label is 4.5
+
+
+def test_select_initial_must_be_a_bool():
+    with pytest.raises(ValueError, match="search_params.select_initial"):
+        TournamentGA(LabelProblem(), np.random.default_rng(0), population=4, select_initial="no")

@@ -94,10 +94,14 @@ def _validate_module(module: Any, path: str) -> None:
             raise InvalidDesign(f"bad site name {site!r} at {path}; a {kind} has sites {list(SITES[kind])}")
 
 
-def random_module(rng: np.random.Generator) -> dict[str, Any]:
-    """A childless module: type and rotation uniform."""
-    kind = MODULE_TYPES[int(rng.integers(len(MODULE_TYPES)))]
-    return {"module": kind, "rotation": int(rng.integers(ROTATIONS)), "children": {}}
+def new_module(rng: np.random.Generator) -> dict[str, Any]:
+    """A childless module of a uniformly drawn type, at rotation 0.
+
+    The study's new modules are ``np.random.choice([Rect, Servo])()``, built
+    with their constructors' default rotation 0 (modular_er/encoding/direct.py,
+    lines 71 and 148); only the rotate mutation turns a module.
+    """
+    return {"module": MODULE_TYPES[int(rng.integers(len(MODULE_TYPES)))], "rotation": 0, "children": {}}
 
 
 def free_sites(design: Design, max_depth: int = MAX_DEPTH) -> list[tuple[dict[str, Any], str]]:
@@ -112,24 +116,29 @@ def free_sites(design: Design, max_depth: int = MAX_DEPTH) -> list[tuple[dict[st
 
 
 def random_design(rng: np.random.Generator, n_modules: int) -> Design:
-    """A random tree of exactly ``n_modules`` modules.
+    """A random tree of exactly ``n_modules`` modules, grown as the study grows one.
 
-    Grown from a random root by attaching each new module at a free site drawn
-    uniformly from all free sites that stay within the depth limit.
+    The root is a ``rect`` at rotation 0; each further module (:func:`new_module`)
+    is attached at a free site drawn uniformly from all free sites that stay
+    within the depth limit (direct.py:131-150).
     """
     if not 1 <= n_modules <= MAX_MODULES:
         raise ValueError(f"n_modules must be in [1, {MAX_MODULES}], got {n_modules}")
-    root = random_module(rng)
+    root: dict[str, Any] = {"module": "rect", "rotation": 0, "children": {}}
     for _ in range(n_modules - 1):
         sites = free_sites(root)
         parent, site = sites[int(rng.integers(len(sites)))]
-        parent["children"][site] = random_module(rng)
+        parent["children"][site] = new_module(rng)
     return canonical(root)
 
 
 def sample_design(rng: np.random.Generator) -> Design:
-    """A random design with a module count uniform in 1..MAX_MODULES."""
-    return random_design(rng, int(rng.integers(1, MAX_MODULES + 1)))
+    """A random design of 2..MAX_MODULES modules, the count uniform.
+
+    The study adds ``np.random.randint(1, max_size)`` modules, 1..19, to the
+    root (direct.py:133).
+    """
+    return random_design(rng, 1 + int(rng.integers(1, MAX_MODULES)))
 
 
 def canonical(module: dict[str, Any]) -> Design:

@@ -10,3 +10,8 @@ strategies:
   - {name: single_phase, budget_per_design: 1.0}
   - {name: single_phase, budget_per_design: 0.25}
   - {name: retrain_end, budget_per_design: 0.25}
+# The study varies its random generation before selecting (modular_er/ea/single.py:101-119).
+search_params: {select_initial: false}
+# The study code trains the controllers with nevergrad TwoPointsDE (modular_er/eval.py:287-289;
+# its text says CMA-ES).
+learner: de
