@@ -122,6 +122,7 @@ def _derive(frame: pd.DataFrame, strategy: str, budget: float, total: int) -> pd
         budget_per_design=budget,
         knob="quantity",
         seed=seed,
+        retrain_seed="search",
         total_steps=total,
         task_id=run_id,
         design='{"modules": [1, 2, 3]}',

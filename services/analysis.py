@@ -66,6 +66,10 @@ ANALYSIS_COLUMNS = (
 )
 
 
+# Read when present (logs written before they existed lack them).
+OPTIONAL_COLUMNS = ("retrain_seed",)
+
+
 @dataclass(frozen=True)
 class Curve:
     """One configuration's per-seed step functions on a shared grid.
@@ -141,8 +145,11 @@ def _grid(frame: pd.DataFrame, points: int) -> np.ndarray:
     return np.linspace(0.0, float(frame["total_steps"].max()), points)
 
 
-def _step_matrix(codes: np.ndarray, xs: np.ndarray, values: np.ndarray, n_runs: int, grid: np.ndarray) -> np.ndarray:
-    """``out[r, j]`` = value of run r's last event with ``x <= grid[j]``, else NaN.
+def step_matrix(
+    codes: np.ndarray, xs: np.ndarray, values: np.ndarray, n_runs: int, grid: np.ndarray, *, strict: bool = False
+) -> np.ndarray:
+    """``out[r, j]`` = value of run r's last event with ``x <= grid[j]`` (``x < grid[j]``
+    when ``strict``, as the study's code compared), else NaN.
 
     Vectorised with one ``searchsorted`` over a combined (run, x) integer key.
     Events with equal x keep their given (canonical) order, so the later row
@@ -153,8 +160,9 @@ def _step_matrix(codes: np.ndarray, xs: np.ndarray, values: np.ndarray, n_runs: 
     xs = xs.astype(np.int64)
     order = np.lexsort((xs, codes))
     codes, xs, values = codes[order], xs[order], values[order].astype(float)
-    limits = np.floor(grid).astype(np.int64)
-    scale = max(int(xs.max()), int(limits.max())) + 1
+    # x is an integer step count: x < g exactly when x <= ceil(g) - 1
+    limits = (np.ceil(grid) - 1 if strict else np.floor(grid)).astype(np.int64)
+    scale = max(int(xs.max()), int(limits.max()), 0) + 1
     run = np.arange(n_runs, dtype=np.int64)[:, None]
     position = np.searchsorted(codes * scale + xs, run * scale + limits[None, :], side="right") - 1
     safe = np.clip(position, 0, None)
@@ -169,7 +177,7 @@ def _runs(frame: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
-def _configuration_key(strategy: str, reconstructed: bool, budget_per_design: float) -> tuple:
+def configuration_order(strategy: str, reconstructed: bool, budget_per_design: float) -> tuple:
     """Display order: study's strategy order (unknown ones after), the
     reconstruction right after real retrain_end, budget descending."""
     rank = STRATEGY_ORDER.index(strategy) if strategy in STRATEGY_ORDER else len(STRATEGY_ORDER)
@@ -179,7 +187,7 @@ def _configuration_key(strategy: str, reconstructed: bool, budget_per_design: fl
 def _display_order(runs: pd.DataFrame) -> pd.DataFrame:
     """Sort runs by configuration, then seed, so outputs come in a stable order."""
     keys = [
-        (*_configuration_key(strategy, reconstructed, budget), seed, run)
+        (*configuration_order(strategy, reconstructed, budget), seed, run)
         for strategy, reconstructed, budget, seed, run in zip(
             runs["strategy"], runs["reconstructed"], runs["budget_per_design"], runs["seed"], runs.index
         )
@@ -194,7 +202,7 @@ def _curves_from_events(runs: pd.DataFrame, events: pd.DataFrame, grid: np.ndarr
     runs = _display_order(runs)
     codes = runs.index.get_indexer(events["run_id"])
     ours = codes >= 0
-    matrix = _step_matrix(
+    matrix = step_matrix(
         codes[ours], events["x"].to_numpy()[ours], events["value"].to_numpy()[ours], len(runs), grid
     )
     curves = []
@@ -265,6 +273,13 @@ def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
     ``search_steps_total + retrain steps`` and equals that design's retrained
     fitness (not the best retrained so far, which the study's code used). A
     new best without a retrain row (budget ran out) gives no event.
+
+    The curve ends where its source run's search ended, plus one retrain:
+    the source paid for its retrains out of the same total, so it searched
+    less than a retrain_end run would have, and what that run would have
+    found afterwards is unknown (NaN), not the last value held. The study's
+    source runs did not pay for retraining and always searched the whole
+    budget, so its reconstruction reached the end of the x axis.
     """
     runs = frame[frame["strategy"] == EVERY_NEW_BEST]
     new_best = runs[(runs["phase"] == "search") & runs["is_new_best"].astype(bool)]
@@ -273,7 +288,11 @@ def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
         retrains, on=["run_id", "design_id"], how="inner", validate="one_to_one"
     )
     joined["x"] = joined["search_steps_total"] + joined["steps"]
-    return _events(joined, "x", "fitness")
+    searched = runs.groupby("run_id", sort=False)["search_steps_total"].max()
+    retrain_cost = retrains.groupby("run_id", sort=False)["steps"].max()
+    ends = pd.DataFrame({"x": searched.loc[retrain_cost.index] + retrain_cost + 1, "value": np.nan})
+    ends = ends.rename_axis("run_id").reset_index()
+    return pd.concat([_events(joined, "x", "fitness"), ends[["run_id", "x", "value"]]], ignore_index=True)
 
 
 def curves(
@@ -301,7 +320,7 @@ def curves(
         source["strategy"] = RETRAIN_END
         source["reconstructed"] = True
         result += _curves_from_events(source, _reconstructed_events(frame), grid, coverage)
-    return sorted(result, key=lambda c: _configuration_key(c.strategy, c.reconstructed, c.budget_per_design))
+    return sorted(result, key=lambda c: configuration_order(c.strategy, c.reconstructed, c.budget_per_design))
 
 
 def p_best_identified(
@@ -508,9 +527,17 @@ def every_new_best_minus_end(
 # ------------------------------------------------- final values and summary
 
 
+def final_index(curve: Curve) -> int:
+    """The grid index a curve's final values are read at: its last kept point
+    (x = total_steps, except for a reconstruction that ends earlier); the last
+    point when nothing is kept."""
+    kept = np.flatnonzero(curve.kept)
+    return int(kept[-1]) if len(kept) else len(curve.x) - 1
+
+
 def final_values(curve: Curve) -> np.ndarray:
-    """Each seed's value at the last grid point (x = total_steps), NaN if none."""
-    return curve.values[:, -1]
+    """Each seed's value at the curve's final point (see ``final_index``), NaN if none."""
+    return curve.values[:, final_index(curve)]
 
 
 def probability_of_improvement(
@@ -573,7 +600,8 @@ def summary(
 ) -> pd.DataFrame:
     """One row per configuration of ``quality`` (the output of ``curves``).
 
-    Final quality is the value at x = total_steps (mean and band over runs);
+    Final quality is the value at ``final_steps``: x = total_steps, or the last
+    kept point of a reconstruction that ends earlier (mean and band over runs);
     ``designs_per_run`` counts search rows; step columns are per-run means.
     Reconstructed configurations have no rows of their own, so their
     accounting columns are NaN. For every other configuration L the columns
@@ -592,6 +620,7 @@ def summary(
             "reconstructed": curve.reconstructed,
             "runs": len(curve.seeds),
             "runs_with_final": int((~np.isnan(finals[curve.label])).sum()),
+            "final_steps": float(curve.x[final_index(curve)]),
             "final_mean": mean[0],
             "final_low": low[0],
             "final_high": high[0],

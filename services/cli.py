@@ -56,6 +56,11 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also draw retrain_end rebuilt offline from retrain_every_new_best runs (the study's way)",
     )
+    report.add_argument(
+        "--as-study",
+        action="store_true",
+        help="draw the figures and summary as the study's plot_src.py computed them, into DIR/as_study/",
+    )
     report.set_defaults(command=_report)
 
     limits = Limits()
@@ -118,6 +123,7 @@ def _report(args: argparse.Namespace) -> int:
             coverage=args.coverage,
             formats=formats,
             reconstruct_retrain_end=args.reconstruct_retrain_end,
+            as_study=args.as_study,
         )
     except ReportError as err:
         raise SpecError(str(err)) from None

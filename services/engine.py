@@ -70,6 +70,7 @@ class ExperimentEngine:
             config.search_allowance,
             config.retrain_allowance,
             config.seed,
+            self.experiment.spec.retrain_seed,
         )
         return RunState(config, scheduler)
 
@@ -181,6 +182,7 @@ class ExperimentEngine:
             "budget_per_design": config.strategy.budget_per_design,
             "knob": config.strategy.knob,
             "seed": config.seed,
+            "retrain_seed": self.experiment.spec.retrain_seed,
             "total_steps": self.experiment.spec.total_steps,
             "task_id": self._task_id(run, task.key),
             "phase": task.phase,

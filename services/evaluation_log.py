@@ -17,6 +17,8 @@ Column meanings:
 - ``best_fitness`` / ``is_new_best``: best so far *within the row's phase*:
   best reduced-budget fitness for search rows, best retrained fitness for
   retrain rows.
+- ``retrain_seed``: ``search`` (a retrain reuses its design's search-training
+  seed, the study's) or ``fresh`` (an independent seed); see ``strategies/run.py``.
 - ``design``, ``complexity_detail``, ``controller``: JSON strings.
 """
 
@@ -34,6 +36,7 @@ SCHEMA = pa.schema(
         ("budget_per_design", pa.float64()),
         ("knob", pa.string()),
         ("seed", pa.int64()),
+        ("retrain_seed", pa.string()),
         ("total_steps", pa.int64()),
         ("task_id", pa.string()),
         ("phase", pa.string()),

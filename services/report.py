@@ -19,6 +19,11 @@ so the set of files is always the same; ``summary.md`` says so too.
 
 Every curve is a mean over seeds with a shaded percentile-bootstrap band; see
 ``services/analysis.py`` for the definitions.
+
+``as_study=True`` (``coopt report --as-study``) draws the same four figures
+and the summary the way the study's ``src/plot_src.py`` computed them
+(``services/as_study.py``), into ``experiment_dir/as_study/``, every title
+saying so; coopt's own figures are left as they are.
 """
 
 from __future__ import annotations
@@ -40,10 +45,12 @@ from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from services import analysis  # noqa: E402
+from services import as_study as study  # noqa: E402
 from services.analysis import Band, Curve  # noqa: E402
 
 POINTS = 100
 STEPS_LABEL = "steps (search + retraining)"
+AS_STUDY_DIR = "as_study"
 LINESTYLES = {
     analysis.SINGLE_PHASE: "-",
     analysis.RETRAIN_END: "--",
@@ -79,6 +86,7 @@ class _Settings:
     reconstruct_retrain_end: bool
     seed: int
     short_run_fraction: float | None
+    as_study: bool = False
 
 
 # ------------------------------------------------------------------ inputs
@@ -109,7 +117,8 @@ def _read_log(experiment_dir: Path) -> pd.DataFrame:
     missing = [column for column in analysis.ANALYSIS_COLUMNS if column not in names]
     if missing:
         raise ReportError(f"{path} lacks column(s) {', '.join(missing)}; see services/evaluation_log.py")
-    frame = analysis.load(experiment_dir, columns=analysis.ANALYSIS_COLUMNS)
+    optional = [column for column in analysis.OPTIONAL_COLUMNS if column in names]
+    frame = analysis.load(experiment_dir, columns=[*analysis.ANALYSIS_COLUMNS, *optional])
     if frame.empty:
         raise ReportError(f"{path} has no rows: nothing to report")
     return frame
@@ -133,6 +142,22 @@ def _analyse(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
         complexity=[analysis.band(c, **boot) for c in analysis.complexity_curves(kept, **grid)],
         table=analysis.summary(kept, quality, **boot),
         dropped_runs=dropped,
+    )
+
+
+def _analyse_as_study(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
+    """The same statistics computed as the study's plot_src.py did (services/as_study.py)."""
+    kept = study.prepare(frame)
+    boot = {"resamples": settings.resamples, "seed": settings.seed}
+    quality = study.quality_curves(kept)
+    return _Analysis(
+        quality=quality,
+        quality_bands=[study.band(c, **boot) for c in quality],
+        differences=study.every_new_best_minus_end(kept, **boot),
+        p_best=study.p_best_identified(kept, **boot),
+        complexity=[study.band(c, **boot) for c in study.complexity_curves(kept)],
+        table=analysis.summary(kept, quality, confidence=study.CONFIDENCE, **boot),
+        dropped_runs=sorted(set(frame["run_id"]) - set(kept["run_id"])),
     )
 
 
@@ -161,11 +186,11 @@ def _plot_bands(ax: Axes, bands: Sequence[Band], styles: Sequence[dict]) -> None
             ax.errorbar(band.x, band.mean, yerr=whiskers, color=style.get("color"), capsize=3, linestyle="none")
 
 
-def _figure(title: str, ylabel: str, confidence: float, total_steps: float) -> tuple[Figure, Axes]:
+def _figure(title: str, ylabel: str, xlabel: str, confidence: float, total_steps: float) -> tuple[Figure, Axes]:
     """A figure with the report's common axes (x over the whole budget), labels and band caption."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.set_xlim(0.0, total_steps)
-    ax.set_xlabel(STEPS_LABEL)
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(f"{title}\nmean over seeds, band: {confidence:.0%} bootstrap interval of the mean", fontsize=10)
     ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
@@ -183,10 +208,10 @@ def _finish(fig: Figure, ax: Axes, empty_reason: str | None, legend_title: str) 
 
 
 def _configuration_figure(
-    title: str, ylabel: str, bands: Sequence[Band], quality: Sequence[Curve], colours: dict, confidence: float
+    text: tuple[str, str], ylabel: str, bands: Sequence[Band], quality: Sequence[Curve], colours: dict, confidence: float
 ) -> Figure:
     """Bands styled by their configuration (colour) and strategy (line style)."""
-    fig, ax = _figure(title, ylabel, confidence, quality[0].x[-1])
+    fig, ax = _figure(text[0], ylabel, text[1], confidence, quality[0].x[-1])
     by_label = {c.label: c for c in quality}
     styles = [{"color": colours[b.label], "linestyle": _linestyle(by_label[b.label])} for b in bands]
     _plot_bands(ax, bands, styles)
@@ -194,7 +219,7 @@ def _configuration_figure(
 
 
 def _budget_figure(
-    title: str,
+    text: tuple[str, str],
     ylabel: str,
     bands: Sequence[Band],
     empty_reason: str,
@@ -203,7 +228,7 @@ def _budget_figure(
     zero_line: bool,
 ) -> Figure:
     """Bands, one per budget per design, for the two-phase comparisons."""
-    fig, ax = _figure(title, ylabel, confidence, total_steps)
+    fig, ax = _figure(text[0], ylabel, text[1], confidence, total_steps)
     palette = plt.get_cmap("tab10")
     _plot_bands(ax, bands, [{"color": palette(i % 10)} for i in range(len(bands))])
     if zero_line:
@@ -218,13 +243,43 @@ NO_DIFFERENCE = (
 NO_P_BEST = "no retrain_every_new_best runs: nothing is retrained more than once"
 
 
-def _figures(result: _Analysis, confidence: float) -> dict[str, Figure]:
+# (title, x label) of each figure, drawn coopt's way or as the study drew it
+FIGURE_TEXT = {
+    False: {
+        "best_so_far": ("Best-so-far quality (two-phase: best retrained fitness)", STEPS_LABEL),
+        "every_new_best_minus_end": ("retrain_every_new_best minus retrain_end at equal steps", STEPS_LABEL),
+        "p_best_identified": ("Probability that the last retrained design is the best retrained so far", STEPS_LABEL),
+        "complexity": ("Complexity of the best design found by search so far", STEPS_LABEL),
+    },
+    True: {
+        "best_so_far": (
+            "As the study drew it (plot_src.py, Experiment 1): f_best; retrain end reconstructed, f_best of all retrains",
+            "the study's step: search steps (retrain end: search steps + one retrain)",
+        ),
+        "every_new_best_minus_end": (
+            "As the study drew it (plot_src.py): every new best (f_best) minus retrain end (f), missing seeds as 0",
+            "every new best at search + retrain steps; retrain end at search steps + one retrain",
+        ),
+        "p_best_identified": (
+            "As the study drew it (plot_src.py): P(latest retrain is the best retrained), missing seeds as 0",
+            "the study's step: search steps",
+        ),
+        "complexity": (
+            "As the study drew it (plot_src.py, Experiment 3): complexity of the best search design so far",
+            "the study's step: search steps",
+        ),
+    },
+}
+
+
+def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[str, Figure]:
     """The four figures of the report, by file stem."""
     colours = _colours([c.label for c in result.quality])
     total_steps = result.quality[0].x[-1]
+    text = FIGURE_TEXT[as_study_text]
     return {
         "best_so_far": _configuration_figure(
-            "Best-so-far quality (two-phase: best retrained fitness)",
+            text["best_so_far"],
             "objective value (fitness)",
             result.quality_bands,
             result.quality,
@@ -232,7 +287,7 @@ def _figures(result: _Analysis, confidence: float) -> dict[str, Figure]:
             confidence,
         ),
         "every_new_best_minus_end": _budget_figure(
-            "retrain_every_new_best minus retrain_end at equal steps",
+            text["every_new_best_minus_end"],
             "difference in objective value\n(> 0: every new best is better)",
             result.differences,
             NO_DIFFERENCE,
@@ -241,7 +296,7 @@ def _figures(result: _Analysis, confidence: float) -> dict[str, Figure]:
             zero_line=True,
         ),
         "p_best_identified": _budget_figure(
-            "Probability that the last retrained design is the best retrained so far",
+            text["p_best_identified"],
             "probability of identifying the best",
             result.p_best,
             NO_P_BEST,
@@ -250,7 +305,7 @@ def _figures(result: _Analysis, confidence: float) -> dict[str, Figure]:
             zero_line=False,
         ),
         "complexity": _configuration_figure(
-            "Complexity of the best design found by search so far",
+            text["complexity"],
             "complexity of best design",
             result.complexity,
             result.quality,
@@ -295,13 +350,14 @@ def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> lis
 
 def _final_table(table: pd.DataFrame) -> list[str]:
     """Per-configuration final quality and accounting; # numbers the configurations."""
-    header = ["#", "configuration", "runs", "final quality [band]", "designs / run", "search steps / run", "retrain steps / run"]
+    header = ["#", "configuration", "runs", "final quality [band]", "at steps", "designs / run", "search steps / run", "retrain steps / run"]
     rows = [
         [
             str(number),
             label,
             f"{row['runs_with_final']}/{row['runs']}",
             _interval(row["final_mean"], row["final_low"], row["final_high"]),
+            _count(row["final_steps"]),
             _count(row["designs_per_run"]),
             _count(row["search_steps_per_run"]),
             _count(row["retrain_steps_per_run"]),
@@ -322,6 +378,42 @@ def _improvement_table(table: pd.DataFrame) -> list[str]:
             cells.append(_interval(row[name], row[f"{name} low"], row[f"{name} high"]))
         rows.append([f"{number}: {label}", *cells])
     return _markdown_table(["P(row > column)", *map(str, range(1, len(labels) + 1))], rows)
+
+
+def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
+    """How the curves were computed: coopt's way, or the study's (services/as_study.py)."""
+    if settings.as_study:
+        return [
+            "Drawn as the study drew them (src/plot_src.py of EtorArza/co-optimization-two-phase, "
+            "see services/as_study.py): not coopt's own curves, which are in the folder above.",
+            "",
+            f"- x: {POINTS} points over [0, total steps]; a seed's value is its last row strictly before x; "
+            "Experiment 1 and complexity against search steps (the study's `step`), the reconstructed retrain end "
+            "at search steps + the run's first retrain (`step_reeval_end`), with f_best (the best of all retrains so far); "
+            f"points kept where at least {study.COVERAGE:g} of the seeds have a value.",
+            f"- Experiment 2 and P(best identified): budgets {', '.join(map(str, study.EXPERIMENT_2_LEFT_OUT))} left out; "
+            "the study's seed loop (first seed left out, one seed past the last counted as 0) and missing values as 0.",
+            f"- Bands: {study.CONFIDENCE:.0%} (5% and 95% quantiles), {settings.resamples} bootstrap resamples of the "
+            f"seeds with a value, seed {settings.seed}.",
+            f"- Short-run filter: runs ending below {study.SHORT_RUN_FRACTION:g} x the mean final steps_total dropped: "
+            f"{len(result.dropped_runs)} ({', '.join(result.dropped_runs) or 'none'}).",
+            "- Real retrain_end runs are not drawn (the study had none); single phase curves come from single_phase runs.",
+        ]
+    dropped = (
+        "off"
+        if settings.short_run_fraction is None
+        else f"runs ending below {settings.short_run_fraction:g} x mean final steps dropped: "
+        f"{len(result.dropped_runs)} ({', '.join(result.dropped_runs) or 'none'})"
+    )
+    return [
+        f"- x: {POINTS} points over [0, total steps], steps including retraining; "
+        f"a point is kept where at least {settings.coverage:g} of a configuration's seeds have a value.",
+        f"- Bands: {settings.confidence:.0%} percentile bootstrap of the mean over seeds, "
+        f"{settings.resamples} resamples, seed {settings.seed} (the study's code used 90%).",
+        f"- Short-run filter: {dropped}.",
+        f"- Reconstructed retrain_end from retrain_every_new_best runs: "
+        f"{'yes (each ends where its source run stopped searching, plus one retrain)' if settings.reconstruct_retrain_end else 'no'}.",
+    ]
 
 
 def _figure_notes(result: _Analysis, formats: Sequence[str]) -> list[str]:
@@ -345,31 +437,23 @@ def _summary_markdown(
 ) -> str:
     """The human-readable summary: settings, tables, figure notes."""
     problems = ", ".join(sorted(map(str, frame["problem"].unique())))
-    dropped = (
-        "off"
-        if settings.short_run_fraction is None
-        else f"runs ending below {settings.short_run_fraction:g} x mean final steps dropped: "
-        f"{len(result.dropped_runs)} ({', '.join(result.dropped_runs) or 'none'})"
-    )
+    # logs written before retrain_seed existed retrained with a fresh seed
+    retrain_seeds = ", ".join(sorted(map(str, frame["retrain_seed"].unique()))) if "retrain_seed" in frame else "fresh"
     lines = [
-        f"# Report: {experiment_dir.name}",
+        f"# Report: {experiment_dir.name}{' (as the study drew it)' if settings.as_study else ''}",
         "",
         f"Source: `{analysis.LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
-        f"problem: {problems}; total steps per run: {_count(frame['total_steps'].max())}.",
+        f"problem: {problems}; total steps per run: {_count(frame['total_steps'].max())}; "
+        f"retrain seed: {retrain_seeds}.",
         "",
-        f"- x: {POINTS} points over [0, total steps], steps including retraining; "
-        f"a point is kept where at least {settings.coverage:g} of a configuration's seeds have a value.",
-        f"- Bands: {settings.confidence:.0%} percentile bootstrap of the mean over seeds, "
-        f"{settings.resamples} resamples, seed {settings.seed} (the study's code used 90%).",
-        f"- Short-run filter: {dropped}.",
-        f"- Reconstructed retrain_end from retrain_every_new_best runs: "
-        f"{'yes' if settings.reconstruct_retrain_end else 'no'}.",
+        *_settings_notes(result, settings),
         "",
-        "## Final quality at x = total steps",
+        "## Final quality",
         "",
         *_final_table(result.table),
         "",
-        "Quality is the best search fitness (single_phase) or the best retrained fitness (two-phase). "
+        "Quality is the best search fitness (single_phase) or the best retrained fitness (two-phase), "
+        "at x = total steps, or where a reconstruction ends (\"at steps\"). "
         "Reconstructed configurations have no rows of their own, hence no accounting.",
         "",
         "## Probability of improvement on final values",
@@ -390,6 +474,25 @@ def _summary_markdown(
 # -------------------------------------------------------------------- entry
 
 
+def _check_as_study_options(
+    confidence: float, coverage: float, reconstruct_retrain_end: bool, short_run_fraction: float | None
+) -> None:
+    """--as-study fixes the study's settings; a different one asked for with it is a contradiction."""
+    given = {
+        "confidence": confidence != 0.95,
+        "coverage": coverage != 0.75,
+        "reconstruct_retrain_end": reconstruct_retrain_end,
+        "short_run_fraction": short_run_fraction is not None,
+    }
+    clashing = [name for name, set_ in given.items() if set_]
+    if clashing:
+        raise ReportError(
+            f"{clashing[0]}: not with --as-study, which uses the study's settings "
+            f"({study.CONFIDENCE:.0%} band, coverage {study.COVERAGE:g}, reconstructed retrain end, "
+            f"short-run filter {study.SHORT_RUN_FRACTION:g})"
+        )
+
+
 def write_report(
     experiment_dir: str | Path,
     *,
@@ -400,28 +503,37 @@ def write_report(
     reconstruct_retrain_end: bool = False,
     seed: int = 0,
     short_run_fraction: float | None = None,
+    as_study: bool = False,
 ) -> list[Path]:
     """Write the figures and summaries of one experiment; return the paths written.
 
     ``short_run_fraction`` (the study used 0.95) drops runs whose final
-    steps fall below that fraction of the mean. Raises ``ReportError``
-    naming the file or option when the log or the options are unusable.
+    steps fall below that fraction of the mean. ``as_study`` draws them as
+    the study's code did, into ``experiment_dir/as_study/``, with the study's
+    fixed settings (passing ``confidence``, ``coverage``,
+    ``reconstruct_retrain_end`` or ``short_run_fraction`` with it is an
+    error). Raises ``ReportError`` naming the file or option when the log or
+    the options are unusable; nothing is written then.
     """
     directory = Path(experiment_dir)
     names = _check_formats(formats)
-    settings = _Settings(confidence, resamples, coverage, reconstruct_retrain_end, seed, short_run_fraction)
+    if as_study:
+        _check_as_study_options(confidence, coverage, reconstruct_retrain_end, short_run_fraction)
+        confidence = study.CONFIDENCE
+    settings = _Settings(confidence, resamples, coverage, reconstruct_retrain_end, seed, short_run_fraction, as_study)
     frame = _read_log(directory)
     try:
-        result = _analyse(frame, settings)
+        result = (_analyse_as_study if as_study else _analyse)(frame, settings)
     except ValueError as error:
         raise ReportError(f"{directory / analysis.LOG_NAME}: {error}") from error
-    figures_dir = directory / "figures"
-    figures_dir.mkdir(exist_ok=True)
+    out = directory / AS_STUDY_DIR if as_study else directory
+    figures_dir = out / "figures"
+    figures_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for stem, fig in _figures(result, confidence).items():
+    for stem, fig in _figures(result, confidence, as_study).items():
         written += _save(fig, figures_dir / stem, names)
-    markdown = directory / "summary.md"
+    markdown = out / "summary.md"
     markdown.write_text(_summary_markdown(directory, frame, result, settings, names))
-    table = directory / "summary.csv"
+    table = out / "summary.csv"
     result.table.to_csv(table)
     return [*written, markdown, table]

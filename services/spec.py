@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from envs.registry import make_problem, problem_entry
 from strategies.budget import STRATEGY_NAMES, Allowance, Strategy
+from strategies.run import RetrainSeed
 from strategies.search import SEARCHES, make_search
 from workers.learners import make_learner
 
@@ -42,6 +43,10 @@ class ExperimentSpec(BaseModel):
     total_steps: int = Field(gt=0)
     seeds: int | list[int] = Field(description="a count (seeds 1..n) or an explicit list")
     knob: Literal["quantity", "length"] = "quantity"
+    retrain_seed: RetrainSeed = Field(
+        "search",
+        description="search: a retrain reuses its design's search-training seed (the study's); fresh: an independent seed",
+    )
     strategies: list[StrategySpec] = Field(min_length=1)
     problem_params: dict[str, Any] = Field(default_factory=dict)
     search: str | None = None

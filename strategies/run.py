@@ -12,13 +12,22 @@ earlier tasks are still running their cost is bounded by their allowances; if
 the task fits under that bound it certainly fits, otherwise the scheduler waits
 until the earlier tasks have settled and decides on their actual cost. So a
 run on one worker and on many dispatches exactly the same tasks.
+
+Seeds: a search task's seed derives from the run seed and its design id. A
+retrain uses the *same* seed as its design's search training by default
+(``retrain_seed="search"``, the study's code), so on a deterministic problem
+it replays that training and continues it: the question is then "what does
+more budget add to this design's training". ``retrain_seed="fresh"`` derives
+an independent seed: a retrain is then a new training, and the question is
+"how good is this design when trained again", which exposes the winner's
+curse of picking the best of many noisy reduced-budget trainings.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -27,6 +36,8 @@ from strategies.budget import Allowance, Strategy
 from strategies.search.base import Search
 
 SEARCH, RETRAIN = "search", "retrain"
+RetrainSeed = Literal["search", "fresh"]
+RETRAIN_SEEDS: tuple[RetrainSeed, ...] = ("search", "fresh")
 
 
 class Charged(Protocol):
@@ -74,13 +85,17 @@ class RunScheduler:
         search_allowance: Allowance,
         retrain_allowance: Allowance,
         seed: int,
+        retrain_seed: RetrainSeed = "search",
     ) -> None:
+        if retrain_seed not in RETRAIN_SEEDS:
+            raise ValueError(f"retrain_seed must be one of {', '.join(RETRAIN_SEEDS)}, not {retrain_seed!r}")
         self.strategy = strategy
         self.search = search
         self.total_steps = total_steps
         self.search_allowance = search_allowance
         self.retrain_allowance = retrain_allowance
         self.seed = seed
+        self.retrain_seed = retrain_seed
         self._next_design_id = 0
         self._batch: list[Design] = []
         self._batch_start = 0
@@ -199,10 +214,15 @@ class RunScheduler:
             quantity=allowance.quantity,
             length=allowance.length,
             allowance=allowance.steps,
-            seed=derive_seed(self.seed, 1 if phase == SEARCH else 2, design_id),
+            seed=self.task_seed(phase, design_id),
         )
         self._planned[task.key] = task
         return task
+
+    def task_seed(self, phase: str, design_id: int) -> int:
+        """The training seed of a design's search task or retrain (see the module docstring)."""
+        fresh = phase == RETRAIN and self.retrain_seed == "fresh"
+        return derive_seed(self.seed, 2 if fresh else 1, design_id)
 
     def _commit(self, key: str) -> Committed:
         task = self._planned.pop(key)

@@ -37,6 +37,7 @@ def run_rows(strategy: str, budget: float, seed: int, rows: list[tuple], total: 
         budget_per_design=budget,
         knob="quantity",
         seed=seed,
+        retrain_seed="search",
         total_steps=total,
         task_id=[f"t{i}" for i in range(len(frame))],
         design="{}",
@@ -127,8 +128,11 @@ def test_retrain_end_reconstruction_uses_latest_best_by_search_plus_one_retrain(
     assert rebuilt.reconstructed and rebuilt.strategy == "retrain_end"
     # seed 1: new bests d0, d2, d3 at search steps 100, 300, 400, each + 200 retrain steps;
     # the value is that design's retrained fitness (4 for d2), not the best retrained so far.
-    np.testing.assert_array_equal(rebuilt.values[0], [NAN, NAN, NAN, 5, 5, 4, 7, 7, 7, 7, 7])
-    np.testing.assert_array_equal(rebuilt.values[1], [NAN, NAN, NAN, 3, 6, 6, 6, 6, 6, 6, 6])
+    # The source searched 400 steps (seed 2: 300), so the curve ends at 400 + 200 (300 + 200):
+    # what a retrain_end run would have found by searching further is unknown.
+    np.testing.assert_array_equal(rebuilt.values[0], [NAN, NAN, NAN, 5, 5, 4, 7, NAN, NAN, NAN, NAN])
+    np.testing.assert_array_equal(rebuilt.values[1], [NAN, NAN, NAN, 3, 6, 6, NAN, NAN, NAN, NAN, NAN])
+    assert analysis.final_index(rebuilt) == 5  # the last point both seeds cover (coverage 0.75)
     assert list(got) == [
         "single_phase @ 0.5",
         "retrain_end @ 0.5",
@@ -141,8 +145,8 @@ def test_difference_pairs_with_reconstruction_of_the_same_runs():
     quality = analysis.curves(hand_log(), points=POINTS, reconstruct_retrain_end=True)
     (diff,) = analysis.every_new_best_minus_end(quality, resamples=200)
     assert "reconstructed" in diff.label and "paired" in diff.label
-    np.testing.assert_array_equal(diff.x, np.arange(300, 1001, 100))
-    np.testing.assert_allclose(diff.mean, [0, -1.5, -1, -1, -1, -1, -1, 0])
+    np.testing.assert_array_equal(diff.x, [300, 400, 500])
+    np.testing.assert_allclose(diff.mean, [0, -1.5, -1])
     assert np.all(diff.low <= diff.mean + 1e-12) and np.all(diff.mean <= diff.high + 1e-12)
 
 
@@ -254,7 +258,9 @@ def test_summary_accounts_steps_designs_and_improvement():
     assert every["retrain_steps_per_run"] == pytest.approx(500)
     assert every[analysis.improvement_column("single_phase @ 0.5")] == 1.0
     rebuilt = table.loc["retrain_end (reconstructed from retrain_every_new_best @ 0.5)"]
-    assert rebuilt["final_mean"] == pytest.approx(6.5) and np.isnan(rebuilt["designs_per_run"])
+    # read where the reconstruction ends (x = 500: seed 1's d2 retrained at 4, seed 2's d1 at 6)
+    assert rebuilt["final_steps"] == 500 and single["final_steps"] == 1000
+    assert rebuilt["final_mean"] == pytest.approx(5.0) and np.isnan(rebuilt["designs_per_run"])
     assert np.isnan(every[analysis.improvement_column("retrain_every_new_best @ 0.5")])
 
 
@@ -274,7 +280,7 @@ def test_step_matrix_matches_reading_the_log_top_to_bottom(events, grid):
     codes = np.array([e[0] for e in events], dtype=np.int64)
     xs = np.array([e[1] for e in events], dtype=np.int64)
     values = np.array([e[2] for e in events])
-    got = analysis._step_matrix(codes, xs, values, 4, np.array(grid))
+    got = analysis.step_matrix(codes, xs, values, 4, np.array(grid))
     for run in range(4):
         for j, limit in enumerate(grid):
             seen = [(x, i) for i, (c, x, _) in enumerate(events) if c == run and x <= limit]

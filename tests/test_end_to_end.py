@@ -49,6 +49,16 @@ def test_log_has_every_column_and_matches_the_ledger(one_worker):
     assert (frame[frame.phase == "search"].query("strategy != 'single_phase'").quantity == 3).all()
 
 
+def test_retrains_replay_their_search_training_by_default(one_worker):
+    """retrain_seed: search (the study's): on deterministic gym-rem 2D a retrain continues
+    its design's search training, so it never scores below it."""
+    frame = rows(one_worker)
+    assert (frame.retrain_seed == "search").all()
+    search = frame[frame.phase == "search"].set_index(["run_id", "design_id"]).fitness
+    retrains = frame[frame.phase == "retrain"].set_index(["run_id", "design_id"]).fitness
+    assert len(retrains) and (retrains >= search.loc[retrains.index]).all()
+
+
 def test_outputs_include_every_figure_and_the_summary(one_worker):
     for figure in ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"):
         assert (one_worker / "figures" / f"{figure}.png").stat().st_size > 0
