@@ -18,7 +18,7 @@ from envs.base import InvalidDesign
 from envs.module_tree import count_modules
 from envs.rem2d import Rem2DProblem
 from envs.rem2d.controller import N_PARAMS, joint_targets, waves
-from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design
+from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
 from envs.rem2d.episode import CHECK_INTERVAL, instability, run_episode
 from envs.rem2d.geometry import SPAWN, layout
 from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
@@ -452,3 +452,11 @@ def test_problem_parameters_are_checked():
         Rem2DProblem(param_mutation_prob=0.0, morph_mutation_prob=0.0)
     with pytest.raises(TypeError, match="terrain_seed"):
         Rem2DProblem(terrain_seed=1.5)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seeds, st.integers(min_value=1, max_value=MAX_MODULES))
+def test_random_design_has_exactly_the_asked_module_count(seed, n_modules):
+    design = random_design(np.random.default_rng(seed), n_modules)
+    PROBLEM.validate(design)
+    assert count_modules(design) == n_modules

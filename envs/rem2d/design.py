@@ -173,7 +173,8 @@ def random_design(rng: np.random.Generator, n_modules: int) -> Design:
             if site not in module["children"]
         ]
         parent, depth, site = free[int(rng.integers(len(free)))]
-        child = random_module(rng)
+        # A circle (always a leaf) on the last free site would leave nowhere to grow.
+        child = random_module(rng, "rectangle" if len(free) == 1 and len(placed) + 1 < n_modules else None)
         parent["children"][site] = child
         placed.append((child, depth + 1))
     return canonical(root)
