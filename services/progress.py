@@ -3,12 +3,19 @@
 Both feed it the same events (an ``evaluation`` per committed row, a
 ``run_finished`` per run), the engine's in-process and the service's over
 Server-Sent Events, so the two commands show the same bar.
+
+On a terminal it is a tqdm bar. When stderr is a file or a pipe (a cluster
+job's log), a redrawn bar would write a line per task, so it writes one plain
+line at most every ``LOG_EVERY_S`` seconds (and a last one at the end)
+instead.
 """
 
 from __future__ import annotations
 
+import sys
+import time
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TextIO
 
 from tqdm import tqdm
 
@@ -26,22 +33,51 @@ def on_quality_curve(row: Mapping[str, Any]) -> bool:
     return (row["phase"] == "retrain") == row_strategy(row).retrains
 
 
+LOG_EVERY_S = 10.0
+
+
 class ProgressBar:
     """Steps used over all runs, with the best quality so far per configuration."""
 
-    def __init__(self, name: str, total_steps: int, enabled: bool = True) -> None:
-        self._bar = tqdm(total=total_steps, unit="step", unit_scale=True, disable=not enabled, desc=name)
+    def __init__(self, name: str, total_steps: int, enabled: bool = True, stream: TextIO | None = None) -> None:
+        self._stream = stream or sys.stderr
+        self._enabled = enabled
+        self._terminal = self._stream.isatty()
+        self._name, self._total = name, total_steps
+        self._bar = tqdm(
+            total=total_steps, unit="step", unit_scale=True, desc=name, file=self._stream,
+            disable=not (enabled and self._terminal),
+        )
         self._best: dict[str, float] = {}
+        self._done = 0
+        self._logged_at = time.monotonic()
 
     def on_event(self, kind: str, data: Mapping[str, Any]) -> None:
         if kind == "evaluation":
-            self._bar.update(data["steps"])
             if on_quality_curve(data):
                 label = row_strategy(data).label
                 self._best[label] = max(self._best.get(label, float("-inf")), data["fitness"])
-                self._bar.set_postfix_str(", ".join(f"{k}: {v:.3g}" for k, v in self._best.items()))
+                self._bar.set_postfix_str(self._bests(), refresh=False)
+            self._advance(data["steps"])
         elif kind == "run_finished":
-            self._bar.update(data["unused_steps"])
+            self._advance(data["unused_steps"])
 
     def close(self) -> None:
         self._bar.close()
+        if self._enabled and not self._terminal:
+            self._log_line()
+
+    def _advance(self, steps: int) -> None:
+        self._done += steps
+        self._bar.update(steps)
+        if self._enabled and not self._terminal and time.monotonic() - self._logged_at >= LOG_EVERY_S:
+            self._log_line()
+
+    def _bests(self) -> str:
+        return ", ".join(f"{k}: {v:.3g}" for k, v in self._best.items())
+
+    def _log_line(self) -> None:
+        self._logged_at = time.monotonic()
+        share = self._done / self._total if self._total else 1.0
+        best = f"; best {self._bests()}" if self._best else ""
+        print(f"{self._name}: {share:.0%} ({self._done:,} / {self._total:,} steps){best}", file=self._stream, flush=True)

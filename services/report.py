@@ -337,7 +337,7 @@ def _count(value: float) -> str:
     return "-" if pd.isna(value) else f"{value:,.0f}"
 
 
-def _interval(mean: float, low: float, high: float) -> str:
+def format_interval(mean: float, low: float, high: float) -> str:
     """``mean [low, high]`` for a table cell."""
     return "-" if pd.isna(mean) else f"{_number(mean)} [{_number(low)}, {_number(high)}]"
 
@@ -356,7 +356,7 @@ def _final_table(table: pd.DataFrame) -> list[str]:
             str(number),
             label,
             f"{row['runs_with_final']}/{row['runs']}",
-            _interval(row["final_mean"], row["final_low"], row["final_high"]),
+            format_interval(row["final_mean"], row["final_low"], row["final_high"]),
             _count(row["final_steps"]),
             _count(row["designs_per_run"]),
             _count(row["search_steps_per_run"]),
@@ -375,7 +375,7 @@ def _improvement_table(table: pd.DataFrame) -> list[str]:
         cells = []
         for other in labels:
             name = analysis.improvement_column(other)
-            cells.append(_interval(row[name], row[f"{name} low"], row[f"{name} high"]))
+            cells.append(format_interval(row[name], row[f"{name} low"], row[f"{name} high"]))
         rows.append([f"{number}: {label}", *cells])
     return _markdown_table(["P(row > column)", *map(str, range(1, len(labels) + 1))], rows)
 

@@ -1,0 +1,44 @@
+"""The progress output of coopt run / submit --wait when stderr is a log file, not a terminal."""
+
+from __future__ import annotations
+
+import io
+
+from services import progress
+from services.progress import ProgressBar
+
+
+def row(steps: int, fitness: float) -> dict:
+    return {"steps": steps, "fitness": fitness, "phase": "search", "strategy": "single_phase", "budget_per_design": 1.0}
+
+
+def test_a_log_file_gets_a_line_at_most_every_interval_not_a_redraw_per_task():
+    log = io.StringIO()
+    bar = ProgressBar("exp", 2_000_000, stream=log)
+    for i in range(1000):
+        bar.on_event("evaluation", row(1000, float(i)))
+    bar.on_event("run_finished", {"unused_steps": 1_000_000})
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert "\r" not in log.getvalue()
+    assert lines == ["exp: 100% (2,000,000 / 2,000,000 steps); best single_phase @ 1: 999"]
+
+
+def test_a_line_is_written_once_the_interval_has_passed(monkeypatch):
+    log = io.StringIO()
+    monkeypatch.setattr(progress, "LOG_EVERY_S", 0.0)
+    bar = ProgressBar("exp", 4000, stream=log)
+    for _ in range(4):
+        bar.on_event("evaluation", row(1000, 1.0))
+    assert log.getvalue().splitlines()[:2] == [
+        "exp: 25% (1,000 / 4,000 steps); best single_phase @ 1: 1",
+        "exp: 50% (2,000 / 4,000 steps); best single_phase @ 1: 1",
+    ]
+
+
+def test_quiet_writes_nothing():
+    log = io.StringIO()
+    bar = ProgressBar("exp", 4000, enabled=False, stream=log)
+    bar.on_event("evaluation", row(1000, 1.0))
+    bar.close()
+    assert log.getvalue() == ""
