@@ -114,3 +114,8 @@ class ParametricProblem(Problem):
     @abstractmethod
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         """Simulate ``length`` steps of ``design`` driven by ``params``."""
+
+    def episode_charge(self, length: int) -> int:
+        """Steps charged for one whole episode of ``length``: ``length`` unless the
+        study's accounting for the problem charged more (gym-rem 2D: ``length + 1``)."""
+        return length

@@ -36,13 +36,15 @@ def test_improves_a_small_rem2d_design_over_its_first_generation():
     from envs.rem2d import Rem2DProblem
 
     problem = Rem2DProblem()
+    genes = {"angle": 1.5708, "amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}
     design = {
-        "shape": "rectangle", "width": 0.8, "height": 0.5,
+        "shape": "rectangle", "width": 0.8, "height": 0.5, **genes,
         "children": {
-            "left": {"shape": "rectangle", "width": 0.6, "height": 0.5, "children": {}},
-            "right": {"shape": "circle", "radius": 0.3, "children": {}},
+            "left": {"shape": "rectangle", "width": 0.6, "height": 0.5, **genes, "children": {}},
+            "right": {"shape": "circle", "radius": 0.3, **genes, "children": {}},
         },
     }
     *progress, outcome = CMAES().train(problem, design, 48, 150, seed=5)
-    assert outcome.steps == 48 * 150 and not outcome.failed
+    # the study's accounting: length + 1 steps per whole episode (an early end charges fewer)
+    assert outcome.steps <= 48 * 151 == CMAES().allowance(problem, 48, 150) and not outcome.failed
     assert outcome.fitness > progress[0].best_fitness

@@ -95,7 +95,8 @@ def test_fitness_is_the_root_x_position():
     assert result.fitness == pytest.approx(SPAWN[0], abs=0.05)
     walking = PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0)
     assert abs(walking.fitness - SPAWN[0]) > 0.5
-    assert (walking.steps, walking.physics_steps, walking.failed) == (424, 424, False)
+    # charged the study's length + 1 env steps (REM2D_main.py:503-513); 424 of them simulated
+    assert (walking.steps, walking.physics_steps, walking.failed) == (425, 424, False)
 
 
 def test_root_behind_the_start_ends_the_episode_with_the_last_positive_x():
@@ -125,7 +126,7 @@ def test_a_robot_without_joints_still_takes_32_params():
     lone = rect()
     assert PROBLEM.n_params(lone) == N_PARAMS == 32
     result = PROBLEM.episode(lone, gait(2), 100, 0)
-    assert result.steps == 100 and result.fitness == pytest.approx(SPAWN[0], abs=0.01)
+    assert (result.steps, result.physics_steps) == (101, 100) and result.fitness == pytest.approx(SPAWN[0], abs=0.01)
 
 
 def test_motor_drives_joint_to_target():

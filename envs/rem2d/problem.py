@@ -11,11 +11,14 @@ early ends (:func:`.episode.run_episode`). Episodes are deterministic:
 the same design, parameters, length and problem parameters give bit-identical
 results in any process.
 
-Steps: an episode of ``length`` is charged ``length`` steps, its physics
-steps. Upstream's ``evaluate`` takes ``length + 1`` env steps and charges them
-all, but the last one only ends the episode (the wall of death fires when
-``current_steps`` reaches ``length``; its reward is discarded), so the fitness
-is that of ``length`` steps.
+Steps: an episode of ``length`` is charged ``length + 1`` steps, as the
+study's accounting did: upstream's ``evaluate`` takes ``length + 1`` env steps
+and charges them all (``REM2D_main.py:503-513``), but the last one only ends
+the episode (the wall of death fires when ``current_steps`` reaches
+``length``; its reward is discarded), so the fitness is that of ``length``
+simulated steps, which are its physics steps. An episode that ends early at
+step k is charged the k steps it took, as upstream's loop breaks after
+charging them.
 
 Failure fitness is -100.0 for a simulation that blows up (NaN, runaway
 bodies), below anything upstream's reward gives (>= 0), so an exploding design
@@ -175,7 +178,12 @@ class Rem2DProblem(ParametricProblem):
             return EpisodeResult(
                 self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable
             )
-        return EpisodeResult(rollout.fitness, rollout.steps, rollout.steps)
+        charged = rollout.steps + 1 if rollout.steps == length else rollout.steps
+        return EpisodeResult(rollout.fitness, charged, rollout.steps)
+
+    def episode_charge(self, length: int) -> int:
+        """The study's ``length + 1`` env steps per whole episode (see the module docstring)."""
+        return length + 1
 
 
 def _is_number(value: object) -> bool:

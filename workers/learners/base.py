@@ -4,12 +4,31 @@ A learner is a generator so a worker can stream progress while it trains:
 it yields :class:`TrainingProgress` items and finally one
 :class:`TrainingOutcome`. It must never charge more than
 ``allowance(problem, quantity, length)`` steps.
+
+Two optional abilities, declared by class attributes:
+
+- ``resumable``: ``train(..., resume=state)`` continues the training whose
+  outcome carried ``state`` up to the new ``quantity``, charging only the new
+  steps, and reaches exactly what one uninterrupted training of ``quantity``
+  with the same seed reaches (successive halving's promotions).
+- ``stoppable``: ``train(..., stop=predicate)`` ends the training at the first
+  progress point for which ``predicate(progress)`` is true and returns what it
+  reached, with the steps it used and ``stopped_early`` (early stopping).
+
+Parametric learners resume by *replay*: their state is the list of every
+fitness their optimiser was told, plus the best episode; resuming rebuilds
+the optimiser from the same seed and tells it the recorded fitnesses instead
+of simulating those episodes again. Nothing of the optimiser's internals is
+serialised, so the continuation is exact for any optimiser whose decisions
+follow from its seed and what it is told (pycma, nevergrad), including a
+partial last generation (the replayed episodes of a generation that was cut
+are simply its first members again).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -35,10 +54,17 @@ class TrainingOutcome:
     controller: dict[str, Any]
     failed: bool = False
     failure_reason: str | None = None
+    stopped_early: bool = False
+    resume: dict[str, Any] | None = None  # what a resumable learner continues from
+
+
+Stop = Callable[[TrainingProgress], bool]
 
 
 class Learner(ABC):
     name: ClassVar[str]
+    resumable: ClassVar[bool] = False
+    stoppable: ClassVar[bool] = False
 
     @abstractmethod
     def allowance(self, problem: Problem, quantity: int, length: int) -> int:
@@ -57,20 +83,39 @@ class Episodes:
     Episode ``k`` uses seed ``seed + 1 + k``; steps and physics steps add up;
     the best episode is kept (any episode that did not fail beats every failed
     one, so a design is only flagged failed when no episode ran cleanly).
+
+    With ``replay`` (a previous outcome's ``resume`` state) the first episodes
+    are not simulated: ``run`` returns their recorded fitnesses, charges
+    nothing, and the best episode starts as the recorded one.
     """
 
-    def __init__(self, problem: ParametricProblem, design: Design, length: int, seed: int) -> None:
+    def __init__(
+        self, problem: ParametricProblem, design: Design, length: int, seed: int, replay: dict[str, Any] | None = None
+    ) -> None:
         self.problem, self.design, self.length, self.seed = problem, design, length, seed
         self.count = self.steps = self.physics_steps = 0
         self.best_fitness = -np.inf
         self.best_params = np.zeros(0)
         self.best_failed = True
         self.best_reason: str | None = None
+        self.fitnesses: list[float] = []
+        self._replay: list[float] = []
+        if replay is not None:
+            self._replay = [float(f) for f in replay["fitnesses"]]
+            self.best_fitness = float(replay["best_fitness"])
+            self.best_params = np.asarray(replay["best_params"], dtype=float)
+            self.best_failed, self.best_reason = bool(replay["best_failed"]), replay["best_reason"]
 
     def run(self, params: np.ndarray) -> float:
-        """Simulate one episode with ``params``; its fitness."""
+        """Simulate one episode with ``params`` (or replay a recorded one); its fitness."""
+        if self.count < len(self._replay):
+            fitness = self._replay[self.count]
+            self.count += 1
+            self.fitnesses.append(fitness)
+            return fitness
         result = self.problem.episode(self.design, params, self.length, self.seed + 1 + self.count)
         self.count += 1
+        self.fitnesses.append(float(result.fitness))
         self.steps += result.steps
         self.physics_steps += result.physics_steps
         if (self.best_failed and not result.failed) or (
@@ -83,7 +128,7 @@ class Episodes:
     def progress(self) -> TrainingProgress:
         return TrainingProgress(self.steps, self.physics_steps, self.best_fitness)
 
-    def outcome(self, learner: str) -> TrainingOutcome:
+    def outcome(self, learner: str, stopped_early: bool = False) -> TrainingOutcome:
         return TrainingOutcome(
             fitness=self.best_fitness,
             steps=self.steps,
@@ -91,6 +136,14 @@ class Episodes:
             controller={"learner": learner, "params": self.best_params.tolist()},
             failed=self.best_failed,
             failure_reason=self.best_reason,
+            stopped_early=stopped_early,
+            resume={
+                "fitnesses": self.fitnesses,
+                "best_fitness": self.best_fitness,
+                "best_params": self.best_params.tolist(),
+                "best_failed": self.best_failed,
+                "best_reason": self.best_reason,
+            },
         )
 
 
@@ -98,24 +151,44 @@ class ParametricLearner(Learner):
     """A black-box optimiser over controller parameters in [0, 1]^n, one episode per evaluation.
 
     quantity = episodes, length = steps per episode, so the allowance is
-    exactly quantity x length. A design without parameters gets one episode
-    (nothing to optimise; it shows how the passive body fares).
+    exactly quantity x the problem's charge for one episode of that length
+    (``length``, or the study's ``length + 1`` on gym-rem 2D). A design without
+    parameters gets one episode (nothing to optimise; it shows how the passive
+    body fares). Resumable by replay and stoppable at any progress point (see
+    the module docstring).
     """
 
-    def allowance(self, problem: Problem, quantity: int, length: int) -> int:
-        return quantity * length
+    resumable = True
+    stoppable = True
+
+    def allowance(self, problem: ParametricProblem, quantity: int, length: int) -> int:
+        return quantity * problem.episode_charge(length)
 
     def train(
-        self, problem: ParametricProblem, design: Design, quantity: int, length: int, seed: int
+        self,
+        problem: ParametricProblem,
+        design: Design,
+        quantity: int,
+        length: int,
+        seed: int,
+        resume: dict[str, Any] | None = None,
+        stop: Stop | None = None,
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
-        episodes = Episodes(problem, design, length, seed)
+        episodes = Episodes(problem, design, length, seed, resume)
         n = problem.n_params(design)
+        stopped = False
         if n == 0:
             episodes.run(np.zeros(0))
         else:
             rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-            yield from self.optimise(episodes, n, quantity, rng)
-        yield episodes.outcome(self.name)
+            progress = self.optimise(episodes, n, quantity, rng)
+            for item in progress:
+                yield item
+                if stop is not None and stop(item):
+                    stopped = episodes.count < quantity
+                    progress.close()
+                    break
+        yield episodes.outcome(self.name, stopped_early=stopped)
 
     @abstractmethod
     def optimise(
