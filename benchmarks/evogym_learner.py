@@ -82,7 +82,7 @@ def measure_sb3(body: list, updates: int) -> dict:
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("Walker-v0", body=array, connections=connections)]))
     model = PPO(
         "MlpPolicy", venv, learning_rate=lambda p: 2.5e-4 * p, n_steps=LENGTH, batch_size=LENGTH // 4, n_epochs=4,
-        gamma=0.99, gae_lambda=0.95, clip_range=0.1, ent_coef=0.01, vf_coef=0.5, seed=0, device="cpu",
+        gamma=0.99, gae_lambda=0.95, clip_range=0.1, ent_coef=0.01, vf_coef=0.25, seed=0, device="cpu",
     )
     start = time.process_time()
     model.learn(updates * LENGTH)
