@@ -21,11 +21,13 @@ from envs.rem2d.controller import N_PARAMS, joint_targets, waves
 from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
 from envs.rem2d.episode import CHECK_INTERVAL, instability, run_episode
 from envs.rem2d.geometry import SPAWN, layout
+from envs.rem2d.problem import ENGINES
 from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
 from envs.rem2d.world import DT, GROUND_MARGIN
 
 REPO = Path(__file__).resolve().parents[1]
-PROBLEM = Rem2DProblem()
+PROBLEM = Rem2DProblem()  # the default engine, box2d
+PYMUNK = Rem2DProblem(engine="pymunk")  # for what is pymunk's own (its space, ground chunks, fast loop)
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 WAVE = {"amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}
 
@@ -69,23 +71,26 @@ TOWER_GAIT = gait(9)
 # -- episodes ---------------------------------------------------------------
 
 
-def test_episode_is_deterministic_and_independent_of_history():
-    first = PROBLEM.episode(TOWER, TOWER_GAIT, 200, seed=0)
-    PROBLEM.episode(rect(left=circle(), right=circle()), gait(1), 100, seed=1)
-    again = PROBLEM.episode(TOWER, TOWER_GAIT, 200, seed=5)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_episode_is_deterministic_and_independent_of_history(engine):
+    problem = Rem2DProblem(engine=engine)
+    first = problem.episode(TOWER, TOWER_GAIT, 200, seed=0)
+    problem.episode(rect(left=circle(), right=circle()), gait(1), 100, seed=1)
+    again = problem.episode(TOWER, TOWER_GAIT, 200, seed=5)
     assert again == first
 
 
-def test_episode_is_identical_in_another_process():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_episode_is_identical_in_another_process(engine):
     code = (
         "import numpy as np, json, sys\n"
         "from envs.rem2d import Rem2DProblem\n"
-        "design, params = json.loads(sys.argv[1])\n"
-        "print(Rem2DProblem().episode(design, np.array(params), 200, 0).fitness.hex())\n"
+        "design, params, engine = json.loads(sys.argv[1])\n"
+        "print(Rem2DProblem(engine=engine).episode(design, np.array(params), 200, 0).fitness.hex())\n"
     )
-    blob = json.dumps([TOWER, TOWER_GAIT.tolist()])
+    blob = json.dumps([TOWER, TOWER_GAIT.tolist(), engine])
     out = subprocess.run([sys.executable, "-c", code, blob], cwd=REPO, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == PROBLEM.episode(TOWER, TOWER_GAIT, 200, 0).fitness.hex()
+    assert out.stdout.strip() == Rem2DProblem(engine=engine).episode(TOWER, TOWER_GAIT, 200, 0).fitness.hex()
 
 
 def test_fitness_is_the_root_x_position():
@@ -101,7 +106,7 @@ def test_fitness_is_the_root_x_position():
 
 def test_root_behind_the_start_ends_the_episode_with_the_last_positive_x():
     """REM2D_main.py:519-526 with Modular2DEnv.py:672-674: x < 0 gives reward -99 and a break."""
-    world = PROBLEM.build_world(TOWER)
+    world = PYMUNK.build_world(TOWER)
     for body in world.bodies:
         body.velocity = (-100.0, 0.0)  # about 2 m per step: x 5 -> 3 -> 1 -> below 0
     rollout = run_episode(world, np.zeros((50, 2)), PROBLEM.motor_gain)
@@ -111,7 +116,7 @@ def test_root_behind_the_start_ends_the_episode_with_the_last_positive_x():
 
 def test_root_past_x_100_ends_with_upstreams_bonus():
     """REM2D_main.py:521-524: reward > 100 adds (length - i) / length and breaks."""
-    world = PROBLEM.build_world(TOWER)
+    world = PYMUNK.build_world(TOWER)
     for body in world.bodies:
         body.position = (body.position.x + 90.0, body.position.y + 50.0)  # x 95, high above the terrain's end
         body.velocity = (100.0, 0.0)
@@ -129,10 +134,11 @@ def test_a_robot_without_joints_still_takes_32_params():
     assert (result.steps, result.physics_steps) == (101, 100) and result.fitness == pytest.approx(SPAWN[0], abs=0.01)
 
 
-def test_motor_drives_joint_to_target():
-    """Sign check for pymunk's motor rate: a constant target is reached."""
+@pytest.mark.parametrize("engine", ENGINES)
+def test_motor_drives_joint_to_target(engine):
+    """Sign check for each engine's motor: a constant target is reached."""
     design = rect(top=rect())
-    world = PROBLEM.build_world(design)
+    world = Rem2DProblem(engine=engine).build_world(design)
     target = 0.25 * math.pi
     run_episode(world, np.full((150, 1), target), PROBLEM.motor_gain)
     root, child = world.bodies
@@ -180,19 +186,20 @@ def test_fast_loop_matches_public_pymunk_api():
     design = rect(left=circle(), top=rect(right=circle()))
     modules = [visit.module for visit in iter_modules(design)]
     params = gait(3)
-    fast = PROBLEM.build_world(design)
+    fast = PYMUNK.build_world(design)
     targets = joint_targets(waves(params, modules, fast.joint_modules), steps)
     run_episode(fast, targets, PROBLEM.motor_gain)
-    slow = PROBLEM.build_world(design)
+    slow = PYMUNK.build_world(design)
     for row in targets:
-        for j, (motor, parent) in enumerate(zip(slow.motors, slow.parents)):
-            motor.rate = PROBLEM.motor_gain * (slow.bodies[j + 1].angle - slow.bodies[parent].angle - row[j])
+        for j, (motor, parent, rest) in enumerate(zip(slow.motors, slow.parents, slow.rests)):
+            angle = slow.bodies[j + 1].angle - slow.bodies[parent].angle - rest
+            motor.rate = PROBLEM.motor_gain * (angle - row[j])
         slow.space.step(DT)
     assert [tuple(b.position) for b in fast.bodies] == [tuple(b.position) for b in slow.bodies]
 
 
 def test_ground_is_present_wherever_the_robot_goes():
-    world = PROBLEM.build_world(TOWER)
+    world = PYMUNK.build_world(TOWER)
     modules = [visit.module for visit in iter_modules(TOWER)]
     run_episode(world, joint_targets(waves(TOWER_GAIT, modules, world.joint_modules), 424), PROBLEM.motor_gain)
     covered = [s for s in world.space.shapes if s.body is world.space.static_body]
@@ -202,13 +209,13 @@ def test_ground_is_present_wherever_the_robot_goes():
 
 
 def test_ground_window_gives_the_full_terrain_result(monkeypatch):
-    result = PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0)
+    result = PYMUNK.episode(TOWER, TOWER_GAIT, 424, 0)
     monkeypatch.setattr("envs.rem2d.world.GROUND_MARGIN", 1000.0)  # the whole terrain at spawn
-    assert PROBLEM.episode(TOWER, TOWER_GAIT, 424, 0) == result
+    assert PYMUNK.episode(TOWER, TOWER_GAIT, 424, 0) == result
 
 
 def test_body_states_follow_module_order():
-    world = PROBLEM.build_world(rect(left=circle(), top=rect(right=circle())))
+    world = PYMUNK.build_world(rect(left=circle(), top=rect(right=circle())))
     states = world.body_states()
     assert states[:, :2].tolist() == [list(body.position) for body in world.bodies]
 
@@ -224,7 +231,7 @@ def test_params_are_checked():
 
 
 def test_absurd_motor_blows_up_and_is_flagged():
-    problem = Rem2DProblem(motor_gain=1e30, max_motor_torque=1e30)
+    problem = Rem2DProblem(engine="pymunk", motor_gain=1e30, max_motor_torque=1e30)  # Box2D clamps the motion
     result = problem.episode(TOWER, np.full(N_PARAMS, 0.7), 424, 0)
     assert result.failed and result.fitness == Rem2DProblem.failure_fitness
     assert result.steps < 424 and result.steps == result.physics_steps
@@ -389,13 +396,13 @@ def test_visit_order_is_depth_first_left_right_top():
 
 def test_children_hang_from_their_parent_site():
     design = rect(angle=1.1, left=rect(right=circle()), right=rect(top=circle()), top=rect(left=circle()))
-    world = PROBLEM.build_world(design)
+    world = PYMUNK.build_world(design)
     for placement, child in zip(layout(design)[1:], world.bodies[1:]):
         parent = world.bodies[placement.parent]
         a = parent.local_to_world(placement.anchor_parent)
         b = child.local_to_world(placement.anchor_child)
         assert a.get_distance(b) < 1e-9
-        assert child.angle - parent.angle == placement.rest_angle
+        assert child.angle - parent.angle == pytest.approx(placement.rest_angle, abs=1e-12)
 
 
 def test_sites_follow_the_parents_angle_gene():

@@ -7,7 +7,8 @@ here. Two modules the environment imports only for drawing are stubbed:
 ``cv2`` (``from cv2 import log``, unused) and ``matplotlib`` (colour maps).
 
 stdin: JSON ``{"study": path, "cases": [{"design", "params", "length"}, ...]}``;
-stdout: JSON ``{"terrain": [...], "results": [{"fitness", "steps", "joints"}, ...]}``.
+stdout: JSON ``{"terrain": [...], "results": [{"fitness", "steps", "joints"}, ...], "seconds": s}``,
+``seconds`` being the time spent in the episodes (set-up, reset and steps; no start-up).
 A design is translated node for node into the study's ``DirectTree``
 (children in coopt's visit order, which is the Connection enum order) and each
 episode follows ``REM2D_main.evaluate`` (REM2D_main.py:471-533).
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 import types
 
 
@@ -84,6 +86,7 @@ def main() -> None:
     env.reset()  # no robot: the terrain alone
     terrain = list(env.terrain_y)
     results = []
+    start = time.perf_counter()
     for case in request["cases"]:
         tree, params, length = tree_of(case["design"]), case["params"], case["length"]
         env.seed(4)
@@ -113,7 +116,8 @@ def main() -> None:
                 break
         results.append({"fitness": fitness if math.isfinite(fitness) else None, "steps": steps,
                         "joints": len(env.robot.joints)})
-    json.dump({"terrain": terrain, "results": results}, sys.stdout)
+    seconds = time.perf_counter() - start
+    json.dump({"terrain": terrain, "results": results, "seconds": seconds}, sys.stdout)
 
 
 if __name__ == "__main__":

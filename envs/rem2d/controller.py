@@ -8,7 +8,7 @@ clipped: a target beyond the +-pi/2 limit presses the joint against it.
 
 The study's CMA-ES always optimises 32 numbers in [0, 1] (``REM2D_main.py``,
 ``ind_controller``: ``4 * len(moduleList)`` with the 8-module prototype list),
-row ``k`` = (amplitude, offset, frequency, phase) scaled by 1, pi, 0.1 and 1
+row ``k`` = (amplitude, offset, frequency, phase) scaled by 1, 3.14159265358979, 0.1 and 1
 (``_write_params_to_ind``); ``evaluate`` copies row ``k`` onto the ``k``-th
 node of the robot's tree in visit order (``zip(moduleList, nodes)``). So row 0
 lands on the root, which drives no joint, rows 1-7 on modules 1-7, and every
@@ -27,7 +27,9 @@ import numpy as np
 CMAES_MODULES = 8
 PARAMS_PER_MODULE = 4
 N_PARAMS = PARAMS_PER_MODULE * CMAES_MODULES
-PARAM_SCALES = np.array([1.0, math.pi, 0.1, 1.0])  # amplitude, offset, frequency, phase
+# amplitude, offset, frequency, phase: ind_controller's MAX_AMP, MAX_OFFSET (pi to 14 decimals, not
+# math.pi), MAX_FREQUENCY, MAX_PHASE (REM2D_main.py:85-88).
+PARAM_SCALES = np.array([1.0, 3.14159265358979, 0.1, 1.0])
 
 
 def waves(params: np.ndarray, modules: Sequence[dict], visit_indices: Sequence[int]) -> np.ndarray:
@@ -50,9 +52,18 @@ def waves(params: np.ndarray, modules: Sequence[dict], visit_indices: Sequence[i
 def joint_targets(table: np.ndarray, length: int) -> np.ndarray:
     """Target angle of every joint at every step, shape ``(length, n_joints)``.
 
-    Step ``k`` (0-based) uses ``s = (k + 1) * frequency``: upstream advances
-    the state before computing the output.
+    As upstream's ``update`` computes it, to the last bit: the state starts at
+    0 and gains ``frequency`` by one addition per step *before* the output,
+    ``amplitude * math.sin(state + phase) + offset`` (numpy's vectorised sine
+    may differ from libm's in the last bit, which the Box2D engine would
+    carry into the trajectory).
     """
-    amplitude, offset, frequency, phase = table.T
-    steps = np.arange(1, length + 1, dtype=float)[:, None]
-    return amplitude * np.sin(steps * frequency + phase) + offset
+    targets = np.empty((length, len(table)))
+    for j, (amplitude, offset, frequency, phase) in enumerate(table.tolist()):
+        state = 0.0
+        column = []
+        for _ in range(length):
+            state += frequency
+            column.append(amplitude * math.sin(state + phase) + offset)
+        targets[:, j] = column
+    return targets

@@ -1,31 +1,24 @@
-"""One rem2d episode: step the world under precomputed joint targets, score it as the study does.
+"""One rem2d episode: step a world under precomputed joint targets, score it as the study does.
 
-The loop holds only physics and control. Per step, every joint motor gets
-``rate = gain * (joint angle - target)`` (pymunk's sign for upstream's
-``motorSpeed = 1.9 * (target - angle)``) and the space steps once at 1/50 s;
-there is no substepping, so physics steps equal simulation steps.
+The loop is the same for both engines; a world (:class:`.world.World` on
+pymunk, :class:`.box2d_world.Box2DWorld` on Box2D) supplies ``drive`` (set the
+motors from one row of targets, step once at 1/50 s, yield the root's x),
+``body_states`` and ``extend_ground``. There is no substepping, so physics
+steps equal simulation steps.
 
-For speed the loop calls the Chipmunk functions pymunk wraps
-(``pymunk._chipmunk_cffi.lib``) instead of pymunk's properties and
-``Space.step``: the values are the same, the per-call cost is 2-3 times lower,
-and at 30 solver iterations an 8-module step takes only about 8 us, so Python
-overhead decides the throughput. ``Space.step``'s own bookkeeping (deferred
-adds and removes, post-step callbacks) is not used by an episode.
-
-Every CHECK_INTERVAL steps, and after the last step, the bodies' state is
-checked for instability and the ground is extended to where the robot can get
-before the next check.
+Every CHECK_INTERVAL steps, and at an early end, the bodies' state is checked
+for instability and the world may extend its ground to where the robot can
+get before the next check.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
-from pymunk._chipmunk_cffi import lib
-
-from envs.rem2d.world import DT, GROUND_MARGIN, World
 
 CHECK_INTERVAL = 25
 # Upstream's success exit: a root beyond x = 100 ends the episode with a bonus.
@@ -63,7 +56,17 @@ def instability(states: np.ndarray) -> str | None:
     return f"runaway: module {module} {quantity} {states[module, column]:.3g} beyond {_LIMITS[column]:g}"
 
 
-def run_episode(world: World, targets: np.ndarray, gain: float) -> Rollout:
+class EpisodeWorld(Protocol):
+    """What an engine's world gives the episode loop."""
+
+    def drive(self, rows: list[list[float]], gain: float) -> Iterator[float]: ...
+
+    def body_states(self) -> np.ndarray: ...
+
+    def extend_ground(self, states: np.ndarray, steps: int) -> None: ...
+
+
+def run_episode(world: EpisodeWorld, targets: np.ndarray, gain: float) -> Rollout:
     """Simulate up to ``len(targets)`` steps; ``targets[k, j]`` is joint j's target at step k.
 
     Fitness is upstream's (``REM2D_main.evaluate`` with ``Modular2D.step``'s
@@ -72,21 +75,11 @@ def run_episode(world: World, targets: np.ndarray, gain: float) -> Rollout:
     stays the last positive x, 0 if there was none) or exceeds 100 (fitness x
     plus the share of the episode left, ``(length - k) / length``).
     """
-    step, space = lib.cpSpaceStep, world.space._space
-    get_angle, set_rate, get_position = lib.cpBodyGetAngle, lib.cpSimpleMotorSetRate, lib.cpBodyGetPosition
-    bodies = [body._body for body in world.bodies]
-    root = bodies[0]
-    joints = [(motor._constraint, parent, j + 1) for j, (motor, parent) in enumerate(zip(world.motors, world.parents))]
     rows = targets.tolist()
     length = len(rows)
     fitness = 0.0
     for start in range(0, length, CHECK_INTERVAL):
-        for k, row in enumerate(rows[start : start + CHECK_INTERVAL], start):
-            angles = list(map(get_angle, bodies))
-            for (motor, parent, child), target in zip(joints, row):
-                set_rate(motor, gain * (angles[child] - angles[parent] - target))
-            step(space, DT)
-            x = get_position(root).x
+        for k, x in enumerate(world.drive(rows[start : start + CHECK_INTERVAL], gain), start):
             if x < 0.0:
                 return _checked(world, Rollout(fitness, k + 1, None))
             if x > EXIT_X:
@@ -97,12 +90,11 @@ def run_episode(world: World, targets: np.ndarray, gain: float) -> Rollout:
         reason = instability(states)
         if reason is not None:
             return Rollout(math.nan, min(start + CHECK_INTERVAL, length), reason)
-        reach = GROUND_MARGIN + 2 * CHECK_INTERVAL * DT * float(np.abs(states[:, 2]).max())
-        world.ground.cover(float(states[:, 0].min()) - reach, float(states[:, 0].max()) + reach)
+        world.extend_ground(states, CHECK_INTERVAL)
     return Rollout(fitness, length, None)
 
 
-def _checked(world: World, rollout: Rollout) -> Rollout:
+def _checked(world: EpisodeWorld, rollout: Rollout) -> Rollout:
     """``rollout``, unless the bodies' state at this early end is unusable."""
     reason = instability(world.body_states())
     return rollout if reason is None else Rollout(math.nan, rollout.steps, reason)

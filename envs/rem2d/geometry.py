@@ -11,9 +11,14 @@ With the prototype angle pi/2 ``left`` is at the +x side, ``right`` at -x.
 The site is where the ray from the parent's centre at ``theta + pi/2`` (from
 the parent's x axis) leaves the rectangle, on the nearer of its edges. The child is turned by
 ``theta`` (so its +y axis points along the ray) and touches the site with the
-middle of its bottom edge (a circle with its rim). The joint sits at the site;
-joint angle = child angle - parent angle (Box2D referenceAngle 0), so a joint
-starts at ``theta``, possibly beyond its +-pi/2 limit (which then pulls it in).
+middle of its bottom edge (a circle with its rim). The joint sits at the site.
+Its angle counts from the spawn pose: upstream's ``create_joint``
+(module_utility.py:19-31) leaves ``referenceAngle`` out, so pybox2d's
+``revoluteJointDef`` sets it to ``bodyB.angle - bodyA.angle`` at creation
+(Box2D_joints.i, b2RevoluteJointDef's ``__init__``). So every joint starts at
+angle 0, its +-pi/2 limits and the controller's targets are relative to the
+pose it spawned in, and ``rest_angle`` (= ``theta`` up to rounding) is that
+reference angle.
 
 Spawn (``Modular2D.create_component``): the root at (5, TERRAIN_HEIGHT + 2)
 = (5, 7), angle 0. A module whose centre is less than its reach above
@@ -26,7 +31,8 @@ the design and keep their place in the visit order.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 from envs.base import Design
 from envs.rem2d.design import iter_modules
@@ -42,8 +48,8 @@ class Placement:
     """One module at spawn, in world coordinates.
 
     ``anchor_parent`` / ``anchor_child`` are the joint's position in the
-    parent's and the child's body frames; ``rest_angle`` the joint angle at
-    spawn. The root has ``parent`` -1 and no joint. Sizes the shape does not
+    parent's and the child's body frames; ``rest_angle`` the child's angle
+    minus the parent's at spawn (the joint's reference angle). The root has ``parent`` -1 and no joint. Sizes the shape does not
     have (a circle's width and height, a rectangle's radius) are 0.
     ``expressed`` is False for a module upstream does not build.
     """
@@ -69,12 +75,9 @@ class Placement:
 
     def reach(self) -> float:
         """Upstream's spawn test distance: the rectangle's full diagonal or the circle's radius."""
-        return self.radius if self.shape == "circle" else math.hypot(self.width, self.height)
-
-
-def _rotate(v: tuple[float, float], angle: float) -> tuple[float, float]:
-    c, s = math.cos(angle), math.sin(angle)
-    return c * v[0] - s * v[1], s * v[0] + c * v[1]
+        if self.shape == "circle":
+            return self.radius
+        return math.sqrt(math.pow(self.width, 2) + math.pow(self.height, 2))  # simple_module.py:268, not hypot
 
 
 def site_rotation(module: dict, site: str) -> float:
@@ -82,14 +85,24 @@ def site_rotation(module: dict, site: str) -> float:
     return SITE_SIGN[site] * module["angle"]
 
 
-def _site_position(module: dict, theta: float) -> tuple[float, float]:
-    """The site at rotation ``theta`` in the rectangle's own frame."""
-    ray = theta + math.pi / 2
-    # Upstream takes 10000 for an edge the ray is parallel to.
-    to_top = module["height"] / (2 * abs(math.sin(ray))) if math.sin(ray) != 0 else 10000.0
-    to_side = module["width"] / (2 * abs(math.cos(ray))) if math.cos(ray) != 0 else 10000.0
-    distance = min(to_top, to_side)
-    return distance * math.cos(ray), distance * math.sin(ray)
+def _site_distance(module: dict, ray: float) -> float:
+    """How far from the rectangle's centre the ray at ``ray`` (from its x axis) leaves it.
+
+    Written as upstream computes it (simple_module.py:164-192): the hit on the
+    top/bottom edges and on the side edges as vectors, 10000 for an edge the
+    ray is parallel to, the shorter one wins. The arithmetic is upstream's too,
+    so the Box2D engine's spawn poses round to the same float32 values.
+    """
+    width, height = module["width"], module["height"]
+    if 2 * math.sin(ray) == 0:
+        to_top = math.sqrt(math.pow(10000, 2) + math.pow(10000, 2))
+    else:
+        to_top = math.sqrt(math.pow((height * math.cos(ray)) / (2 * math.sin(ray)), 2) + math.pow(height / 2, 2))
+    if 2 * math.cos(ray) == 0:
+        to_side = math.sqrt(math.pow(10000, 2) + math.pow(10000, 2))
+    else:
+        to_side = math.sqrt(math.pow(width / 2, 2) + math.pow((width * math.sin(ray)) / (2 * math.cos(ray)), 2))
+    return to_side if to_side < to_top else to_top
 
 
 def _bottom(module: dict) -> float:
@@ -97,32 +110,78 @@ def _bottom(module: dict) -> float:
     return module["radius"] if module["shape"] == "circle" else module["height"] / 2
 
 
-def layout(design: Design) -> list[Placement]:
-    """Placements of a validated design's modules in visit order."""
+def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return math.sqrt(math.pow(a[0] - b[0], 2) + math.pow(a[1] - b[1], 2))
+
+
+# A module's pose as built: the engine may round it (Box2D stores float32).
+Pose = tuple[tuple[float, float], float]
+Realise = Callable[[int, "Placement"], Pose]
+
+
+def layout(design: Design, realise: Realise | None = None) -> list[Placement]:
+    """Placements of a validated design's modules in visit order.
+
+    Each child is placed from its parent's pose *as built*: ``realise(index,
+    placement)`` builds a module that will be built and returns the pose the
+    engine actually gave it (upstream reads its Box2D bodies back,
+    simple_module.py:184-186, module_utility.py:9-17). Without ``realise`` the
+    pose is the placement's own.
+    """
     placements: list[Placement] = []
     modules: list[dict] = []
+    poses: list[Pose] = []
     for visit in iter_modules(design):
         module = visit.module
         sizes = (module.get("width", 0.0), module.get("height", 0.0), module.get("radius", 0.0))
         if visit.parent < 0:
-            placement = Placement(module["shape"], *sizes, SPAWN, 0.0, -1, (0.0, 0.0), (0.0, 0.0), 0.0, True)
+            site_world, orientation, theta = None, 0.0, 0.0
+            position, angle, expressed = SPAWN, 0.0, True
         else:
-            parent, parent_module = placements[visit.parent], modules[visit.parent]
-            theta = site_rotation(parent_module, visit.site)
-            site_local = _site_position(parent_module, theta)
-            site_world = _rotate(site_local, parent.angle)
-            angle = parent.angle + theta
-            to_centre = _rotate((0.0, _bottom(module)), angle)
+            (parent_x, parent_y), parent_angle = poses[visit.parent]
+            theta = site_rotation(modules[visit.parent], visit.site)
+            ray = theta + math.pi / 2
+            distance = _site_distance(modules[visit.parent], ray)
+            site_world = (
+                math.cos(parent_angle + ray) * distance + parent_x,
+                math.sin(parent_angle + ray) * distance + parent_y,
+            )
+            orientation = parent_angle + ray - math.pi / 2
+            bottom = _bottom(module)
             position = (
-                parent.position[0] + site_world[0] + to_centre[0],
-                parent.position[1] + site_world[1] + to_centre[1],
+                math.cos(orientation + math.pi / 2) * bottom + site_world[0],
+                math.sin(orientation + math.pi / 2) * bottom + site_world[1],
             )
-            placement = Placement(
-                module["shape"], *sizes, position, angle, visit.parent,
-                site_local, (0.0, -_bottom(module)), theta, parent.expressed,
-            )
+            angle, expressed = orientation, placements[visit.parent].expressed
+        placement = Placement(
+            module["shape"], *sizes, position, angle, visit.parent, (0.0, 0.0), (0.0, 0.0), theta, expressed
+        )
         if placement.position[1] - placement.reach() < TERRAIN_HEIGHT:
-            placement = Placement(**{**placement.__dict__, "expressed": False})
+            placement = replace(placement, expressed=False)
+        pose = realise(visit.index, placement) if realise is not None and placement.expressed else (position, angle)
+        if site_world is not None:
+            parent_pose = poses[visit.parent]
+            placement = replace(
+                placement,
+                anchor_parent=_anchor_parent(site_world, orientation, parent_pose),
+                anchor_child=_anchor_child(site_world, orientation, pose),
+                rest_angle=pose[1] - parent_pose[1],
+            )
         placements.append(placement)
         modules.append(module)
+        poses.append(pose)
     return placements
+
+
+def _anchor_parent(site: tuple[float, float], orientation: float, parent: Pose) -> tuple[float, float]:
+    """The site in the parent's frame, as upstream's ``create_joint`` computes it (module_utility.py:9-12)."""
+    (x, y), angle = parent
+    distance = _distance(site, (x, y))
+    return math.cos(orientation - angle + math.pi / 2) * distance, math.sin(orientation - angle + math.pi / 2) * distance
+
+
+def _anchor_child(site: tuple[float, float], orientation: float, child: Pose) -> tuple[float, float]:
+    """The site in the child's frame (module_utility.py:14-17): straight below its centre."""
+    (x, y), angle = child
+    distance = _distance(site, (x, y))
+    return math.cos(angle - orientation - math.pi / 2) * distance, math.sin(angle - orientation - math.pi / 2) * distance

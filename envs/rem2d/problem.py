@@ -33,12 +33,15 @@ import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
 from envs.rem2d import design as encoding
+from envs.rem2d.box2d_world import Box2DWorld, build_box2d_world
 from envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
 from envs.rem2d.episode import run_episode
 from envs.rem2d.geometry import layout
 from envs.rem2d.terrain import make_terrain
 from envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
 
+ENGINES = ("box2d", "pymunk")
+DEFAULT_ENGINE = "box2d"
 DEFAULT_SOLVER_ITERATIONS = 30
 MOTOR_GAIN = 1.9
 # REM2D_main.evaluate calls env.seed(4) before every episode.
@@ -46,22 +49,20 @@ STUDY_TERRAIN_SEED = 4
 
 
 class Rem2DProblem(ParametricProblem):
-    """The gym-rem 2D problem on pymunk.
+    """The gym-rem 2D problem, on the study's Box2D or on pymunk.
 
     Keyword parameters (all optional):
 
-    - ``solver_iterations`` (30): pymunk solver iterations per step. Upstream
-      runs Box2D with 180 velocity and 60 position iterations; pymunk has one
-      count for both. Measured on random 3-40 module robots under random
-      sinusoids, joints overshoot their +-pi/2 limits by up to 0.42 rad at 10
-      iterations, 0.24 at 20 and 0.11 at 30, where it stops improving (0.12 at
-      60, 0.16 at 180); pivots drift about 2 mm on average at any setting and
-      no episode blew up. Gaits optimised by CMA-ES (200 episodes, 16 random
-      designs) at 30 iterations keep 60% of their distance when replayed at
-      180, and gaits optimised at 180 keep 58% at 30: the loss is symmetric -
-      contact-rich gaits are chaotic and any solver change moves them - not a
-      low-iteration exploit. 30 iterations cost about twice 10 and are about
-      4.5 times cheaper than 180.
+    - ``engine`` (``"box2d"``): ``"box2d"`` builds and steps the world as the
+      study's gym_rem2D does, with the same pybox2d 2.3.10
+      (:mod:`.box2d_world`), so an episode reproduces the study's fitness;
+      ``"pymunk"`` is an approximation of it (:mod:`.world`), several times
+      faster; benchmarks/rem2d_reference.py measures both against the study's env.
+    - ``solver_iterations`` (30, pymunk only): solver iterations per step.
+      Upstream runs Box2D with 180 velocity and 60 position iterations; pymunk
+      has one count for both. 30 ranks fitnesses closest to the study's env
+      (Spearman in benchmarks/rem2d_reference.py); 180 is nearer in absolute
+      fitness but ranks slightly worse and costs about twice as much.
     - ``terrain_seed`` (4): seed of the fixed rough terrain; 4 is upstream's
       (``env.seed(4)``), through gym's seeding, so the terrain is upstream's.
     - ``force_change`` (True): mutate() redraws the upstream mutation until
@@ -86,6 +87,7 @@ class Rem2DProblem(ParametricProblem):
     def __init__(
         self,
         *,
+        engine: str = DEFAULT_ENGINE,
         solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
         terrain_seed: int = STUDY_TERRAIN_SEED,
         force_change: bool = True,
@@ -95,6 +97,8 @@ class Rem2DProblem(ParametricProblem):
         motor_gain: float = MOTOR_GAIN,
         max_motor_torque: float = MAX_MOTOR_TORQUE,
     ) -> None:
+        if not isinstance(engine, str) or engine not in ENGINES:
+            raise ValueError(f"problem_params.engine must be 'box2d' or 'pymunk', got {engine!r}")
         _require_int("solver_iterations", solver_iterations, minimum=1)
         _require_int("terrain_seed", terrain_seed, minimum=0)
         if not isinstance(force_change, bool):
@@ -114,6 +118,7 @@ class Rem2DProblem(ParametricProblem):
                 "force_change needs param_mutation_prob or morph_mutation_prob above 0, "
                 "otherwise no child ever differs from its parent"
             )
+        self.engine = engine
         self.solver_iterations = solver_iterations
         self.terrain_seed = terrain_seed
         self.force_change = force_change
@@ -157,9 +162,11 @@ class Rem2DProblem(ParametricProblem):
         self.validate(design)
         return N_PARAMS
 
-    def build_world(self, design: Design) -> World:
-        """The episode's world with the robot assembled and motors at rest (no controller)."""
+    def build_world(self, design: Design) -> Box2DWorld | World:
+        """The episode's world (of the problem's engine) with the robot assembled and motors at rest."""
         self.validate(design)
+        if self.engine == "box2d":
+            return build_box2d_world(design, self.terrain, self.max_motor_torque)
         return build_world(design, self.terrain, self.solver_iterations, self.max_motor_torque)
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:

@@ -3,8 +3,15 @@
 Physics constants follow upstream gym_rem2D (Box2D) where pymunk allows:
 gravity -10 (``b2World()``'s default), modules of density 1 and friction 0.1
 that collide with the ground only, terrain friction 2.5, no restitution, no
-damping. Joints are a PivotJoint at the site, a RotaryLimitJoint of +-pi/2 and
-a SimpleMotor whose torque is capped at 50.
+damping. Joints are a PivotJoint at the site, a RotaryLimitJoint of +-pi/2
+around the spawn pose and a SimpleMotor whose torque is capped at 50. As in
+upstream's pybox2d joints (see :mod:`.geometry`), a joint's angle is the
+child's angle minus the parent's minus that difference at spawn (``rest``).
+
+Two timing differences from Box2D remain: Chipmunk moves bodies with the
+velocities of the previous step before solving (Box2D solves, then moves), so
+positions lag Box2D's by one step; and its joint limit and contacts are soft
+(bias) where Box2D's are corrected by position iterations.
 
 Two pymunk/Box2D differences are compensated:
 
@@ -24,11 +31,13 @@ ground is added in chunks, only where the robot can reach it (:class:`Ground`).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 import pymunk
 import pymunk.batch
+from pymunk._chipmunk_cffi import lib
 
 from envs.base import Design
 from envs.rem2d.geometry import Placement, layout
@@ -109,8 +118,9 @@ class World:
 
     ``bodies`` are the built modules in visit order (root first); joint ``j``
     connects ``bodies[parents[j]]`` to ``bodies[j + 1]``, is driven by
-    ``motors[j]`` and belongs to the design's module ``joint_modules[j]``
-    (its visit index, counting modules that were not built).
+    ``motors[j]``, has reference angle ``rests[j]`` and belongs to the
+    design's module ``joint_modules[j]`` (its visit index, counting modules
+    that were not built).
     A pymunk motor's ``rate`` is parent minus child angular velocity, the
     opposite sign of Box2D's ``motorSpeed``.
     """
@@ -120,8 +130,41 @@ class World:
     bodies: list[pymunk.Body]
     motors: list[pymunk.SimpleMotor]
     parents: list[int]
+    rests: list[float]
     joint_modules: list[int]
     _states: pymunk.batch.Buffer
+
+    def drive(self, rows: list[list[float]], gain: float) -> Iterator[float]:
+        """Per row of joint targets: set every motor, step once, yield the root's x.
+
+        Each motor gets ``rate = gain * (joint angle - target)``, pymunk's sign
+        for upstream's ``motorSpeed = 1.9 * (target - angle)``. For speed this
+        calls the Chipmunk functions pymunk wraps (``pymunk._chipmunk_cffi.lib``)
+        instead of pymunk's properties and ``Space.step``: the values are the
+        same, the per-call cost is 2-3 times lower, and at 30 solver iterations
+        an 8-module step takes only about 8 us, so Python overhead decides the
+        throughput. ``Space.step``'s own bookkeeping (deferred adds and
+        removes, post-step callbacks) is not used by an episode.
+        """
+        step, space = lib.cpSpaceStep, self.space._space
+        get_angle, set_rate, get_position = lib.cpBodyGetAngle, lib.cpSimpleMotorSetRate, lib.cpBodyGetPosition
+        bodies = [body._body for body in self.bodies]
+        root = bodies[0]
+        joints = [
+            (motor._constraint, parent, j + 1, rest)
+            for j, (motor, parent, rest) in enumerate(zip(self.motors, self.parents, self.rests))
+        ]
+        for row in rows:
+            angles = list(map(get_angle, bodies))
+            for (motor, parent, child, rest), target in zip(joints, row):
+                set_rate(motor, gain * (angles[child] - angles[parent] - rest - target))
+            step(space, DT)
+            yield get_position(root).x
+
+    def extend_ground(self, states: np.ndarray, steps: int) -> None:
+        """Add the ground the bodies (``states`` as :meth:`body_states`) can reach in twice ``steps`` steps."""
+        reach = GROUND_MARGIN + 2 * steps * DT * float(np.abs(states[:, 2]).max())
+        self.ground.cover(float(states[:, 0].min()) - reach, float(states[:, 0].max()) + reach)
 
     def body_states(self) -> np.ndarray:
         """``(n_bodies, 5)``: x, y, vx, vy, angular velocity of every body, in one call.
@@ -151,6 +194,7 @@ def build_world(
     bodies: list[pymunk.Body] = []
     motors: list[pymunk.SimpleMotor] = []
     parents: list[int] = []
+    rests: list[float] = []
     joint_modules: list[int] = []
     for index, placement in enumerate(placements):
         if not placement.expressed:
@@ -165,11 +209,14 @@ def build_world(
         motor.max_force = max_motor_torque
         space.add(
             pymunk.PivotJoint(parent, child, placement.anchor_parent, placement.anchor_child),
-            pymunk.RotaryLimitJoint(parent, child, -JOINT_LIMIT, JOINT_LIMIT),
+            pymunk.RotaryLimitJoint(
+                parent, child, placement.rest_angle - JOINT_LIMIT, placement.rest_angle + JOINT_LIMIT
+            ),
             motor,
         )
         motors.append(motor)
         parents.append(body_of[placement.parent])
+        rests.append(placement.rest_angle)
         joint_modules.append(index)
 
     ground = Ground(space, terrain)
@@ -178,7 +225,7 @@ def build_world(
         min(x - half for x, half in extents) - GROUND_MARGIN,
         max(x + half for x, half in extents) + GROUND_MARGIN,
     )
-    return World(space, ground, bodies, motors, parents, joint_modules, pymunk.batch.Buffer())
+    return World(space, ground, bodies, motors, parents, rests, joint_modules, pymunk.batch.Buffer())
 
 
 def _module_body(space: pymunk.Space, placement: Placement) -> pymunk.Body:
