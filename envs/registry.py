@@ -46,9 +46,9 @@ PROBLEMS: dict[str, ProblemEntry] = {
         ProblemEntry(
             "rem3d",
             "envs.rem3d.problem:Rem3DProblem",
-            learner="cmaes",
+            learner="de",  # the study's code trained with nevergrad's TwoPointsDE (its text says CMA-ES)
             search="tournament_ga",
-            search_params={"population": 100, "tournament_size": 2, "crossover_rate": 0.05},
+            search_params={"population": 100, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False},
         ),
         ProblemEntry(
             "robogrammar",

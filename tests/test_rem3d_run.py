@@ -25,7 +25,7 @@ def test_quick_rem3d_example_runs_through_ray(tmp_path):
     validate(spec)  # the example itself is a valid spec
     spec.update(total_steps=6000, seeds=1, problem_params={"quantity": 4, "length": 240}, search_params={"population": 4, "select_initial": False})
     experiment = validate(spec)
-    assert (experiment.learner, experiment.search) == ("cmaes", "tournament_ga")
+    assert (experiment.learner, experiment.search) == ("de", "tournament_ga")  # the study's TwoPointsDE
     assert experiment.search_params == {
         "population": 4, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False
     }
@@ -34,7 +34,7 @@ def test_quick_rem3d_example_runs_through_ray(tmp_path):
 
     rows = pd.read_parquet(folder / "evaluations.parquet")
     assert set(rows["run_id"]) == {run.run_id for run in experiment.runs}
-    assert set(rows["problem"]) == {"rem3d"} and set(rows["learner"]) == {"cmaes"}
+    assert set(rows["problem"]) == {"rem3d"} and set(rows["learner"]) == {"de"}
     assert (rows["steps"] <= rows["quantity"] * rows["length"]).all()
     assert (rows["steps"] == rows["physics_steps"]).all()
     problem = make_problem("rem3d", {})

@@ -47,7 +47,7 @@ def test_submit_then_events_tell_the_whole_run_and_end_with_its_status(finished)
 def test_parquet_download_matches_the_ledger(server, finished):
     status, _ = finished
     log = rows(server.parquet("tiny"))
-    assert len(log) == status["evaluations"] == 47
+    assert len(log) == status["evaluations"] == 45
     check_ledger(status, log)
     assert all(run["status"] == "finished" for run in status["runs"])
     assert status["designs"] == (log.phase == "search").sum()

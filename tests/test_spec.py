@@ -27,8 +27,9 @@ def test_a_good_spec_resolves_runs_and_allowances():
         "single_phase-1-s1", "single_phase-1-s2", "retrain_end-0.25-s1", "retrain_end-0.25-s2"
     ]
     end = experiment.runs[2]
-    assert (end.search_allowance.quantity, end.search_allowance.steps) == (2, 200)
-    assert (end.retrain_allowance.quantity, end.retrain_allowance.steps) == (8, 800)
+    # gym-rem 2D charges the study's length + 1 env steps per episode
+    assert (end.search_allowance.quantity, end.search_allowance.steps) == (2, 202)
+    assert (end.retrain_allowance.quantity, end.retrain_allowance.steps) == (8, 808)
     assert experiment.learner == "cmaes" and experiment.search == "tournament_ga"
     assert experiment.search_params["population"] == 6 and experiment.search_params["tournament_size"] == 4
 
