@@ -20,7 +20,8 @@ Conventions (where the study's code and text differ, the choice is noted):
   ``total_steps`` in the frame). A value is known at x when its row finished
   at or before x (the study used strictly before).
 - Quality: best search fitness so far for ``single_phase``; best *retrained*
-  fitness so far for every two-phase strategy.
+  fitness so far for every two-phase strategy (for ``successive_halving``, at
+  its top rung, the full budget: ``rung_budget == 1``).
 - Coverage: a point is kept where at least ``coverage`` of the
   configuration's runs have a value; means there are over the runs that do.
 - Bands: percentile bootstrap of the mean over seeds at ``(1-c)/2`` and
@@ -42,7 +43,8 @@ LOG_NAME = "evaluations.parquet"
 SINGLE_PHASE = "single_phase"
 RETRAIN_END = "retrain_end"
 EVERY_NEW_BEST = "retrain_every_new_best"
-STRATEGY_ORDER = (SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST)
+SUCCESSIVE_HALVING = "successive_halving"
+STRATEGY_ORDER = (SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST, SUCCESSIVE_HALVING)
 
 # The columns the analysis reads; the JSON columns (design, controller) are
 # large and never needed, so the report loads only these.
@@ -67,7 +69,7 @@ ANALYSIS_COLUMNS = (
 
 
 # Read when present (logs written before they existed lack them).
-OPTIONAL_COLUMNS = ("retrain_seed",)
+OPTIONAL_COLUMNS = ("retrain_seed", "rung", "rung_budget", "stopped_early")
 
 
 @dataclass(frozen=True)
@@ -259,9 +261,11 @@ def _prepare(frame: pd.DataFrame, short_run_fraction: float | None) -> pd.DataFr
 
 
 def _quality_events(frame: pd.DataFrame) -> pd.DataFrame:
-    """Best-so-far quality: search rows for single phase, retrain rows otherwise."""
+    """Best-so-far quality: search rows for single phase, retrain rows at the full budget
+    otherwise (successive_halving's top rung; its lower rungs are not a quality)."""
     single = frame["strategy"] == SINGLE_PHASE
-    rows = frame[np.where(single, frame["phase"] == "search", frame["phase"] == "retrain")]
+    full = frame["rung_budget"] == 1.0 if "rung_budget" in frame else True
+    rows = frame[np.where(single, frame["phase"] == "search", (frame["phase"] == "retrain") & full)]
     return _events(rows, "steps_total", "best_fitness")
 
 

@@ -29,6 +29,13 @@ from workers.protocol import Progress, Result, Task
 
 log = logging.getLogger(__name__)
 
+
+def counts_for_quality(phase: str, rung_budget: float) -> bool:
+    """Whether a row's best is its run's best of that phase: every search row (rung 0),
+    and the retrain rows at the full budget (a successive-halving promotion to a lower
+    rung is neither the search's measure nor the run's quality)."""
+    return phase == "search" or rung_budget == 1.0
+
 Listener = Callable[[str, dict[str, Any]], None]
 
 
@@ -71,6 +78,8 @@ class ExperimentEngine:
             config.retrain_allowance,
             config.seed,
             self.experiment.spec.retrain_seed,
+            config.rung_allowances,
+            config.resumes,
         )
         return RunState(config, scheduler)
 
@@ -146,6 +155,8 @@ class ExperimentEngine:
             length=planned.length,
             allowance=planned.allowance,
             seed=planned.seed,
+            resume=planned.resume,
+            stop_below=None if planned.stop_below is None else list(planned.stop_below),
         )
 
     def _accept(self, run: RunState, key: str, result: Result) -> None:
@@ -155,7 +166,7 @@ class ExperimentEngine:
                 self.store.commit_evaluation(run.config.index, run.committed, row)
             run.committed += 1
             run.designs += committed.task.phase == "search"
-            if committed.is_new_best:
+            if committed.is_new_best and counts_for_quality(committed.task.phase, committed.task.rung_budget):
                 run.best[committed.task.phase] = committed.best_fitness
             self.listener("evaluation", row)
         self._finish_if_done(run)
@@ -186,6 +197,8 @@ class ExperimentEngine:
             "total_steps": self.experiment.spec.total_steps,
             "task_id": self._task_id(run, task.key),
             "phase": task.phase,
+            "rung": task.rung,
+            "rung_budget": task.rung_budget,
             "design_id": task.design_id,
             "design": json.dumps(task.design, sort_keys=True),
             "complexity": complexity.value,
@@ -204,4 +217,5 @@ class ExperimentEngine:
             "wall_s": result.wall_s,
             "cpu_s": result.cpu_s,
             "failed": result.failed,
+            "stopped_early": result.stopped_early,
         }

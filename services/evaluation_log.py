@@ -6,17 +6,28 @@ nothing) and are exported to ``evaluations.parquet`` sorted in canonical order
 whatever the number of workers or the order in which tasks finished.
 
 Column meanings:
-- ``phase``: ``search`` (reduced budget per design) or ``retrain`` (full budget).
+- ``phase``: ``search`` (reduced budget per design) or ``retrain`` (more budget
+  for a design the search chose: full budget, or a successive-halving rung).
+- ``rung``: successive_halving's rung (0 = the search's budget, phase search;
+  1, 2, ... phase retrain); 0 for every other strategy.
+- ``rung_budget``: the row's training as a fraction of the full budget per
+  design: ``budget_per_design`` for search rows, 1.0 for retrains,
+  ``min(budget_per_design x eta^rung, 1)`` for successive_halving. The
+  two-phase strategies' quality rows are the retrain rows at 1.0.
 - ``design_id``: index of the design in its run's search order; a retrain row
   carries the id of the design it retrained.
 - ``steps``: steps charged for this row in the problem's step unit;
-  ``physics_steps`` the raw solver steps behind them.
+  ``physics_steps`` the raw solver steps behind them. A successive-halving
+  promotion that resumed its previous rung's training is charged only its
+  new steps (``quantity`` is still the rung's total).
 - ``search_steps_total`` / ``steps_total``: cumulative per run in canonical
   order, search only / everything including retraining. The last
   ``steps_total`` of a run equals its ledger.
-- ``best_fitness`` / ``is_new_best``: best so far *within the row's phase*:
-  best reduced-budget fitness for search rows, best retrained fitness for
-  retrain rows.
+- ``best_fitness`` / ``is_new_best``: best so far *within the row's phase and
+  rung*: best reduced-budget fitness for search rows, best retrained fitness
+  for retrain rows (for successive_halving, best at that rung).
+- ``stopped_early``: the training was stopped by ``early_stop`` before it
+  used its allowance; its fitness and steps are what it reached and used.
 - ``retrain_seed``: ``search`` (a retrain reuses its design's search-training
   seed, the study's) or ``fresh`` (an independent seed); see ``strategies/run.py``.
 - ``design``, ``complexity_detail``, ``controller``: JSON strings.
@@ -40,6 +51,8 @@ SCHEMA = pa.schema(
         ("total_steps", pa.int64()),
         ("task_id", pa.string()),
         ("phase", pa.string()),
+        ("rung", pa.int64()),
+        ("rung_budget", pa.float64()),
         ("design_id", pa.int64()),
         ("design", pa.string()),
         ("complexity", pa.int64()),
@@ -58,6 +71,7 @@ SCHEMA = pa.schema(
         ("wall_s", pa.float64()),
         ("cpu_s", pa.float64()),
         ("failed", pa.bool_()),
+        ("stopped_early", pa.bool_()),
     ]
 )
 

@@ -16,7 +16,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from envs.registry import make_problem, problem_entry
-from strategies.budget import STRATEGY_NAMES, Allowance, Strategy
+from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
 from strategies.search import SEARCHES, make_search
 from workers.learners import make_learner
@@ -32,6 +32,10 @@ class StrategySpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
     budget_per_design: float = Field(gt=0.0, le=1.0)
+    eta: int | None = Field(None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)")
+    early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
+        None, description="median: stop a search training below the median of the run's earlier ones"
+    )
 
 
 class ExperimentSpec(BaseModel):
@@ -84,6 +88,8 @@ class RunConfig:
     seed: int
     search_allowance: Allowance
     retrain_allowance: Allowance
+    rung_allowances: tuple[Allowance, ...] = ()  # successive_halving: each rung's, cumulative
+    resumes: bool = False  # a promotion continues its previous rung's training
 
 
 @dataclass(frozen=True)
@@ -165,13 +171,23 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         if (s.name, s.budget_per_design) in seen:
             raise SpecError(f"{field}: {s.name} @ {s.budget_per_design:g} is listed twice")
         seen.add((s.name, s.budget_per_design))
-        strategy = Strategy(s.name, s.budget_per_design, spec.knob)
         try:
-            q, n = strategy.reduced(quantity, length)
+            strategy = Strategy(s.name, s.budget_per_design, spec.knob, s.eta, s.early_stop)
+            rungs = [Allowance(q, n, learner.allowance(problem, q, n)) for q, n in strategy.rungs(quantity, length)]
         except ValueError as err:
-            raise SpecError(f"{field}.budget_per_design: {err}") from None
-        reduced = Allowance(q, n, learner.allowance(problem, q, n))
-        one_design = reduced.steps + (full.steps if strategy.retrains else 0)
+            message = str(err)
+            name = message.split()[0]  # Strategy's messages start with the field they are about
+            raise SpecError(f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}") from None
+        if strategy.early_stop and not learner.stoppable:
+            raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
+        reduced = rungs[0]
+        resumes = strategy.successive_halving and learner.resumable and spec.knob == "quantity"
+        if strategy.successive_halving:
+            one_design = rungs[0].steps + sum(
+                r.steps - (p.steps if resumes else 0) for p, r in zip(rungs, rungs[1:])
+            )
+        else:
+            one_design = reduced.steps + (full.steps if strategy.retrains else 0)
         if spec.total_steps < one_design:
             raise SpecError(
                 f"total_steps: {spec.total_steps} is smaller than one design's budget "
@@ -186,6 +202,8 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
                     seed=seed,
                     search_allowance=reduced,
                     retrain_allowance=full,
+                    rung_allowances=tuple(rungs) if strategy.successive_halving else (),
+                    resumes=resumes,
                 )
             )
     _check_population(spec)

@@ -163,7 +163,9 @@ class ExperimentStore:
         }
         best: dict[str, dict[str, float | None]] = {}
         for run_id, phase, fitness in self.conn.execute(
-            "SELECT run_id, phase, MAX(fitness) FROM evaluations GROUP BY run_id, phase"
+            # a successive-halving promotion below the top rung is no retrained quality
+            "SELECT run_id, phase, MAX(fitness) FROM evaluations"
+            " WHERE phase = 'search' OR rung_budget = 1.0 GROUP BY run_id, phase"
         ):
             best.setdefault(run_id, {})[phase] = fitness if fitness is not None and math.isfinite(fitness) else None
         summaries = []

@@ -2,16 +2,18 @@
 
 The scheduler turns a search plus a strategy plus a total budget into tasks,
 and takes results back in any order. It commits results in *canonical order*
-(design order; a retrain right after the search row that triggered it; the
-final retrain of ``retrain_end`` last), so every cumulative column, every
-"new best" and every decision is the same whatever the number of workers.
+(design order; a retrain or a promotion right after the row whose commit
+triggered it; the final retrain of ``retrain_end`` last), so every cumulative
+column, every "new best" and every decision is the same whatever the number
+of workers.
 
 Budget decisions are exact: a search task is dispatched only when its whole
-allowance (plus the retrain it may trigger) fits in what remains. While
-earlier tasks are still running their cost is bounded by their allowances; if
-the task fits under that bound it certainly fits, otherwise the scheduler waits
-until the earlier tasks have settled and decides on their actual cost. So a
-run on one worker and on many dispatches exactly the same tasks.
+allowance (plus the retrain or the promotions it may trigger) fits in what
+remains. While earlier tasks are still running their cost is bounded by their
+allowances and what they may still trigger; if the task fits under that bound
+it certainly fits, otherwise the scheduler waits until the earlier tasks have
+settled and decides on their actual cost. So a run on one worker and on many
+dispatches exactly the same tasks.
 
 Seeds: a search task's seed derives from the run seed and its design id. A
 retrain uses the *same* seed as its design's search training by default
@@ -21,13 +23,42 @@ more budget add to this design's training". ``retrain_seed="fresh"`` derives
 an independent seed: a retrain is then a new training, and the question is
 "how good is this design when trained again", which exposes the winner's
 curse of picking the best of many noisy reduced-budget trainings.
+
+Successive halving (asynchronous, as ASHA, decided at commit time): each
+committed rung-k row joins its rung's list; the designs in the top
+``floor(n_k / eta)`` of that list (fitness, then design id) that were not
+promoted yet are promoted to rung k+1 (at most one per commit), and the
+promotion is placed in canonical order right after the row that triggered it.
+Since commits happen in canonical order, promotions do not depend on which
+task finished first. The search is told each design's *rung-0* fitness, so
+its selection compares every design at the same budget (a design's higher
+rungs would favour the designs already promoted). Promotions always use the
+design's search seed (whatever ``retrain_seed`` says): where the learner can
+resume (``resumes``: CMA-ES and DE on the quantity knob) a promotion continues
+the previous rung's training from the state in its result and is charged only
+its new steps; otherwise it trains again from the start with the search seed
+(which replays and continues the previous rung on a deterministic problem)
+and is charged in full. Rows of rung 0 are phase ``search``, higher rungs
+phase ``retrain``; the run's quality is the best fitness at the top rung (the
+full budget), as a retrain's is for the two-phase strategies.
+
+Early stopping (``early_stop: median``): a search task carries a reference
+``stop_below``: at step counts t, the median of the best-so-far curves of the
+search trainings of the run's *earlier batches* (every one of them committed
+before the batch was asked, so the reference does not depend on finishing
+order), where at least ``MEDIAN_MIN_SAMPLES`` of them have a value. The worker
+stops the training at its first progress point whose best-so-far is strictly
+below the reference at that point, and returns what it reached with the steps
+it used; the first batch records curves but is never stopped. Retrains and
+promotions are never stopped (they are the designs the search chose).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -38,10 +69,13 @@ from strategies.search.base import Search
 SEARCH, RETRAIN = "search", "retrain"
 RetrainSeed = Literal["search", "fresh"]
 RETRAIN_SEEDS: tuple[RetrainSeed, ...] = ("search", "fresh")
+MEDIAN_MIN_SAMPLES = 3  # as Ray Tune's MedianStoppingRule(min_samples_required=3)
 
 
 class Charged(Protocol):
-    """What the scheduler needs of a result: its fitness and the steps it used."""
+    """What the scheduler needs of a result: its fitness and the steps it used (and,
+    when present, ``resume``: the learner's state to continue from, and ``curve``:
+    its progress points as (steps, best fitness so far))."""
 
     fitness: float
     steps: int
@@ -57,6 +91,10 @@ class PlannedTask:
     length: int
     allowance: int
     seed: int
+    rung: int = 0
+    rung_budget: float = 1.0  # this training's fraction of the full budget per design
+    resume: dict[str, Any] | None = None  # the learner state a promotion continues from
+    stop_below: tuple[tuple[int, float], ...] | None = None  # early stopping reference; None: off
 
 
 @dataclass(frozen=True)
@@ -67,13 +105,34 @@ class Committed:
     result: Charged
     search_steps_total: int
     steps_total: int
-    best_fitness: float
+    best_fitness: float  # best so far at this row's phase and rung
     is_new_best: bool
 
 
 def derive_seed(run_seed: int, *path: int) -> int:
     """A task or search seed derived from the run's master seed (numpy SeedSequence)."""
     return int(np.random.SeedSequence(run_seed, spawn_key=path).generate_state(1)[0])
+
+
+def median_reference(
+    curves: Sequence[Sequence[Sequence[float]]], min_samples: int = MEDIAN_MIN_SAMPLES
+) -> tuple[tuple[int, float], ...]:
+    """The median stopping rule's reference: at each step count where any curve has a
+    point, the median of every curve's best-so-far there (a curve holds its last value
+    after its last point; a curve whose first point is later has no value yet), kept
+    where at least ``min_samples`` curves have a value."""
+    curves = [np.asarray(c, dtype=float) for c in curves if len(c)]
+    if len(curves) < min_samples:
+        return ()
+    points = np.unique(np.concatenate([c[:, 0] for c in curves]))
+    values = np.full((len(curves), len(points)), np.nan)
+    for i, c in enumerate(curves):
+        at = np.searchsorted(c[:, 0], points, side="right") - 1
+        values[i] = np.where(at >= 0, c[np.clip(at, 0, None), 1], np.nan)
+    counts = (~np.isnan(values)).sum(axis=0)
+    keep = counts >= min_samples
+    medians = np.nanmedian(values[:, keep], axis=0) if keep.any() else np.zeros(0)
+    return tuple((int(t), float(m)) for t, m in zip(points[keep], medians))
 
 
 class RunScheduler:
@@ -86,7 +145,12 @@ class RunScheduler:
         retrain_allowance: Allowance,
         seed: int,
         retrain_seed: RetrainSeed = "search",
+        rungs: Sequence[Allowance] = (),
+        resumes: bool = False,
     ) -> None:
+        """``rungs``: successive_halving's allowance of each rung (cumulative, rung 0 =
+        ``search_allowance``, the last = ``retrain_allowance``); ``resumes``: whether a
+        promotion continues the previous rung's training (and so is charged its new steps)."""
         if retrain_seed not in RETRAIN_SEEDS:
             raise ValueError(f"retrain_seed must be one of {', '.join(RETRAIN_SEEDS)}, not {retrain_seed!r}")
         self.strategy = strategy
@@ -96,6 +160,15 @@ class RunScheduler:
         self.retrain_allowance = retrain_allowance
         self.seed = seed
         self.retrain_seed = retrain_seed
+        self.resumes = resumes
+        self._rungs = list(rungs) if strategy.successive_halving else [search_allowance]
+        if strategy.successive_halving and (len(self._rungs) < 2 or self._rungs[0] != search_allowance):
+            raise ValueError("successive_halving needs its rungs, from the search allowance up")
+        # what a promotion to rung k costs, and the most that a task at rung k may still trigger
+        self._rung_cost = [self._rungs[0].steps] + [
+            r.steps - (p.steps if resumes else 0) for p, r in zip(self._rungs, self._rungs[1:])
+        ]
+        self._chain = [sum(self._rung_cost[k + 1 :]) for k in range(len(self._rungs))]
         self._next_design_id = 0
         self._batch: list[Design] = []
         self._batch_start = 0
@@ -108,8 +181,14 @@ class RunScheduler:
         self._received: dict[str, Charged] = {}
         self._steps = 0
         self._search_steps = 0
-        self._best: dict[str, float] = {SEARCH: -np.inf, RETRAIN: -np.inf}
+        self._best: dict[tuple[str, int], float] = {}
         self._best_search_design: tuple[int, Design] | None = None
+        # successive halving: per rung, the committed (fitness, design id, design, resume state, eligible)
+        self._rung_rows: list[list[tuple[float, int, Design, Any, bool]]] = [[] for _ in self._rungs]
+        self._promoted: list[set[int]] = [set() for _ in self._rungs]
+        # early stopping: the committed search trainings' curves, and the current batch's reference
+        self._curves: list[Any] = []
+        self._stop_below: tuple[tuple[int, float], ...] | None = () if strategy.early_stop else None
 
     # ---- what the coordinator asks -------------------------------------------------
 
@@ -135,15 +214,14 @@ class RunScheduler:
         if design is None:
             return self._maybe_final_retrain()
         upper, uncertain = self._charge_bound()
-        need = self.search_allowance.steps + (self.retrain_allowance.steps if self.strategy.retrains else 0)
-        if upper + need > self.total_steps:
+        if upper + self.search_allowance.steps + self._may_trigger(SEARCH, 0) > self.total_steps:
             if not uncertain:
                 self._search_over = True
                 return self._maybe_final_retrain()
             return None
         design_id = self._next_design_id
         self._next_design_id += 1
-        task = self._plan(SEARCH, design_id, design, self.search_allowance)
+        task = self._plan(SEARCH, design_id, design, self.search_allowance, stop_below=self._stop_below)
         self._canonical.append(task.key)
         return task
 
@@ -171,18 +249,27 @@ class RunScheduler:
         self._batch = self.search.ask(self._search_steps / self.total_steps)
         self._batch_start = self._next_design_id
         self._batch_fitness = {}
+        if self._stop_below is not None:  # every earlier batch is committed: its curves are final
+            self._stop_below = median_reference(self._curves)
         if not self._batch:
             self._search_over = True
             return None
         return self._batch[0]
+
+    def _may_trigger(self, phase: str, rung: int) -> int:
+        """The most a task of ``phase`` at ``rung`` may still add to the run once it commits:
+        the promotions up to the top rung, or a search task's retrain."""
+        if self.strategy.successive_halving:
+            return self._chain[rung]
+        return self.retrain_allowance.steps if phase == SEARCH and self.strategy.retrains else 0
 
     def _charge_bound(self) -> tuple[int, bool]:
         """Upper bound of everything charged so far, and whether it is still uncertain."""
         upper = self._steps
         for task in self._planned.values():
             upper += task.allowance
-            if task.phase == SEARCH and self.strategy.retrains_every_new_best:
-                upper += self.retrain_allowance.steps
+            if self.strategy.successive_halving or self.strategy.retrains_every_new_best:
+                upper += self._may_trigger(task.phase, task.rung)  # retrain_end's one is added once, in next_task
         return upper, bool(self._planned)
 
     def _maybe_final_retrain(self) -> PlannedTask | None:
@@ -205,16 +292,31 @@ class RunScheduler:
             return True
         return self._final_retrain_planned and not self._planned
 
-    def _plan(self, phase: str, design_id: int, design: Design, allowance: Allowance) -> PlannedTask:
+    def _plan(
+        self,
+        phase: str,
+        design_id: int,
+        design: Design,
+        allowance: Allowance,
+        *,
+        rung: int = 0,
+        resume: dict[str, Any] | None = None,
+        stop_below: tuple[tuple[int, float], ...] | None = None,
+    ) -> PlannedTask:
+        fractions = self.strategy.rung_fractions()
         task = PlannedTask(
-            key=f"{phase}-{design_id}",
+            key=f"{phase}-{design_id}" if rung == 0 else f"rung{rung}-{design_id}",
             phase=phase,
             design_id=design_id,
             design=design,
             quantity=allowance.quantity,
             length=allowance.length,
             allowance=allowance.steps,
-            seed=self.task_seed(phase, design_id),
+            seed=self.task_seed(SEARCH if rung else phase, design_id),
+            rung=rung,
+            rung_budget=fractions[rung] if phase == SEARCH or rung else 1.0,
+            resume=resume,
+            stop_below=stop_below,
         )
         self._planned[task.key] = task
         return task
@@ -233,20 +335,55 @@ class RunScheduler:
         if task.phase == SEARCH:
             self._search_steps += result.steps
             self._batch_fitness[task.design_id - self._batch_start] = result.fitness
-        is_new_best = result.fitness > self._best[task.phase]
+            if self._stop_below is not None:
+                self._curves.append(getattr(result, "curve", None) or [])
+        where = (task.phase, task.rung)
+        is_new_best = result.fitness > self._best.get(where, -np.inf)
         if is_new_best:
-            self._best[task.phase] = result.fitness
+            self._best[where] = result.fitness
         if task.phase == SEARCH and is_new_best:
             self._best_search_design = (task.design_id, task.design)
             if self.strategy.retrains_every_new_best:
                 retrain = self._plan(RETRAIN, task.design_id, task.design, self.retrain_allowance)
                 self._retrain_queue.append(retrain)
                 self._canonical.appendleft(retrain.key)
+        if self.strategy.successive_halving and task.rung + 1 < len(self._rungs):
+            self._promote(task, result)
         return Committed(
             task=task,
             result=result,
             search_steps_total=self._search_steps,
             steps_total=self._steps,
-            best_fitness=self._best[task.phase],
+            best_fitness=self._best[where],
             is_new_best=is_new_best,
         )
+
+    def _promote(self, task: PlannedTask, result: Charged) -> None:
+        """Successive halving: promote the rung's top 1/eta not promoted yet (see the docstring).
+
+        A training stopped early is never promoted (it lost to the median, and resuming it
+        would need the steps it skipped), nor, when promotions resume, one whose result
+        carries no resumable state (a failed training): neither could be charged only the
+        new steps of its promotion. Both still count in the rung's size.
+        """
+        rung = task.rung
+        rows = self._rung_rows[rung]
+        eligible = not getattr(result, "stopped_early", False) and (
+            not self.resumes or getattr(result, "resume", None) is not None
+        )
+        rows.append((result.fitness, task.design_id, task.design, getattr(result, "resume", None), eligible))
+        top = sorted(rows, key=lambda r: (-r[0], r[1]))[: len(rows) // self.strategy.eta]
+        promotions = []
+        for _, design_id, design, state, eligible in top:
+            if design_id in self._promoted[rung]:
+                continue
+            self._promoted[rung].add(design_id)
+            if not eligible:
+                continue
+            full = self._rungs[rung + 1]
+            allowance = Allowance(full.quantity, full.length, self._rung_cost[rung + 1])
+            promotions.append(
+                self._plan(RETRAIN, design_id, design, allowance, rung=rung + 1, resume=state if self.resumes else None)
+            )
+        self._retrain_queue.extend(promotions)
+        self._canonical.extendleft(reversed([p.key for p in promotions]))

@@ -50,6 +50,9 @@ def run_rows(strategy: str, budget: float, seed: int, rows: list[tuple], total: 
         wall_s=0.0,
         cpu_s=0.0,
         failed=False,
+        rung=0,
+        rung_budget=np.where(search, budget, 1.0),
+        stopped_early=False,
     )
     return frame[COLUMNS]
 

@@ -19,7 +19,7 @@ from envs.base import Problem
 from envs.registry import make_problem
 from workers.learners import make_learner
 from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.protocol import Progress, Result, Task
+from workers.protocol import Progress, Result, Task, below_reference
 
 
 class Trainer:
@@ -40,10 +40,20 @@ class Trainer:
         learner = make_learner(task.learner, task.learner_params)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         last = TrainingProgress(0, 0, problem.failure_fitness)
+        options: dict = {}
+        if task.resume is not None:
+            options["resume"] = task.resume
+        curve = None
+        if task.stop_below is not None:
+            curve = []
+            reference = task.stop_below
+            options["stop"] = lambda p: below_reference(reference, p.steps, p.best_fitness)
         try:
-            for item in learner.train(problem, task.design, task.quantity, task.length, task.seed):
+            for item in learner.train(problem, task.design, task.quantity, task.length, task.seed, **options):
                 if isinstance(item, TrainingProgress):
                     last = item
+                    if curve is not None:
+                        curve.append((item.steps, float(item.best_fitness)))
                     yield Progress(task.task_id, item.steps, item.physics_steps, item.best_fitness)
                 else:
                     outcome = item
@@ -70,6 +80,9 @@ class Trainer:
             failure_reason=outcome.failure_reason,
             node_id=node_id,
             worker=self.worker,
+            stopped_early=outcome.stopped_early,
+            resume=outcome.resume,
+            curve=curve,
         )
 
 

@@ -3,6 +3,18 @@
 A :class:`Task` is idempotent by ``task_id``: re-running it (after a worker or
 coordinator died) with the same id and seed gives the same result, and the
 coordinator counts it once.
+
+Two optional parts make budgets follow the evidence:
+
+- ``Task.resume`` / ``Result.resume``: a resumable learner's state. A
+  successive-halving promotion carries its previous rung's ``Result.resume``
+  and is charged only its new steps. The state is stored with the result, so
+  a restarted coordinator replays the very same promotions.
+- ``Task.stop_below`` (early stopping): pairs ``(steps, reference)``, sorted by
+  steps; the worker stops the training at its first progress point whose best
+  fitness so far is strictly below the reference of the last pair at or
+  before its steps. ``None`` turns it off; ``[]`` records the training's
+  progress points (``Result.curve``) without ever stopping it.
 """
 
 from __future__ import annotations
@@ -30,6 +42,18 @@ class Task:
     length: int
     allowance: int
     seed: int
+    resume: dict[str, Any] | None = None
+    stop_below: list[tuple[int, float]] | None = None
+
+
+def below_reference(stop_below: list[tuple[int, float]], steps: int, best_fitness: float) -> bool:
+    """The median stopping rule at one progress point (see the module docstring)."""
+    reference = None
+    for at, value in stop_below:
+        if at > steps:
+            break
+        reference = value
+    return reference is not None and best_fitness < reference
 
 
 @dataclass(frozen=True)
@@ -58,6 +82,9 @@ class Result:
     node_id: str = ""
     worker: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    stopped_early: bool = False
+    resume: dict[str, Any] | None = None
+    curve: list[tuple[int, float]] | None = None  # (steps, best fitness so far) at each progress point
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
