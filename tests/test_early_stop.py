@@ -1,0 +1,112 @@
+"""early_stop: median - the median stopping rule, deterministic whatever the number of workers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from envs.rem2d.problem import Rem2DProblem
+from services.spec import SpecError, validate
+from strategies.budget import Allowance, Strategy
+from strategies.run import RunScheduler, median_reference
+from strategies.search.tournament_ga import TournamentGA
+from tests.fakes import VectorProblem
+from tests.service_harness import TINY
+from tests.test_successive_halving import design_with_params, fake_train, simulate, summary
+from workers.learners import make_learner
+from workers.protocol import below_reference
+
+FULL = Allowance(40, 100, 4000)
+
+
+def test_the_reference_is_the_median_of_best_so_far_curves_at_every_step_count():
+    curves = [
+        [(100, 1.0), (300, 2.0)],
+        [(100, 3.0), (200, 4.0)],  # ended at 200: holds 4.0 after it
+        [(200, 0.0), (300, 5.0)],  # no value at 100
+        [(100, -1.0)],
+    ]
+    # at 100: {1, 3, -1}; at 200: {1, 4, 0, -1}; at 300: {2, 4, 5, -1}
+    assert median_reference(curves) == ((100, 1.0), (200, 0.5), (300, 3.0))
+    assert median_reference(curves[:2]) == ()  # fewer than 3 trainings: no reference yet
+    assert median_reference(curves, min_samples=4) == ((200, 0.5), (300, 3.0))
+
+
+def test_a_training_is_stopped_strictly_below_the_reference_in_force_at_its_step_count():
+    reference = [(100, 1.0), (300, 3.0)]
+    assert not below_reference(reference, 50, -9.0)  # no reference before its first point
+    assert below_reference(reference, 250, 0.9) and not below_reference(reference, 250, 1.0)
+    assert below_reference(reference, 300, 2.9) and not below_reference([], 300, -9.0)
+
+
+def scheduler(name: str, total: int, early_stop="median", seed: int = 1) -> RunScheduler:
+    strategy = Strategy(name, 0.25, early_stop=early_stop)
+    search = TournamentGA(VectorProblem(), np.random.default_rng(seed), population=6, tournament_size=2)
+    return RunScheduler(strategy, search, total, Allowance(10, 100, 1000), FULL, seed)
+
+
+def test_the_first_batch_is_never_stopped_and_later_ones_use_the_earlier_batches_curves():
+    committed = simulate(scheduler("single_phase", 30_000), workers=3)
+    searched = [c for c in committed if c.task.phase == "search"]
+    first, later = searched[:6], searched[6:]
+    assert all(c.task.stop_below == () for c in first) and not any(c.result.stopped_early for c in first)
+    assert later[0].task.stop_below == median_reference([c.result.curve for c in first])
+    assert any(c.result.stopped_early for c in later)
+    stopped = [c for c in later if c.result.stopped_early]
+    assert all(c.result.steps < c.task.allowance for c in stopped)  # only what was used is charged
+    assert committed[-1].steps_total == sum(c.result.steps for c in committed)
+    more = simulate(scheduler("single_phase", 30_000, early_stop=None), workers=3)
+    assert len([c for c in more if c.task.phase == "search"]) < len(searched)  # stopping buys designs
+
+
+def test_retrains_are_never_stopped():
+    committed = simulate(scheduler("retrain_every_new_best", 40_000), workers=2)
+    retrains = [c for c in committed if c.task.phase == "retrain"]
+    assert retrains and all(c.task.stop_below is None for c in retrains)
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    name=st.sampled_from(["single_phase", "retrain_end", "retrain_every_new_best"]),
+    total=st.integers(8_000, 40_000),
+    workers=st.integers(2, 6),
+    order_seed=st.integers(0, 1000),
+)
+def test_any_number_of_workers_and_finishing_order_gives_the_same_run(name, total, workers, order_seed):
+    sequential = simulate(scheduler(name, total))
+    parallel_s = scheduler(name, total)
+    parallel = simulate(parallel_s, workers=workers, order_seed=order_seed)
+    assert summary(parallel) == summary(sequential)
+    assert parallel_s.steps_used <= total
+
+
+def test_cmaes_stops_at_the_first_progress_point_the_predicate_names():
+    problem = Rem2DProblem()
+    design = design_with_params(problem)
+    learner = make_learner("cmaes", {"popsize": 4})
+    seen = []
+    items = list(learner.train(problem, design, 20, 60, 3, stop=lambda p: seen.append(p) or len(seen) == 2))
+    outcome = items[-1]
+    assert outcome.stopped_early and len(items) == 3
+    assert outcome.steps == 8 * problem.episode_charge(60) == seen[-1].steps
+    assert len(outcome.resume["fitnesses"]) == 8
+    whole = list(learner.train(problem, design, 20, 60, 3, stop=lambda p: False))[-1]
+    assert not whole.stopped_early and whole.steps == learner.allowance(problem, 20, 60)
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"strategies": [{"name": "retrain_end", "budget_per_design": 0.5, "early_stop": "mean"}]}, "strategies.0.early_stop"),
+        (
+            {"problem": "evogym", "problem_params": {}, "search_params": {},
+             "strategies": [{"name": "single_phase", "budget_per_design": 1.0, "early_stop": "median"}]},
+            "strategies.0.early_stop: learner ppo cannot stop a training early",
+        ),
+    ],
+)
+def test_bad_early_stop_names_the_field(changes, message):
+    with pytest.raises(SpecError, match="^" + message):
+        validate({**TINY, **changes})
