@@ -56,13 +56,14 @@ class Rem2DProblem(ParametricProblem):
     - ``engine`` (``"box2d"``): ``"box2d"`` builds and steps the world as the
       study's gym_rem2D does, with the same pybox2d 2.3.10
       (:mod:`.box2d_world`), so an episode reproduces the study's fitness;
-      ``"pymunk"`` is an approximation of it (:mod:`.world`), several times
-      faster; benchmarks/rem2d_reference.py measures both against the study's env.
+      ``"pymunk"`` is an approximation of it (:mod:`.world`), about 4 times
+      faster. Over 120 designs (random and CMA-ES-trained controllers, 424
+      steps; benchmarks/rem2d_reference.py) box2d gives the study's env's
+      fitness bit for bit, pymunk a Spearman of 0.83 at 30 iterations.
     - ``solver_iterations`` (30, pymunk only): solver iterations per step.
       Upstream runs Box2D with 180 velocity and 60 position iterations; pymunk
-      has one count for both. 30 ranks fitnesses closest to the study's env
-      (Spearman in benchmarks/rem2d_reference.py); 180 is nearer in absolute
-      fitness but ranks slightly worse and costs about twice as much.
+      has one count for both. Spearman against the study's env: 0.77 at 10,
+      0.83 at 30, 0.88 at 180, which costs 3 times as much as 30.
     - ``terrain_seed`` (4): seed of the fixed rough terrain; 4 is upstream's
       (``env.seed(4)``), through gym's seeding, so the terrain is upstream's.
     - ``force_change`` (True): mutate() redraws the upstream mutation until
