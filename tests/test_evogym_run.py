@@ -22,7 +22,7 @@ from services.store import ExperimentStore
 from workers.learners.ppo import replay
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-evogym.yaml"
-TOTAL = 2200
+TOTAL = 2300  # the quarter-budget single-phase run fits 4 designs of (1 + 1) x 32 + 500 steps
 
 
 def test_quick_evogym_example_runs_through_ray(ray_session, tmp_path):
