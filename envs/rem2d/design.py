@@ -158,26 +158,32 @@ def random_design(rng: np.random.Generator, n_modules: int) -> Design:
     """A tree of exactly ``n_modules`` :func:`random_module` modules, for benchmarks and tests.
 
     Grown from a rectangle root by attaching each new module at a free site drawn
-    uniformly from all free sites that stay within the depth limit.
+    uniformly from all free sites that stay within the depth limit. A tree that
+    runs out of free sites before it has ``n_modules`` (its last free sites
+    filled by leaves, or at the depth limit) is drawn again from a new root.
     """
     if not 1 <= n_modules <= MAX_MODULES:
         raise ValueError(f"n_modules must be in [1, {MAX_MODULES}], got {n_modules}")
-    root = random_module(rng, "rectangle")
-    placed: list[tuple[dict[str, Any], int]] = [(root, 0)]
-    while len(placed) < n_modules:
-        free = [
-            (module, depth, site)
-            for module, depth in placed
-            if depth < MAX_DEPTH and module["shape"] == "rectangle"
-            for site in SITES
-            if site not in module["children"]
-        ]
-        parent, depth, site = free[int(rng.integers(len(free)))]
-        # A circle (always a leaf) on the last free site would leave nowhere to grow.
-        child = random_module(rng, "rectangle" if len(free) == 1 and len(placed) + 1 < n_modules else None)
-        parent["children"][site] = child
-        placed.append((child, depth + 1))
-    return canonical(root)
+    while True:
+        root = random_module(rng, "rectangle")
+        placed: list[tuple[dict[str, Any], int]] = [(root, 0)]
+        while len(placed) < n_modules:
+            free = [
+                (module, depth, site)
+                for module, depth in placed
+                if depth < MAX_DEPTH and module["shape"] == "rectangle"
+                for site in SITES
+                if site not in module["children"]
+            ]
+            if not free:
+                break
+            parent, depth, site = free[int(rng.integers(len(free)))]
+            # A circle (always a leaf) on the last free site would leave nowhere to grow.
+            child = random_module(rng, "rectangle" if len(free) == 1 and len(placed) + 1 < n_modules else None)
+            parent["children"][site] = child
+            placed.append((child, depth + 1))
+        if len(placed) == n_modules:
+            return canonical(root)
 
 
 def sample_design(rng: np.random.Generator) -> Design:
