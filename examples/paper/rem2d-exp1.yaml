@@ -10,3 +10,6 @@ strategies:
   - {name: single_phase, budget_per_design: 1.0}
   - {name: single_phase, budget_per_design: 0.25}
   - {name: retrain_end, budget_per_design: 0.25}
+  - {name: retrain_every_new_best, budget_per_design: 0.25}   # the study drew Exp. 1 from these (coopt report --as-study)
+# The study mutates once, so a child can equal its parent (coopt redraws by default).
+problem_params: {force_change: false}

@@ -14,3 +14,5 @@ strategies:
   - {name: retrain_end, budget_per_design: 0.5}
   - {name: retrain_end, budget_per_design: 0.25}
   - {name: retrain_end, budget_per_design: 0.1}
+# The study mutates once, so a child can equal its parent (coopt redraws by default).
+problem_params: {force_change: false}

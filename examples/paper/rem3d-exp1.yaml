@@ -10,8 +10,11 @@ strategies:
   - {name: single_phase, budget_per_design: 1.0}
   - {name: single_phase, budget_per_design: 0.25}
   - {name: retrain_end, budget_per_design: 0.25}
+  - {name: retrain_every_new_best, budget_per_design: 0.25}   # the study drew Exp. 1 from these (coopt report --as-study)
 # The study varies its random generation before selecting (modular_er/ea/single.py:101-119).
 search_params: {select_initial: false}
 # The study code trains the controllers with nevergrad TwoPointsDE (modular_er/eval.py:287-289;
 # its text says CMA-ES).
 learner: de
+# The study mutates once, so a child can equal its parent (coopt redraws by default).
+problem_params: {force_change: false}

@@ -19,3 +19,5 @@ search_params: {select_initial: false}
 # The study code trains the controllers with nevergrad TwoPointsDE (modular_er/eval.py:287-289;
 # its text says CMA-ES).
 learner: de
+# The study mutates once, so a child can equal its parent (coopt redraws by default).
+problem_params: {force_change: false}

@@ -14,3 +14,5 @@ strategies:
   - {name: retrain_end, budget_per_design: 0.5}
   - {name: retrain_end, budget_per_design: 0.25}
   - {name: retrain_end, budget_per_design: 0.1}
+# The study keeps a result above the bound as the design's fitness (design_search.py@94245f4:186).
+problem_params: {above_bound: keep}
