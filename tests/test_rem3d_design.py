@@ -78,7 +78,7 @@ def test_breadth_first_order_numbers_modules_level_by_level():
         (module("rect", True), "bad rotation at root: True"),
         ({"module": "rect", "children": {}}, "root lacks ['rotation']"),
         ({**module("rect"), "size": 1}, "root has unknown keys ['size']"),
-        (module("servo", left=module("rect")), "bad site name 'left' at root; a servo has sites ['front', 'top', 'bottom']"),
+        (module("servo", left=module("rect")), "bad site name 'left' at root; a servo has sites ['top', 'bottom', 'front']"),
         (module("rect", front=module("rect", top=module("rect", 7))), "bad rotation at root.front.top: 7"),
         (chain(MAX_DEPTH + 2), "too deep"),
     ],
@@ -90,11 +90,11 @@ def test_validate_names_the_broken_rule_and_where(design, message):
 
 def test_twenty_module_limit():
     arms = {site: module("rect", front=module("rect"), left=module("rect"), right=module("rect"))
-            for site in ("front", "left", "right", "top", "bottom")}
+            for site in ("front", "left", "back", "right", "top")}
     over = module("rect", **arms)  # 1 + 5 + 15 = 21 modules
     with pytest.raises(InvalidDesign, match=f"too many modules: more than {MAX_MODULES}"):
         Rem3DProblem().validate(over)
-    arms["bottom"] = module("rect", front=module("rect"), left=module("rect"))
+    arms["top"] = module("rect", front=module("rect"), left=module("rect"))
     Rem3DProblem().validate(module("rect", **arms))  # 20 modules are fine
     with pytest.raises(ValueError, match="n_modules"):
         random_design(np.random.default_rng(0), MAX_MODULES + 1)

@@ -94,7 +94,7 @@ def test_a_travelling_wave_moves_the_snake(problem):
     moving = problem.episode(SNAKE, WAVE, LENGTH, seed=0)
     standing = problem.episode(SNAKE, still(2, np.random.default_rng(1)), LENGTH, seed=0)
     assert not moving.failed and (moving.steps, moving.physics_steps) == (LENGTH, LENGTH)
-    assert moving.fitness > 0.02  # metres in 2 s: at 1.64 rad/s that is a third of a period
+    assert moving.fitness > 0.01  # metres in 2 s: at 1.64 rad/s that is a third of a period
     assert moving.fitness > 100 * standing.fitness
 
 
@@ -121,14 +121,42 @@ def test_servo_speed_is_capped(problem):
     assert SERVO_MAX_VELOCITY * 0.9 < max(speeds) < SERVO_MAX_VELOCITY * 1.05
 
 
-def test_a_body_without_servos_costs_nothing(problem):
+def test_a_genome_without_servos_costs_nothing(problem):
+    # modular_er/eval.py:276-280: no servo in the genome, no simulation, fitness 0
     design = module("rect", front=module("rect"), top=module("rect"))
     assert problem.n_params(design) == 0
     assert problem.episode(design, np.zeros(0), 4800, seed=0).__dict__ == {
         "fitness": 0.0, "steps": 0, "physics_steps": 0, "failed": False, "reason": None,
     }
-    # a servo pruned by the plane does not count either
-    assert problem.n_params(module("rect", bottom=module("servo"))) == 0
+
+
+def test_a_body_whose_servos_were_all_pruned_is_simulated_without_motors(problem):
+    # eval.py:383-386 only skip an empty controller: the genome's servo (under the plane: a cube's
+    # front on the root's front points down) keeps its row, the body is stepped with no motor.
+    design = module("rect", front=module("rect", front=module("servo")))
+    assert problem.n_params(design) == 4 and problem.assemble(design).rows == ()
+    assert problem.complexity(design).value == 1  # eval.py:437-439 logs the genome's servos
+    result = problem.episode(design, np.full(4, 0.9), LENGTH, seed=0)
+    assert not result.failed and (result.steps, result.physics_steps) == (LENGTH, LENGTH)
+    assert abs(result.fitness) < 1e-3  # nothing drives it
+
+
+def test_fitness_is_progress_after_the_first_step(problem):
+    # eval.py:388, 410-424: reward after the last step minus reward after the first (warm_up 0 s),
+    # the reward being the root's XY distance from the origin (abstract_three.py:272-281).
+    robot = problem.build_robot(SNAKE)
+    rows = joint_targets(WAVE, 2, LENGTH, DT, SERVO_LIMIT)
+    distances = []
+    for row in rows:
+        pb.setJointMotorControlArray(
+            robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=row.tolist(), forces=[1.8, 1.8],
+            physicsClientId=robot.client,
+        )
+        pb.stepSimulation(physicsClientId=robot.client)
+        x, y, _ = pb.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)[0]
+        distances.append(math.hypot(x, y))
+    assert problem.episode(SNAKE, WAVE, LENGTH, seed=0).fitness == distances[-1] - distances[0]
+    assert distances[0] != 0.0
 
 
 def test_bad_params_are_refused(problem):
@@ -148,34 +176,35 @@ def test_an_unstable_state_stops_the_episode_with_a_reason(problem, velocity, re
     robot = problem.build_robot(SNAKE)
     pb.resetBaseVelocity(robot.body, linearVelocity=velocity, physicsClientId=robot.client)
     rollout = run_episode(robot, joint_targets(WAVE, 2, LENGTH, DT, SERVO_LIMIT))
-    assert rollout.steps == CHECK_INTERVAL
-    assert reason in rollout.unstable and math.isnan(rollout.distance)
+    assert rollout.steps == 1  # checked after the first step
+    assert reason in rollout.unstable and math.isnan(rollout.progress)
 
 
 def test_flying_off_is_unstable(problem):
     robot = problem.build_robot(SNAKE)
     pb.resetBasePositionAndOrientation(robot.body, (0.0, 0.0, 50.0), (0.0, 0.0, 0.0, 1.0), physicsClientId=robot.client)
     rollout = run_episode(robot, joint_targets(WAVE, 2, LENGTH, DT, SERVO_LIMIT))
-    assert "flew off" in rollout.unstable and rollout.steps == CHECK_INTERVAL
+    assert "flew off" in rollout.unstable and rollout.steps == 1
 
 
 def test_self_collision_stops_a_servo_swinging_into_its_own_body(problem):
-    # Turning positive swings the servo's arm towards +y, where the cube hanging right of
-    # the root's left cube sits 1 mm beside the arm's root end: it is blocked at once.
-    # Turning negative nothing is in the way.
-    design = module("rect", front=module("servo", front=module("rect")), left=module("rect", right=module("rect")))
+    # The front servo swings about the vertical through its body (0.081 m out). In the body
+    # placement (gym_rem/utils/body.py:66) the cube on the front of the root's left cube sits
+    # at (0.061, 0.061), flush against the servo's body: the servo is held. Without that cube
+    # it reaches its target.
+    free = module("rect", front=module("servo", front=module("rect")), left=module("rect"))
+    held = module("rect", front=module("servo", front=module("rect")), left=module("rect", front=module("rect")))
     reached = {}
-    for target in (SERVO_LIMIT, -SERVO_LIMIT):
+    for name, design in (("free", free), ("held", held)):
         robot = problem.build_robot(design)
         for _ in range(240):
             pb.setJointMotorControlArray(
-                robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=[target], forces=[1.8],
+                robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=[SERVO_LIMIT], forces=[1.8],
                 physicsClientId=robot.client,
             )
             pb.stepSimulation(physicsClientId=robot.client)
-        reached[target] = pb.getJointState(robot.body, robot.joints[0], physicsClientId=robot.client)[0]
-        contacts = pb.getContactPoints(robot.body, robot.body, physicsClientId=robot.client)
-        if target > 0:
-            assert contacts  # the body touches itself
-    assert reached[SERVO_LIMIT] < 0.3
-    assert reached[-SERVO_LIMIT] < -1.5
+        reached[name] = pb.getJointState(robot.body, robot.joints[0], physicsClientId=robot.client)[0]
+        if name == "held":
+            assert pb.getContactPoints(robot.body, robot.body, physicsClientId=robot.client)  # the body touches itself
+    assert reached["free"] > 1.5
+    assert abs(reached["held"]) < 0.3

@@ -42,10 +42,11 @@ def test_quick_rem3d_example_runs_through_ray(tmp_path):
         design = json.loads(row.design)
         problem.validate(design)
         assert row.complexity == problem.complexity(design).value
-        if row.complexity == 0:  # nothing to drive: not simulated
+        if row.complexity == 0:  # no servo in the genome: not simulated
             assert row.steps == 0 and row.fitness == 0.0
         elif not row.failed:
-            assert row.steps == row.quantity * row.length and row.fitness >= 0.0
+            # progress since the first step (the study's) may be a hair below 0, never near the -1 penalty
+            assert row.steps == row.quantity * row.length and row.fitness > -0.01
     assert (rows["phase"] == "retrain").any() and (rows["steps"] > 0).any()
     store = ExperimentStore(folder / "state.sqlite")
     try:

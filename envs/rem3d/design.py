@@ -6,11 +6,20 @@ A design is the root module, a plain JSON-able dict (nested, no ids)::
      "children": {"front": {"module": "servo", "rotation": 1, "children": {}},
                   "top":   {...}}}
 
-- ``module`` is ``"rect"`` (a 0.061 m cube, sites ``front``, ``left``,
-  ``right``, ``top``, ``bottom``) or ``"servo"`` (two links and a revolute
-  joint, sites ``front``, ``top``, ``bottom`` on the moving link).
+- ``module`` is ``"rect"`` (a 0.061 m cube) or ``"servo"`` (two links and a
+  revolute joint; children hang from the moving link).
+- Sites are the study's connections, named in the module's own frame
+  (gym_rem/morph/three/rect.py:54-60, servo.py:152-156), in the study's
+  order: a rect's ``front`` (+x), ``left`` (+y), ``back`` (-x), ``right``
+  (-y), ``top`` (+z); a servo's ``top`` (+z), ``bottom`` (-z), ``front`` (+x).
+  A rect faces its parent with its -z face and a servo with its -x face
+  (their ``connection_axis``), so a child cube's ``top`` is the face away
+  from its parent; the root's frame is the world's (z up), so a root cube
+  has the four sides and the top, and a rotation-0 servo on its ``front``
+  has its ``top`` up.
 - ``rotation`` in 0..3 turns the module by that many 90-degree steps about
-  the axis it is attached along (for the root: the world x axis).
+  its connection axis (rect.py:70-72, servo.py:164-166); for a root cube
+  that is the vertical.
 - ``children`` maps free sites of this module to child modules; every site
   holds at most one child. No other keys are allowed, so one tree has one
   serialised form.
@@ -21,8 +30,10 @@ the robot is assembled are left out of the body (:mod:`envs.rem3d.assembly`)
 but stay in the genome, as upstream gym-rem prunes a private copy at reset.
 
 Modules are visited breadth first, parent before children, children in the
-module type's site order (:func:`iter_modules`); this order numbers the
-servos and therefore the controller's joints. Dict order is never used.
+module type's site order (:func:`iter_modules`), the order in which the
+study spawns and prunes them. The controller's rows follow another order,
+the study's: the genome's servos depth first (:func:`genome_servos`).
+Dict order is never used.
 """
 
 from __future__ import annotations
@@ -37,8 +48,8 @@ from envs.base import Design, InvalidDesign
 from envs.module_tree import ModuleVisit, validate_tree
 
 SITES: dict[str, tuple[str, ...]] = {
-    "rect": ("front", "left", "right", "top", "bottom"),
-    "servo": ("front", "top", "bottom"),
+    "rect": ("front", "left", "back", "right", "top"),  # x_plus, y_plus, x_minus, y_minus, z_plus
+    "servo": ("top", "bottom", "front"),  # z_plus, z_minus, x_plus
 }
 MODULE_TYPES: tuple[str, ...] = tuple(SITES)
 ROTATIONS = 4
@@ -58,6 +69,26 @@ def iter_modules(design: Design) -> Iterator[ModuleVisit]:
             if child_site in children:
                 queue.append((index, child_site, depth + 1, children[child_site]))
         index += 1
+
+
+def genome_servos(design: Design) -> list[dict[str, Any]]:
+    """The genome's servos depth first (pre-order, children in site order), within MAX_DEPTH.
+
+    The study hands controller rows to the genome's nodes in this order, the
+    root at depth 0 and nodes down to depth 4 included, pruned or not
+    (modular_er/eval.py:196-226, 276-289, called with max_depth=4); one row
+    per servo, so this list's length is the controller's size.
+    """
+    servos: list[dict[str, Any]] = []
+    stack: list[tuple[dict[str, Any], int]] = [(design, 0)]
+    while stack:
+        module, depth = stack.pop()
+        if module["module"] == "servo":
+            servos.append(module)
+        if depth < MAX_DEPTH:
+            children = module["children"]
+            stack.extend((children[site], depth + 1) for site in reversed(SITES[module["module"]]) if site in children)
+    return servos
 
 
 def subtree_height(design: Design) -> int:

@@ -5,8 +5,16 @@ The loop holds only physics and control: per step one
 ``stepSimulation``. Targets are computed up front with numpy and turned into
 Python lists once, so nothing else runs per step.
 
-Instability is checked every CHECK_INTERVAL steps and after the last step,
-on the root (the multibody's base): pybullet's multibody couples every link
+Progress is the study's fitness (modular_er/eval.py:388, 410-424): the
+root's XY distance from the world origin after the last step minus that
+after the first step (its ``warm_up`` is 0 s, so ``warm_up_rew`` is the
+reward of step 0; the reward is the root's XY distance from the origin,
+gym_rem/envs/abstract_three.py:272-281).
+
+A body without servos is stepped with no motor command at all.
+
+Instability is checked after the first step, every CHECK_INTERVAL steps after
+it and after the last step, on the root (the multibody's base): pybullet's multibody couples every link
 to the base, so a NaN anywhere reaches it within a step. The episode stops
 at the first check that fails.
 """
@@ -33,9 +41,9 @@ RUNAWAY_ANGULAR_SPEED = 200.0  # rad/s
 
 @dataclass(frozen=True)
 class Rollout:
-    """What happened: the root's XY distance from its start, steps taken, and why it stopped early."""
+    """What happened: the study's progress (NaN if unstable), steps taken, and why it stopped early."""
 
-    distance: float
+    progress: float
     steps: int
     unstable: str | None
 
@@ -59,19 +67,34 @@ def instability(robot: Robot) -> str | None:
 
 
 def run_episode(robot: Robot, targets: np.ndarray) -> Rollout:
-    """Simulate ``len(targets)`` steps; ``targets[k, j]`` is servo j's target at step k."""
+    """Simulate ``len(targets)`` (>= 1) steps; ``targets[k, j]`` is ``robot.joints[j]``'s target at step k."""
     client, body, joints = robot.client, robot.body, robot.joints
-    (x0, y0, _), _ = pb.getBasePositionAndOrientation(body, physicsClientId=client)
     rows = targets.tolist()
     forces = [SERVO_FORCE] * len(joints)
     control, step, mode = pb.setJointMotorControlArray, pb.stepSimulation, pb.POSITION_CONTROL
+    if not joints:
+        control = _no_motors
     length = len(rows)
-    for begin in range(0, length, CHECK_INTERVAL):
+    control(body, joints, mode, targetPositions=rows[0], forces=forces, physicsClientId=client)
+    step(physicsClientId=client)
+    reason = instability(robot)
+    if reason is not None:
+        return Rollout(math.nan, 1, reason)
+    first = _distance_from_origin(robot)
+    for begin in range(1, length, CHECK_INTERVAL):
         for row in rows[begin : begin + CHECK_INTERVAL]:
             control(body, joints, mode, targetPositions=row, forces=forces, physicsClientId=client)
             step(physicsClientId=client)
         reason = instability(robot)
         if reason is not None:
             return Rollout(math.nan, min(begin + CHECK_INTERVAL, length), reason)
-    (x, y, _), _ = pb.getBasePositionAndOrientation(body, physicsClientId=client)
-    return Rollout(math.hypot(x - x0, y - y0), length, None)
+    return Rollout(_distance_from_origin(robot) - first, length, None)
+
+
+def _distance_from_origin(robot: Robot) -> float:
+    (x, y, _), _ = pb.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)
+    return math.hypot(x, y)
+
+
+def _no_motors(*args: object, **kwargs: object) -> None:
+    """Stands in for the motor command of a body without servos."""

@@ -7,17 +7,25 @@ out modules that overlap another module or the plane, and builds the rest
 as one pybullet multibody (:mod:`.world`).
 Control: a sinusoid per servo, 4 parameters each, trained from scratch
 (:mod:`.controller`).
-Episode: ``length`` steps of 1/240 s; fitness is the XY distance of the
-root from where it started. A body without servos cannot move: its episode
-is not simulated, costs 0 steps and scores 0. Episodes are deterministic:
-``seed`` is accepted for the contract but nothing in an episode is random.
+Episode: ``length`` steps of 1/240 s; fitness is the study's, the root's XY
+distance from the world origin after the last step minus after the first
+(:mod:`.episode`). Episodes are deterministic: ``seed`` is accepted for the
+contract but nothing in an episode is random.
 
-Failure fitness is -1.0: a distance is never negative, so a design whose
-simulation blows up ranks below every design that merely stands still,
-while the row's ``failed`` flag still tells the two apart.
+The genome, not the assembled body, decides the controller's size and the
+complexity, as in the study: one row of 4 parameters per genome servo
+(:func:`~envs.rem3d.design.genome_servos`, modular_er/eval.py:196-226), a
+pruned servo's row doing nothing. A genome without servos is not simulated,
+costs 0 steps and scores 0 (eval.py:276-280); a genome with servos whose
+body has none is simulated with no motors, every step charged
+(eval.py:383-386 only skip an empty controller). Complexity is the genome's
+servo count (the study's logged ``controller_size``), with the genome's
+module count (its ``morphology_size``, eval.py:437-439) and the body's in
+the detail.
 
-What the assembled body is, not the genome, decides the controller's size
-and the complexity: pruned modules have no joints to drive.
+Failure fitness is -1.0, below any progress a stable episode reaches in
+practice (a root that starts at the origin cannot move more than a few cm
+towards it), while the row's ``failed`` flag still tells the two apart.
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
 from envs.module_tree import count_modules
 from envs.rem3d import design as encoding
 from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
-from envs.rem3d.controller import joint_targets, n_controller_params
+from envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
 from envs.rem3d.episode import run_episode
 from envs.rem3d.variation import crossover_designs, mutate_design
 from envs.rem3d.world import DT, BulletWorld, Robot
@@ -103,17 +111,18 @@ class Rem3DProblem(ParametricProblem):
         return assemble(design)
 
     def complexity(self, design: Design) -> Complexity:
-        """Servos in the assembled body (the study's measure), plus genome and body module counts."""
+        """Servos in the genome (the study's controller_size), plus genome and body module counts."""
         assembly = self.assemble(design)
         return Complexity(
-            value=len(assembly.joints),
+            value=assembly.controller_rows,
             detail={"nodes": count_modules(design), "modules": assembly.modules},
         )
 
     # -- parametric controller view -----------------------------------------
 
     def n_params(self, design: Design) -> int:
-        return n_controller_params(len(self.assemble(design).joints))
+        self.validate(design)
+        return n_controller_params(len(encoding.genome_servos(design)))
 
     def build_robot(self, design: Design) -> Robot:
         """Reset this problem's pybullet world and build the design's body in it (motors at 0)."""
@@ -131,17 +140,17 @@ class Rem3DProblem(ParametricProblem):
         if length < 1:
             raise ValueError(f"length must be >= 1, got {length}")
         assembly = self.assemble(design)
-        n_joints = len(assembly.joints)
         params = np.asarray(params, dtype=float)
-        expected = n_controller_params(n_joints)
+        expected = n_controller_params(assembly.controller_rows)
         if params.shape != (expected,):
             raise ValueError(f"params must have shape ({expected},) for this design, got {params.shape}")
         if not np.all((params >= 0.0) & (params <= 1.0)):
             raise ValueError("params must lie in [0, 1]")
-        if n_joints == 0:
+        if assembly.controller_rows == 0:
             return EpisodeResult(0.0, 0, 0)
         robot = self._build(assembly)
-        rollout = run_episode(robot, joint_targets(params, n_joints, length, DT, SERVO_LIMIT))
+        rows = params.reshape(assembly.controller_rows, PARAMS_PER_JOINT)[list(assembly.rows)]
+        rollout = run_episode(robot, joint_targets(rows.ravel(), len(assembly.rows), length, DT, SERVO_LIMIT))
         if rollout.unstable is not None:
             return EpisodeResult(self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable)
-        return EpisodeResult(rollout.distance, rollout.steps, rollout.steps)
+        return EpisodeResult(rollout.progress, rollout.steps, rollout.steps)

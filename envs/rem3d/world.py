@@ -5,14 +5,20 @@ client for its lifetime (one per problem instance, hence one per worker
 process) and every episode starts with ``resetSimulation``: the same
 commands on a reset client give bit-identical episodes.
 
-World: z up, gravity -9.81, dt 1/240 s, an infinite plane with lateral
-friction 0.9, self-collision on (``URDF_USE_SELF_COLLISION``: links collide
-unless one is the other's parent). Links keep pybullet's default friction
-(0.5); upstream gym-rem also loses its URDF contact settings when it fuses
-modules into one multibody, so this matches its effective contacts.
-Link inertia comes from each box's shape and mass. The multibody has no hard
-joint limits (neither has upstream's); the controller keeps its targets
-within +-SERVO_LIMIT.
+World, as the study's gym_rem/envs/abstract_three.py:101-118: z up, gravity
+-9.81, dt 1/240 s, ``contactERP`` 0, and its plane (assets/plane/plane.urdf):
+a static 30 x 30 x 0.001 m box centred at z = 0 in maximal coordinates,
+lateral friction 0.9 (line 113) and a friction anchor (the URDF's
+``<friction_anchor/>``). Self-collision is on (``URDF_USE_SELF_COLLISION``:
+links collide unless one is the other's parent). Link friction is the
+study's as it ends up: its builder copies each module URDF's lateral
+friction 0.9 with ``changeDynamics(uid, lid)`` for lid = 0..n-1
+(gym_rem/utils/body.py:151-165), one index off, so every link gets 0.9 and
+the base keeps pybullet's default 0.5. Each link's collision shape is a
+one-box compound (``createCollisionShapeArray``, body.py:171-180); inertia
+comes from the box and mass. The multibody has no hard joint limits
+(neither has the study's); the controller keeps its targets within
++-SERVO_LIMIT.
 
 Servo motors: position control with force SERVO_FORCE and maximum velocity
 SERVO_MAX_VELOCITY. ``setJointMotorControlArray`` has no maximum velocity
@@ -31,16 +37,18 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from envs.rem3d.assembly import SERVO_FORCE, SERVO_MAX_VELOCITY, SHAPES, Assembly
+from envs.rem3d.assembly import PLANE_HALF_EXTENTS, SERVO_FORCE, SERVO_MAX_VELOCITY, SHAPES, Assembly
 
 DT = 1.0 / 240.0
 GRAVITY = -9.81
 PLANE_FRICTION = 0.9
+LINK_FRICTION = 0.9  # assets/rect.urdf, assets/servo/Servo.urdf <lateral_friction>
+CONTACT_ERP = 0.0
 
 
 @dataclass(frozen=True)
 class Robot:
-    """A built multibody: its client, body id and servo joint indices (in servo order)."""
+    """A built multibody: its client, body id and servo joint indices (ascending, pybullet's order)."""
 
     client: int
     body: int
@@ -62,11 +70,17 @@ class BulletWorld:
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0.0, 0.0, GRAVITY, physicsClientId=cid)
         pb.setTimeStep(DT, physicsClientId=cid)
-        plane = pb.createMultiBody(0.0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
-        pb.changeDynamics(plane, -1, lateralFriction=PLANE_FRICTION, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(contactERP=CONTACT_ERP, physicsClientId=cid)
+        plane = pb.createMultiBody(
+            0.0,
+            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=PLANE_HALF_EXTENTS, physicsClientId=cid),
+            useMaximalCoordinates=True,
+            physicsClientId=cid,
+        )
+        pb.changeDynamics(plane, -1, lateralFriction=PLANE_FRICTION, frictionAnchor=1, physicsClientId=cid)
         shapes = {
-            name: pb.createCollisionShape(
-                pb.GEOM_BOX, halfExtents=shape.half_extents, collisionFramePosition=shape.centre, physicsClientId=cid
+            name: pb.createCollisionShapeArray(
+                shapeTypes=[pb.GEOM_BOX], halfExtents=[shape.half_extents], physicsClientId=cid
             )
             for name, shape in SHAPES.items()
         }
@@ -77,13 +91,13 @@ class BulletWorld:
             baseVisualShapeIndex=-1,
             basePosition=base.position.tolist(),
             baseOrientation=quaternion(base.rotation),
-            baseInertialFramePosition=SHAPES[base.shape].centre,
+            baseInertialFramePosition=(0.0, 0.0, 0.0),
             linkMasses=[SHAPES[link.shape].mass for link in links],
             linkCollisionShapeIndices=[shapes[link.shape] for link in links],
             linkVisualShapeIndices=[-1] * len(links),
             linkPositions=[link.position.tolist() for link in links],
             linkOrientations=[quaternion(link.rotation) for link in links],
-            linkInertialFramePositions=[SHAPES[link.shape].centre for link in links],
+            linkInertialFramePositions=[(0.0, 0.0, 0.0)] * len(links),
             linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * len(links),
             # pybullet numbers the base 0 here and link k as k + 1: our link indices.
             linkParentIndices=[link.parent for link in links],
@@ -94,6 +108,8 @@ class BulletWorld:
         )
         if body < 0:
             raise RuntimeError(f"pybullet could not create the multibody ({len(assembly.links)} links)")
+        for link in range(len(links)):
+            pb.changeDynamics(body, link, lateralFriction=LINK_FRICTION, physicsClientId=cid)
         # Joint j of the multibody is the joint of our link j + 1.
         joints = [index - 1 for index in assembly.joints]
         for joint in joints:
