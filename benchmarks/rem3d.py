@@ -83,7 +83,7 @@ def benchmark_designs(n_random: int, seed: int) -> list[tuple[str, Design]]:
     rng = np.random.default_rng(seed)
     while len(designs) < 2 + n_random:
         design = random_design(rng, int(rng.integers(4, 21)))
-        if problem.n_params(design) > 0:
+        if problem.assemble(design).joints:
             designs.append((f"random #{len(designs) - 1}", design))
     return designs
 
@@ -155,8 +155,9 @@ def part_one(length: int, n_random: int, repeats: int, seed: int) -> None:
     for name, design in benchmark_designs(n_random, seed):
         assembly = problem.assemble(design)
         n = len(assembly.joints)
-        params = rng.uniform(0.0, 1.0, 4 * n)
-        rows = joint_targets(params, n, length, DT, SERVO_LIMIT).tolist()
+        params = rng.uniform(0.0, 1.0, problem.n_params(design))
+        driven = params.reshape(-1, 4)[list(assembly.rows)].ravel()  # the episode's row for each joint
+        rows = joint_targets(driven, n, length, DT, SERVO_LIMIT).tolist()
         times = _best_times(
             {
                 "raw": lambda: raw_same_commands(problem, design, rows),
