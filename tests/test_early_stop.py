@@ -82,18 +82,19 @@ def test_any_number_of_workers_and_finishing_order_gives_the_same_run(name, tota
     assert parallel_s.steps_used <= total
 
 
-def test_cmaes_stops_at_the_first_progress_point_the_predicate_names():
+def test_cmaes_stops_after_the_first_episode_the_predicate_names_even_inside_a_generation():
     problem = Rem2DProblem()
     design = design_with_params(problem)
     learner = make_learner("cmaes", {"popsize": 4})
     seen = []
-    items = list(learner.train(problem, design, 20, 60, 3, stop=lambda p: seen.append(p) or len(seen) == 2))
-    outcome = items[-1]
-    assert outcome.stopped_early and len(items) == 3
-    assert outcome.steps == 8 * problem.episode_charge(60) == seen[-1].steps
-    assert len(outcome.resume["fitnesses"]) == 8
+    items = list(learner.train(problem, design, 20, 60, 3, stop=lambda p: seen.append(p) or len(seen) == 6))
+    outcome, charge = items[-1], problem.episode_charge(60)
+    assert outcome.stopped_early and [p.steps for p in items[:-1]] == [4 * charge, 6 * charge]
+    assert outcome.steps == 6 * charge and len(outcome.resume["fitnesses"]) == 6
+    assert [t for t, _ in outcome.curve] == [k * charge for k in range(1, 7)]
     whole = list(learner.train(problem, design, 20, 60, 3, stop=lambda p: False))[-1]
     assert not whole.stopped_early and whole.steps == learner.allowance(problem, 20, 60)
+    assert whole.resume["fitnesses"][:6] == outcome.resume["fitnesses"]  # the same training, cut
 
 
 @pytest.mark.parametrize(

@@ -113,9 +113,10 @@ def test_spec_resolves_rungs_and_charges_resumed_promotions_only_their_new_steps
 
 def promotions_follow_the_asha_rule(committed, eta, top_rung):
     """Replay the commits: every promotion to rung k+1 is a design in the top floor(n/eta) of
-    rung k at the commit just before it, and every such design is promoted."""
+    rung k at the commit just before it, and every such design is promoted (unless stopped early)."""
     rows: dict[int, list[tuple[float, int]]] = {}
     promoted: dict[int, set[int]] = {}
+    stopped = {(c.task.rung, c.task.design_id) for c in committed if c.result.stopped_early}
     for i, c in enumerate(committed):
         rung = c.task.rung
         if rung:
@@ -128,6 +129,8 @@ def promotions_follow_the_asha_rule(committed, eta, top_rung):
         assert len(fresh) <= 1
         if fresh:
             promoted[rung].add(fresh[0])
+            if (rung, fresh[0]) in stopped:  # a training stopped early is never promoted
+                continue
             nxt = committed[i + 1].task  # a promotion always fits, so it commits right after
             assert (nxt.rung, nxt.design_id) == (rung + 1, fresh[0])
     return promoted
@@ -249,7 +252,6 @@ BEYOND = {
     ],
     "problem_params": {"quantity": 16, "length": 60},
     "search_params": {"population": 4},
-    "learner_params": {"popsize": 2},  # progress points every 2 episodes, so a search training can stop
 }
 
 

@@ -82,7 +82,7 @@ class Trainer:
             worker=self.worker,
             stopped_early=outcome.stopped_early,
             resume=outcome.resume,
-            curve=curve,
+            curve=None if curve is None else (outcome.curve if outcome.curve is not None else curve),
         )
 
 

@@ -12,8 +12,11 @@ Two optional abilities, declared by class attributes:
   steps, and reaches exactly what one uninterrupted training of ``quantity``
   with the same seed reaches (successive halving's promotions).
 - ``stoppable``: ``train(..., stop=predicate)`` ends the training at the first
-  progress point for which ``predicate(progress)`` is true and returns what it
-  reached, with the steps it used and ``stopped_early`` (early stopping).
+  point for which ``predicate(progress)`` is true and returns what it reached,
+  with the steps it used, ``stopped_early`` and its ``curve`` (early stopping).
+  Parametric learners check after every episode (not only at the progress
+  they yield once per generation), so a training shorter than one CMA-ES
+  generation can stop too.
 
 Parametric learners resume by *replay*: their state is the list of every
 fitness their optimiser was told, plus the best episode; resuming rebuilds
@@ -56,9 +59,14 @@ class TrainingOutcome:
     failure_reason: str | None = None
     stopped_early: bool = False
     resume: dict[str, Any] | None = None  # what a resumable learner continues from
+    curve: list[tuple[int, float]] | None = None  # (steps, best so far), finer than the progress it yields
 
 
 Stop = Callable[[TrainingProgress], bool]
+
+
+class StopTraining(Exception):
+    """Raised inside a training when its stop predicate fires; the learner returns what it reached."""
 
 
 class Learner(ABC):
@@ -90,7 +98,14 @@ class Episodes:
     """
 
     def __init__(
-        self, problem: ParametricProblem, design: Design, length: int, seed: int, replay: dict[str, Any] | None = None
+        self,
+        problem: ParametricProblem,
+        design: Design,
+        length: int,
+        seed: int,
+        replay: dict[str, Any] | None = None,
+        stop: Stop | None = None,
+        quantity: int = 0,
     ) -> None:
         self.problem, self.design, self.length, self.seed = problem, design, length, seed
         self.count = self.steps = self.physics_steps = 0
@@ -99,6 +114,8 @@ class Episodes:
         self.best_failed = True
         self.best_reason: str | None = None
         self.fitnesses: list[float] = []
+        self.curve: list[tuple[int, float]] = []  # (steps, best fitness) after each simulated episode
+        self._stop, self._quantity = stop, quantity
         self._replay: list[float] = []
         if replay is not None:
             self._replay = [float(f) for f in replay["fitnesses"]]
@@ -123,6 +140,9 @@ class Episodes:
         ):
             self.best_fitness, self.best_params = result.fitness, params
             self.best_failed, self.best_reason = result.failed, result.reason
+        self.curve.append((self.steps, float(self.best_fitness)))
+        if self._stop is not None and self.count < self._quantity and self._stop(self.progress()):
+            raise StopTraining
         return result.fitness
 
     def progress(self) -> TrainingProgress:
@@ -137,6 +157,7 @@ class Episodes:
             failed=self.best_failed,
             failure_reason=self.best_reason,
             stopped_early=stopped_early,
+            curve=self.curve,
             resume={
                 "fitnesses": self.fitnesses,
                 "best_fitness": self.best_fitness,
@@ -174,20 +195,18 @@ class ParametricLearner(Learner):
         resume: dict[str, Any] | None = None,
         stop: Stop | None = None,
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
-        episodes = Episodes(problem, design, length, seed, resume)
+        episodes = Episodes(problem, design, length, seed, resume, stop, quantity)
         n = problem.n_params(design)
         stopped = False
-        if n == 0:
-            episodes.run(np.zeros(0))
-        else:
-            rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-            progress = self.optimise(episodes, n, quantity, rng)
-            for item in progress:
-                yield item
-                if stop is not None and stop(item):
-                    stopped = episodes.count < quantity
-                    progress.close()
-                    break
+        try:
+            if n == 0:
+                episodes.run(np.zeros(0))
+            else:
+                rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+                yield from self.optimise(episodes, n, quantity, rng)
+        except StopTraining:
+            stopped = True
+            yield episodes.progress()
         yield episodes.outcome(self.name, stopped_early=stopped)
 
     @abstractmethod

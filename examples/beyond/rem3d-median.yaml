@@ -1,0 +1,9 @@
+# retrain_end @ 0.25 with the median stopping rule, beside beyond-rem3d (a spec lists a
+# strategy and budget once, so the variant is its own experiment).
+name: beyond-rem3d-median
+problem: rem3d
+total_steps: 8000000
+seeds: 60
+knob: quantity
+strategies:
+  - {name: retrain_end, budget_per_design: 0.25, early_stop: median}

@@ -1,0 +1,14 @@
+# Beyond the study on gym-rem 3D (issue 13): budgets that follow the evidence, against the
+# study's best configuration, at the study's scale (8e6 steps per run, the problem's default
+# quantity 128 and length 4800, the budget reduced on the quantity knob). Drive it, with
+# rem3d-median.yaml, through benchmarks/strategies.py; meant for a cluster at 60 seeds.
+name: beyond-rem3d
+problem: rem3d
+total_steps: 8000000
+seeds: 60
+knob: quantity
+strategies:
+  - {name: single_phase, budget_per_design: 1.0}
+  - {name: retrain_end, budget_per_design: 0.25}
+  - {name: successive_halving, budget_per_design: 0.25, eta: 3}
+  - {name: successive_halving, budget_per_design: 0.1, eta: 3}
