@@ -154,7 +154,7 @@ def test_fitness_is_progress_after_the_first_step(problem):
         )
         pb.stepSimulation(physicsClientId=robot.client)
         x, y, _ = pb.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)[0]
-        distances.append(math.hypot(x, y))
+        distances.append(float(np.linalg.norm([x, y, 0.0])))
     assert problem.episode(SNAKE, WAVE, LENGTH, seed=0).fitness == distances[-1] - distances[0]
     assert distances[0] != 0.0
 

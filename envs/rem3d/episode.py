@@ -92,8 +92,9 @@ def run_episode(robot: Robot, targets: np.ndarray) -> Rollout:
 
 
 def _distance_from_origin(robot: Robot) -> float:
+    """The study's reward, computed as it does (abstract_three.py:275-281: the norm with z set to 0)."""
     (x, y, _), _ = pb.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)
-    return math.hypot(x, y)
+    return float(np.linalg.norm(np.array([x, y, 0.0])))
 
 
 def _no_motors(*args: object, **kwargs: object) -> None:
