@@ -63,7 +63,7 @@ def on_cluster(nodes: int, total_steps: int) -> dict:
         cluster.wait_for_cpus(nodes)
         out = subprocess.run(
             [sys.executable, __file__, "--measure", cluster.address, "--total-steps", str(total_steps)],
-            capture_output=True, text=True, check=True,
+            capture_output=True, text=True, check=True, env=cluster.env,
         ).stdout
     return json.loads(out.strip().splitlines()[-1])
 

@@ -16,6 +16,7 @@ from typing import Any
 from services.client import DEFAULT_URL, ClientError, CooptClient
 from services.schemas import Limits
 from services.spec import SpecError, load_spec_file
+from workers.errors import RayClusterError
 
 EXIT_BAD_INPUT = 2
 
@@ -26,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.command(args)
-    except (SpecError, ClientError) as err:
+    except (SpecError, ClientError, RayClusterError) as err:
         print(f"coopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
@@ -151,6 +152,10 @@ def _serve(args: argparse.Namespace) -> int:
     token = os.environ.get("COOPT_TOKEN") or None
     if token is None and not is_loopback(args.host):
         raise SpecError(f"--host: {args.host} is not a loopback address; set COOPT_TOKEN to require it for changes")
+    if args.ray_address:
+        from workers.pool import check_cluster
+
+        check_cluster(args.ray_address)  # a wrong token fails now, not at the first experiment
     limits = Limits(args.max_body_bytes, args.max_seeds, args.max_total_steps, args.max_experiments)
     coordinator = Coordinator(args.data, workers=args.workers, ray_address=args.ray_address, limits=limits)
     logging.getLogger("services").setLevel(logging.INFO)

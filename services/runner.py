@@ -16,7 +16,7 @@ from services.engine import ExperimentEngine
 from services.progress import ProgressBar
 from services.spec import Experiment, SpecError
 from services.store import ExperimentStore
-from workers.pool import WorkerPool
+from workers.pool import WorkerPool, check_cluster
 
 
 def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
@@ -90,6 +90,8 @@ def run_experiment(
     progress: bool = True,
 ) -> Path:
     """Run (or resume) ``experiment`` into ``out/<name>``; return that folder."""
+    if ray_address:
+        check_cluster(ray_address)  # a refused token fails at once, before anything is written
     store = open_store(experiment, Path(out))
     folder = store.path.parent
     bar = ProgressBar(experiment.name, experiment.spec.total_steps * len(experiment.runs), enabled=progress)

@@ -29,15 +29,16 @@ SPEC = {
         {"name": "single_phase", "budget_per_design": 1.0},
         {"name": "retrain_every_new_best", "budget_per_design": 0.5},
     ],
-    "problem_params": {"quantity": 12, "length": 200},
+    # pymunk: the cluster path is under test, not the physics, and it is 4x faster than Box2D
+    "problem_params": {"quantity": 12, "length": 200, "engine": "pymunk"},
     "search_params": {"population": 6},
 }
 
 
-def start_run(address: str, tmp_path):
+def start_run(address: str, tmp_path, env: dict[str, str]):
+    """``coopt run --ray-address`` as its own process, with ``env`` (the cluster's token)."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(yaml.safe_dump(SPEC))
-    env = {**os.environ, "RAY_AUTH_MODE": "disabled"}
     return subprocess.Popen(
         [sys.executable, "-m", "services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -78,7 +79,7 @@ def two_node_run(tmp_path_factory):
     with LocalCluster() as cluster:
         cluster.add_node()
         cluster.wait_for_cpus(2)
-        finish(start_run(cluster.address, tmp))
+        finish(start_run(cluster.address, tmp, cluster.env))
     return log_rows(tmp / "cluster")
 
 
@@ -89,7 +90,7 @@ def test_rows_come_from_both_nodes(two_node_run):
 def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_node_run, tmp_path):
     state = tmp_path / "cluster" / "state.sqlite"
     with LocalCluster() as cluster:
-        proc = start_run(cluster.address, tmp_path)
+        proc = start_run(cluster.address, tmp_path, cluster.env)
         wait_until(lambda: len(node_ids(state)) == 1, proc)  # the head node works alone
         second = cluster.add_node()
         wait_until(lambda: len(node_ids(state)) == 2, proc)  # the new node took work
@@ -104,3 +105,20 @@ def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_nod
     assert conn.execute("SELECT COUNT(*) FROM ledger WHERE used IS NULL").fetchone()[0] == 0
     columns = [c for c in frame.columns if c not in TIMING_COLUMNS]
     pd.testing.assert_frame_equal(frame[columns], two_node_run[columns])
+
+
+@pytest.mark.parametrize("token", ["wrong", None])
+def test_a_wrong_or_missing_token_is_one_line_naming_ray_auth_token_within_30_s(tmp_path, token):
+    with LocalCluster() as cluster:
+        env = {k: v for k, v in cluster.env.items() if k not in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN")}
+        if token is not None:
+            env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=token)
+        started = time.monotonic()
+        proc = start_run(cluster.address, tmp_path, env)
+        out, err = proc.communicate(timeout=60)
+    assert time.monotonic() - started < 30
+    assert proc.returncode == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[-1].startswith("coopt: error: --ray-address") and "RAY_AUTH_TOKEN" in lines[-1]
+    assert "Traceback" not in err
+    assert not (tmp_path / "cluster").exists()

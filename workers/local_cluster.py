@@ -7,12 +7,18 @@ scale-out benchmark; handy for trying ``--ray-address`` before a real cluster.
 
 Stopping never calls ``ray stop``, which would take down every Ray on the
 machine: only this cluster's own processes are killed.
+
+The cluster uses Ray's token authentication, as a real one should: every
+node is started with ``RAY_AUTH_MODE=token`` and the cluster's own random
+``RAY_AUTH_TOKEN``; a process that joins it (``coopt run --ray-address``)
+needs :attr:`LocalCluster.env`.
 """
 
 from __future__ import annotations
 
 import os
 import random
+import secrets
 import signal
 import socket
 import subprocess
@@ -70,11 +76,17 @@ class LocalCluster:
 
     def __init__(self, head_cpus: int = 1) -> None:
         self.temp_dir = Path(tempfile.mkdtemp(prefix="coopt-ray-"))
+        self.token = secrets.token_hex(16)
         self.port = free_port()
         self.address = f"127.0.0.1:{self.port}"
         self.nodes: list[Node] = []
         self._start(["--head", f"--port={self.port}", f"--temp-dir={self.temp_dir}",
                      "--include-dashboard=false"], head_cpus)
+
+    @property
+    def env(self) -> dict[str, str]:
+        """The environment of a process that talks to this cluster: token authentication on, its token."""
+        return {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": self.token}
 
     def add_node(self, cpus: int = 1) -> Node:
         return self._start([f"--address={self.address}"], cpus)
@@ -93,10 +105,9 @@ class LocalCluster:
             f"--min-worker-port={low}",
             f"--max-worker-port={low + 199}",
         ]
-        env = {**os.environ, "RAY_AUTH_MODE": "disabled"}
         proc = subprocess.Popen(
             [RAY, "start", *role, f"--num-cpus={cpus}", "--disable-usage-stats", *ports],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+            env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
         )
         out, _ = proc.communicate(timeout=120)
         if proc.returncode != 0:
@@ -115,8 +126,7 @@ class LocalCluster:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             status = subprocess.run(
-                [RAY, "status", f"--address={self.address}"], capture_output=True, text=True,
-                env={**os.environ, "RAY_AUTH_MODE": "disabled"},
+                [RAY, "status", f"--address={self.address}"], capture_output=True, text=True, env=self.env,
             ).stdout
             if f"/{cpus}.0 CPU" in status:
                 return

@@ -18,6 +18,7 @@ import ray
 from ray.exceptions import ObjectLostError, RayActorError
 
 from workers.actor import TrainerActor
+from workers.errors import RayClusterError
 from workers.protocol import Progress, Result, Task
 
 log = logging.getLogger(__name__)
@@ -42,12 +43,35 @@ class WorkerInfo:
         return busy / max(now - self.started_at, 1e-9)
 
 
+def check_cluster(address: str) -> None:
+    """Ask the cluster's GCS once before joining it.
+
+    ``ray.init`` retries a refused or missing token for about 20 s and then
+    raises a bare "Failed to connect"; Ray's own GCS client answers a caller
+    with a wrong or missing token at once, so the user learns which setting
+    is wrong (Ray 2.60 heads use token authentication by default).
+    """
+    from ray._raylet import GcsClient  # Ray's GCS client, as ray.init itself uses it
+
+    try:
+        GcsClient(address=address).cluster_id
+    except ray.exceptions.AuthenticationError:
+        raise RayClusterError(
+            f"--ray-address {address}: the Ray cluster refused this process's token; set RAY_AUTH_MODE=token "
+            "and RAY_AUTH_TOKEN to the token the cluster's head was started with"
+        ) from None
+    except Exception as err:  # noqa: BLE001 - any other failure means nothing usable answers there
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise RayClusterError(f"--ray-address {address}: no Ray cluster answers there ({first_line})") from None
+
+
 def start_ray(ray_address: str | None = None) -> None:
     """Start a local Ray (dashboard off) or join the cluster at ``ray_address``."""
     if ray.is_initialized():
         return
     runtime_env = {"env_vars": THREAD_ENV}
     if ray_address:
+        check_cluster(ray_address)
         ray.init(address=ray_address, runtime_env=runtime_env, log_to_driver=False)
     else:
         ray.init(
