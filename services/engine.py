@@ -23,18 +23,13 @@ import numpy as np
 from envs.registry import make_problem
 from services.spec import Experiment, RunConfig
 from services.store import ExperimentStore
+from strategies.budget import counts_for_quality
 from strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
 from strategies.search import make_search
 from workers.protocol import Progress, Result, Task
 
 log = logging.getLogger(__name__)
 
-
-def counts_for_quality(phase: str, rung_budget: float) -> bool:
-    """Whether a row's best is its run's best of that phase: every search row (rung 0),
-    and the retrain rows at the full budget (a successive-halving promotion to a lower
-    rung is neither the search's measure nor the run's quality)."""
-    return phase == "search" or rung_budget == 1.0
 
 Listener = Callable[[str, dict[str, Any]], None]
 

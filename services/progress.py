@@ -19,7 +19,7 @@ from typing import Any, TextIO
 
 from tqdm import tqdm
 
-from strategies.budget import Strategy
+from strategies.budget import Strategy, counts_for_quality
 
 
 def row_strategy(row: Mapping[str, Any]) -> Strategy:
@@ -28,9 +28,11 @@ def row_strategy(row: Mapping[str, Any]) -> Strategy:
 
 def on_quality_curve(row: Mapping[str, Any]) -> bool:
     """Whether a row counts for its run's quality: search rows of ``single_phase``,
-    retrain rows of the two-phase strategies (a two-phase strategy's quality is
-    its retrained fitness; the same rule as :mod:`services.analysis`)."""
-    return (row["phase"] == "retrain") == row_strategy(row).retrains
+    full-budget retrain rows of the other strategies (a two-phase strategy's
+    quality is its retrained fitness, successive halving's its top rung; the
+    same rule as :mod:`services.analysis`)."""
+    retrain = row["phase"] == "retrain"
+    return retrain == row_strategy(row).retrains and counts_for_quality(row["phase"], row["rung_budget"])
 
 
 LOG_EVERY_S = 10.0

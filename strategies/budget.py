@@ -112,3 +112,10 @@ class Strategy:
     def reduced(self, quantity: int, length: int) -> tuple[int, int]:
         """(quantity, length) of a search task (rung 0); raises if the knob rounds to zero."""
         return self.rungs(quantity, length)[0]
+
+
+def counts_for_quality(phase: str, rung_budget: float) -> bool:
+    """Whether a row's best is its run's best of that phase: every search row (rung 0),
+    and the retrain rows at the full budget (a successive-halving promotion to a lower
+    rung is neither the search's measure nor the run's quality)."""
+    return phase == "search" or rung_budget == 1.0

@@ -8,8 +8,9 @@ from services import progress
 from services.progress import ProgressBar
 
 
-def row(steps: int, fitness: float) -> dict:
-    return {"steps": steps, "fitness": fitness, "phase": "search", "strategy": "single_phase", "budget_per_design": 1.0}
+def row(steps: int, fitness: float, **changes) -> dict:
+    return {"steps": steps, "fitness": fitness, "phase": "search", "strategy": "single_phase",
+            "budget_per_design": 1.0, "rung_budget": 1.0, **changes}
 
 
 def test_a_log_file_gets_a_line_at_most_every_interval_not_a_redraw_per_task():
@@ -42,3 +43,14 @@ def test_quiet_writes_nothing():
     bar.on_event("evaluation", row(1000, 1.0))
     bar.close()
     assert log.getvalue() == ""
+
+
+def test_successive_halving_counts_only_its_full_budget_rung():
+    log = io.StringIO()
+    bar = ProgressBar("exp", 4000, stream=log)
+    halving = {"strategy": "successive_halving", "budget_per_design": 0.1, "phase": "retrain"}
+    bar.on_event("evaluation", row(1000, 9.0, **halving, rung_budget=0.3))  # a promotion to a lower rung
+    bar.on_event("evaluation", row(1000, 5.0, **halving, rung_budget=1.0))  # the top rung
+    bar.on_event("evaluation", row(2000, 7.0, strategy="successive_halving", budget_per_design=0.1, rung_budget=0.1))
+    bar.close()
+    assert log.getvalue().splitlines()[-1].endswith("best successive_halving @ 0.1: 5")
