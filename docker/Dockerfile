@@ -42,8 +42,9 @@ RUN pip install --no-deps . \
  && useradd --create-home --uid 10001 coopt \
  && mkdir /data && chown coopt /data
 USER 10001
-# Ray's ports stay on the compose network; the coordinator guards its own API
-# with COOPT_TOKEN. Health checks are per role, in docker/compose.yaml.
-ENV RAY_AUTH_MODE=disabled
+# Ray's ports stay on the compose network and need the cluster's RAY_AUTH_TOKEN
+# (compose passes it to every role); the coordinator guards its own API with
+# COOPT_TOKEN. Health checks are per role, in docker/compose.yaml.
+ENV RAY_AUTH_MODE=token
 EXPOSE 8000 6379
 CMD ["coopt", "serve", "--host", "0.0.0.0", "--port", "8000", "--data", "/data"]

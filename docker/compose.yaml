@@ -1,13 +1,17 @@
 # coopt on a Ray cluster in containers: a Ray head, N Ray workers, the coordinator.
-#   COOPT_TOKEN=$(openssl rand -hex 16) docker compose -f docker/compose.yaml up --build --scale ray-worker=4
+#   COOPT_TOKEN=$(openssl rand -hex 16) RAY_AUTH_TOKEN=$(openssl rand -hex 16) \
+#     docker compose -f docker/compose.yaml up --build --scale ray-worker=4
 # The API is published on 127.0.0.1:8000 only; every state-changing call needs
-# the token (the coordinator binds 0.0.0.0 inside its container).
+# COOPT_TOKEN (the coordinator binds 0.0.0.0 inside its container). The Ray
+# cluster uses token authentication: all three roles share RAY_AUTH_TOKEN, so
+# nothing else on the network can join it or submit code to it.
 name: coopt
 
 x-image: &image
   image: coopt:latest
-  environment:
-    RAY_AUTH_MODE: disabled
+  environment: &ray-auth
+    RAY_AUTH_MODE: token
+    RAY_AUTH_TOKEN: ${RAY_AUTH_TOKEN:?set RAY_AUTH_TOKEN to a secret shared by the Ray cluster}
   shm_size: 2gb
 
 services:
@@ -37,7 +41,7 @@ services:
     <<: *image
     command: ["coopt", "serve", "--host", "0.0.0.0", "--port", "8000", "--data", "/data", "--ray-address", "ray-head:6379"]
     environment:
-      RAY_AUTH_MODE: disabled
+      <<: *ray-auth
       COOPT_TOKEN: ${COOPT_TOKEN:?set COOPT_TOKEN to a secret}
     ports:
       - "127.0.0.1:8000:8000"

@@ -8,6 +8,7 @@ as plain processes with per-machine substitutions only: loopback instead of
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -53,6 +54,25 @@ def test_compose_has_head_scalable_workers_and_a_guarded_coordinator():
     assert any(v.endswith(":/data") for v in coordinator["volumes"])
     for name in ("ray-head", "coordinator"):
         assert SERVICES[name]["healthcheck"]["test"][0] == "CMD"
+
+
+def test_the_cluster_launcher_config_is_valid_for_ray_and_uses_the_image_and_the_token():
+    import jsonschema
+    import ray.autoscaler
+
+    schema = json.loads((Path(ray.autoscaler.__file__).parent / "ray-schema.json").read_text())
+    config = yaml.safe_load((DOCKER / "ray-cluster.yaml").read_text())
+    jsonschema.validate(config, schema)
+    assert config["docker"]["image"] == COMPOSE["x-image"]["image"]
+    assert "--env-file=/etc/coopt/ray.env" in config["docker"]["run_options"]
+    assert all("ray stop" not in command for command in config["head_start_ray_commands"] + config["worker_start_ray_commands"])
+
+
+def test_every_role_joins_the_ray_cluster_with_one_shared_token():
+    for name, service in SERVICES.items():
+        env = service["environment"]
+        assert env["RAY_AUTH_MODE"] == "token", name
+        assert env["RAY_AUTH_TOKEN"].startswith("${RAY_AUTH_TOKEN:?"), name  # required, never a default
 
 
 def local(argv: list[str], ray_port: int, api_port: int, data: Path) -> list[str]:
@@ -107,7 +127,7 @@ def passes(argv: list[str], env: dict) -> bool:
 
 def test_the_compose_roles_run_outside_docker(tmp_path):
     ray_port, api_port = free_port(), free_port()
-    env = {**os.environ, "RAY_AUTH_MODE": "disabled", "COOPT_TOKEN": "compose-secret"}
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": "ray-secret", "COOPT_TOKEN": "compose-secret"}
     env.update({k: str(v) for k, v in SERVICES["coordinator"]["environment"].items() if not str(v).startswith("${")})
     # Ray's socket paths must stay short (unix sockets), so not under tmp_path.
     temp = [f"--temp-dir={tempfile.mkdtemp(prefix='coopt-compose-')}"]
@@ -132,9 +152,10 @@ def test_the_compose_roles_run_outside_docker(tmp_path):
         spec = {"name": "compose", "problem": "rem2d", "total_steps": 3000, "seeds": 1,
                 "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
                 "problem_params": {"quantity": 4, "length": 100}, "search_params": {"population": 4}}
-        assert httpx.post(f"{url}/experiments", json=spec).status_code == 401  # the token guards changes
+        # the first submission imports the problem's simulators in the coordinator: allow for a slow machine
+        assert httpx.post(f"{url}/experiments", json=spec, timeout=60).status_code == 401  # the token guards changes
         headers = {"Authorization": "Bearer compose-secret"}
-        assert httpx.post(f"{url}/experiments", json=spec, headers=headers).status_code == 201
+        assert httpx.post(f"{url}/experiments", json=spec, headers=headers, timeout=60).status_code == 201
         wait_for(lambda: httpx.get(f"{url}/experiments/compose").json()["status"] == "finished", "the experiment")
         workers = httpx.get(f"{url}/workers").json()
         assert workers and all(w["node_id"] for w in workers)  # trainers live on the worker node (head has 0 CPUs)
