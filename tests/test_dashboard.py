@@ -45,11 +45,32 @@ def page(tmp_path):
             context.close()
 
 
-def test_dashboard_shows_progress_curves_workers_and_rows_live(page, tmp_path):
+def record_failures(page) -> list[str]:
+    """Every request of the page that failed or was answered with an error status."""
+    failures: list[str] = []
+
+    def failed(request) -> None:
+        # the page closing an experiment's event stream once it stopped is not a failure
+        if not (request.url.endswith("/events") and request.failure == "net::ERR_ABORTED"):
+            failures.append(f"{request.url} {request.failure}")
+
+    page.on("requestfailed", failed)
+    page.on("response", lambda response: failures.append(f"{response.url} {response.status}") if response.status >= 400 else None)
+    return failures
+
+
+def figures_loaded(page) -> int:
+    return page.evaluate("() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length")
+
+
+def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cancels(page, tmp_path):
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
+        failures = record_failures(page)
         page.goto(server.url + "/")
         page.wait_for_selector("#no-experiments", state="visible")
+        page.wait_for_load_state("networkidle")
+        assert failures == []  # nothing on the page 404s (the icon included)
         assert server.submit(WATCHED).status_code == 201
 
         progress = page.locator('progress[data-id="watched"]')
@@ -68,7 +89,34 @@ def test_dashboard_shows_progress_curves_workers_and_rows_live(page, tmp_path):
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
+        # one legend entry per configuration (and the x axis'), the bands' min and max unlabelled
+        assert page.locator(".u-legend .u-series:visible").count() == 1 + len(WATCHED["strategies"])
+        wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000
+        page.locator('button.cancel[data-id="watched"]').click()
+        server.wait_status("watched", "cancelled", 60)
+        assert failures == []
+    finally:
+        server.stop()
+
+
+def test_cancel_asks_for_the_token_when_the_coordinator_has_one(page, tmp_path):
+    server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": "dashboard-secret"}).start()
+    try:
+        asked: list[str] = []
+
+        def answer(dialog) -> None:
+            asked.append(dialog.message)
+            dialog.accept("dashboard-secret")
+
+        page.on("dialog", answer)
+        assert server.submit(spec("guarded", total_steps=100_000), Authorization="Bearer dashboard-secret").status_code == 201
+        page.goto(server.url + "/")
+        # once it trains (the coordinator answers a cancel from its dispatch loop, busy starting Ray before)
+        wait_for(lambda: server.status("guarded")["steps_used"] > 0, 120, "the experiment to train")
+        page.locator('button.cancel[data-id="guarded"]').click()
+        server.wait_status("guarded", "cancelled", 60)
+        assert len(asked) == 1 and "COOPT_TOKEN" in asked[0]
     finally:
         server.stop()

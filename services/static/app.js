@@ -6,6 +6,9 @@
 const POLL_MS = 1000;
 const GRID_POINTS = 100;
 const LATEST_ROWS = 15;
+const FIGURES = ["best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"];
+const FIGURE_REFRESH_MS = 30000;
+const TOKEN_KEY = "coopt-token";  // sessionStorage: the token a user typed for changes
 const COLOURS = ["#2f6fdf", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#1098ad", "#e67700", "#495057"];
 
 const state = {
@@ -19,6 +22,9 @@ const state = {
   plot: null,
   plotConfigurations: "",
   redrawPending: false,
+  figuresAt: 0,          // when the figures were last requested (0: not yet for this experiment)
+  figuresPending: 0,     // drawings asked for and not loaded yet
+  selectedStatus: null,
 };
 
 function el(tag, attrs = {}, ...children) {
@@ -57,6 +63,15 @@ function renderExperiments(experiments) {
       el("a", { href: x.links.evaluations }, "parquet"),
       el("a", { href: x.links.summary }, "summary"),
       el("a", { href: x.links.figures.best_so_far, target: "_blank" }, "figure"));
+    if (x.status === "running") {
+      const cancel = el("button", { class: "cancel", "data-id": x.id, title: "stop dispatching; the log so far is kept" }, "cancel");
+      cancel.addEventListener("click", (event) => { event.stopPropagation(); cancelExperiment(x.id); });
+      links.append(cancel);
+    }
+    if (x.id === state.selected) {
+      if (state.selectedStatus === "running" && x.status !== "running") state.figuresAt = 0;  // draw the final ones
+      state.selectedStatus = x.status;
+    }
     const row = el("tr", { "data-id": x.id, class: x.id === state.selected ? "selected" : "" },
       el("td", {}, x.id),
       el("td", { class: `status-${x.status}` }, x.error ? `${x.status}: ${x.error}` : x.status),
@@ -76,6 +91,7 @@ function renderExperiments(experiments) {
     const pick = running.length ? running[running.length - 1] : experiments[experiments.length - 1];
     if (pick.id !== state.selected) select(pick.id, pick.steps_total / Math.max(pick.runs.length, 1));
   }
+  refreshFigures();
 }
 
 function renderWorkers(workers) {
@@ -99,6 +115,27 @@ function renderWorkers(workers) {
   body.replaceChildren(...rows);
 }
 
+// A change needs the coordinator's token when it has one: ask for it once per tab.
+async function cancelExperiment(id) {
+  const post = (token) => fetch(`/experiments/${encodeURIComponent(id)}/cancel`, {
+    method: "POST", headers: token ? { Authorization: `Bearer ${token}` } : {},
+  });
+  let token = sessionStorage.getItem(TOKEN_KEY);
+  let response = await post(token);
+  if (response.status === 401) {
+    token = window.prompt("This coordinator needs its token (COOPT_TOKEN) to cancel an experiment:");
+    if (!token) return;
+    response = await post(token);
+    if (response.ok) sessionStorage.setItem(TOKEN_KEY, token);
+  }
+  const health = document.getElementById("health");
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({}));
+    health.textContent = `cancel ${id}: ${body.detail || `HTTP ${response.status}`}`;
+    health.className = "badge bad";
+  }
+}
+
 async function poll() {
   const health = document.getElementById("health");
   try {
@@ -118,8 +155,10 @@ async function poll() {
 
 function select(id, runTotalSteps) {
   if (state.source) state.source.close();
-  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps });
+  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figuresAt: 0, figuresPending: 0, selectedStatus: null });
   document.getElementById("chart-title").textContent = id;
+  document.getElementById("figures-title").textContent = id;
+  document.getElementById("figures").replaceChildren();
   for (const row of document.querySelectorAll("#experiments tbody tr")) row.classList.toggle("selected", row.dataset.id === id);
   const source = new EventSource(`/experiments/${encodeURIComponent(id)}/events`);
   source.addEventListener("evaluation", (message) => onEvaluation(JSON.parse(message.data).data));
@@ -161,6 +200,38 @@ function scheduleRedraw() {
 function redraw() {
   renderLatest();
   drawCurves();
+  refreshFigures();
+}
+
+// The report's figures exist once the experiment has rows; while it runs they are asked
+// for again now and then (the coordinator redraws them from the rows so far). A new
+// drawing replaces the shown one only once it has loaded, and is not asked for while
+// the last one is still being drawn.
+function refreshFigures() {
+  if (!state.selected || !state.latest.length || state.figuresPending) return;
+  const now = Date.now();
+  const running = state.selectedStatus === "running";
+  if (state.figuresAt && (!running || now - state.figuresAt < FIGURE_REFRESH_MS)) return;
+  state.figuresAt = now;
+  const selected = state.selected;
+  const id = encodeURIComponent(selected);
+  const container = document.getElementById("figures");
+  if (!container.children.length) {
+    container.replaceChildren(...FIGURES.map((name) => el("figure", { "data-name": name },
+      el("a", { href: `/experiments/${id}/figures/${name}.png`, target: "_blank" }, el("img", { alt: name })),
+      el("figcaption", {}, name))));
+  }
+  state.figuresPending = FIGURES.length;
+  for (const name of FIGURES) {
+    const drawing = new Image();
+    const done = () => { if (state.selected === selected) state.figuresPending -= 1; };
+    drawing.onload = () => {
+      if (state.selected === selected) container.querySelector(`figure[data-name="${name}"] img`).src = drawing.src;
+      done();
+    };
+    drawing.onerror = done;
+    drawing.src = `/experiments/${id}/figures/${name}.png?at=${now}`;
+  }
 }
 
 function renderLatest() {
@@ -231,6 +302,10 @@ function drawCurves() {
     });
     state.plot = new uPlot(options, data, container);
     state.plotConfigurations = key;
+    // One legend entry per configuration: its band's min and max series stay unlabelled.
+    state.plot.root.querySelectorAll(".u-legend .u-series").forEach((row, i) => {
+      if (i > 0 && (i - 1) % 3 !== 0) row.style.display = "none";
+    });
   } else {
     state.plot.setData(data);
   }
