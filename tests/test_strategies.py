@@ -22,8 +22,10 @@ def scheduler(name: str, budget: float, total: int, seed: int = 1, population: i
     return RunScheduler(strategy, search, total, Allowance(q, n, q * n), FULL, seed)
 
 
-def simulate(s: RunScheduler, workers: int = 1, order_seed: int = 0):
-    """Run a scheduler to completion with ``workers`` tasks in flight, finishing in random order."""
+def simulate(s: RunScheduler, workers: int = 1, order_seed: int = 0, train=None):
+    """Run a scheduler to completion with ``workers`` tasks in flight, finishing in random order;
+    ``train`` (default :func:`fake_training`) turns a task into its result."""
+    train = train or fake_training
     rng = np.random.default_rng(order_seed)
     in_flight, committed = [], []
     while not s.done:
@@ -33,7 +35,7 @@ def simulate(s: RunScheduler, workers: int = 1, order_seed: int = 0):
             break
         assert in_flight, "scheduler stalled"
         task = in_flight.pop(int(rng.integers(len(in_flight))))
-        committed += s.record(task.key, fake_training(task))
+        committed += s.record(task.key, train(task))
     return committed
 
 

@@ -16,6 +16,8 @@ from strategies.budget import Allowance, Strategy
 from strategies.run import RunScheduler
 from strategies.search.tournament_ga import TournamentGA
 from tests.fakes import VectorProblem
+from tests.test_retrain_seed import RecordingRem2D
+from tests.test_strategies import simulate as simulate_run
 from tests.service_harness import TINY
 from workers.learners import make_learner
 from workers.protocol import below_reference
@@ -60,18 +62,8 @@ def sh_scheduler(budget: float, total: int, *, eta: int = 3, resumes: bool = Tru
 
 
 def simulate(s: RunScheduler, workers: int = 1, order_seed: int = 0, train=fake_train):
-    """Run a scheduler to completion with ``workers`` tasks in flight, finishing in random order."""
-    rng = np.random.default_rng(order_seed)
-    in_flight, committed = [], []
-    while not s.done:
-        while len(in_flight) < workers and (task := s.next_task()) is not None:
-            in_flight.append(task)
-        if s.done:
-            break
-        assert in_flight, "scheduler stalled"
-        task = in_flight.pop(int(rng.integers(len(in_flight))))
-        committed += s.record(task.key, train(task))
-    return committed
+    """The strategies' simulation (tests/test_strategies.py), trained by ``fake_train`` by default."""
+    return simulate_run(s, workers, order_seed, train)
 
 
 def summary(committed):
@@ -203,15 +195,6 @@ def design_with_params(problem, minimum=8):
     return next(d for d in (problem.sample_design(rng) for _ in range(50)) if problem.n_params(d) >= minimum)
 
 
-class RecordingRem2D(Rem2DProblem):
-    def __init__(self) -> None:
-        super().__init__()
-        self.episodes: list[tuple[list[float], float]] = []
-
-    def episode(self, design, params, length, seed):
-        result = super().episode(design, params, length, seed)
-        self.episodes.append((np.asarray(params).round(12).tolist(), result.fitness))
-        return result
 
 
 def train(learner_name, design, quantity, seed=5, resume=None):
