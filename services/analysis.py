@@ -278,12 +278,13 @@ def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
     fitness (not the best retrained so far, which the study's code used). A
     new best without a retrain row (budget ran out) gives no event.
 
-    The curve ends where its source run's search ended, plus one retrain:
-    the source paid for its retrains out of the same total, so it searched
-    less than a retrain_end run would have, and what that run would have
-    found afterwards is unknown (NaN), not the last value held. The study's
-    source runs did not pay for retraining and always searched the whole
-    budget, so its reconstruction reached the end of the x axis.
+    The curve ends where a retrain_end run would have finished one design more
+    than its source run searched (the source's search steps + one more design
+    + one retrain): the source paid for its retrains out of the same total, so
+    it searched less than a retrain_end run would have, and what that run
+    would have found afterwards is unknown (NaN), not the last value held.
+    The study's source runs did not pay for retraining and always searched
+    the whole budget, so its reconstruction reached the end of the x axis.
     """
     runs = frame[frame["strategy"] == EVERY_NEW_BEST]
     new_best = runs[(runs["phase"] == "search") & runs["is_new_best"].astype(bool)]
@@ -292,9 +293,10 @@ def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
         retrains, on=["run_id", "design_id"], how="inner", validate="one_to_one"
     )
     joined["x"] = joined["search_steps_total"] + joined["steps"]
-    searched = runs.groupby("run_id", sort=False)["search_steps_total"].max()
+    search = runs[runs["phase"] == "search"].groupby("run_id", sort=False)
     retrain_cost = retrains.groupby("run_id", sort=False)["steps"].max()
-    ends = pd.DataFrame({"x": searched.loc[retrain_cost.index] + retrain_cost + 1, "value": np.nan})
+    unknown_from = search["search_steps_total"].max() + search["steps"].last() + retrain_cost
+    ends = pd.DataFrame({"x": unknown_from.loc[retrain_cost.index], "value": np.nan})
     ends = ends.rename_axis("run_id").reset_index()
     return pd.concat([_events(joined, "x", "fitness"), ends[["run_id", "x", "value"]]], ignore_index=True)
 
@@ -399,6 +401,8 @@ def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 def _percentiles(samples: np.ndarray, levels: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """Low and high percentiles over resamples, NaN where nothing was drawn."""
+    if samples.shape[-1] == 0:  # no point to draw (nothing passes the coverage rule)
+        return np.empty(0), np.empty(0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         low, high = np.nanquantile(samples, levels, axis=0)

@@ -131,8 +131,9 @@ def test_retrain_end_reconstruction_uses_latest_best_by_search_plus_one_retrain(
     assert rebuilt.reconstructed and rebuilt.strategy == "retrain_end"
     # seed 1: new bests d0, d2, d3 at search steps 100, 300, 400, each + 200 retrain steps;
     # the value is that design's retrained fitness (4 for d2), not the best retrained so far.
-    # The source searched 400 steps (seed 2: 300), so the curve ends at 400 + 200 (300 + 200):
-    # what a retrain_end run would have found by searching further is unknown.
+    # The source searched 400 steps (seed 2: 300): a retrain_end run could have finished one
+    # more 100-step design and its retrain by 400 + 100 + 200 (300 + 100 + 200), so from there
+    # on what it would have found is unknown.
     np.testing.assert_array_equal(rebuilt.values[0], [NAN, NAN, NAN, 5, 5, 4, 7, NAN, NAN, NAN, NAN])
     np.testing.assert_array_equal(rebuilt.values[1], [NAN, NAN, NAN, 3, 6, 6, NAN, NAN, NAN, NAN, NAN])
     assert analysis.final_index(rebuilt) == 5  # the last point both seeds cover (coverage 0.75)
