@@ -31,11 +31,13 @@ The study's rules, applied here exactly:
   loop ran over 2..61: the first seed is left out and a seed that does not
   exist counts as 0 everywhere), and count a seed without a value at x as 0
   (``np.nan_to_num``);
-- runs whose final steps fall below 0.95 x the mean over all runs are dropped
-  first. The study compared its search-step counter, the one its runs stopped
-  on; coopt's runs stop on ``steps_total`` (retraining is paid from the same
-  total), so that is the column compared here - comparing search steps would
-  drop every complete retrain_every_new_best run.
+- runs whose final steps fall below 0.95 x the mean are dropped first (the
+  study's guard against crashed runs). The study compared its search-step
+  counter across all runs, which all searched to the same 8e6; coopt's runs
+  pay for retraining from the same total and a complete run stops when its
+  next design no longer fits, so their final ``steps_total`` differs by
+  strategy (a retrain_every_new_best run can leave a whole retrain unused):
+  here each run is compared with the mean of its own configuration.
 
 Where the study drew a configuration from its runs, the corresponding coopt
 runs are used: "single phase" curves from ``single_phase`` runs (the study
@@ -110,8 +112,7 @@ def _curve(label: str, strategy: str, budget: float, reconstructed: bool, runs: 
 def _retrain_end_steps(frame: pd.DataFrame) -> pd.Series:
     """``step_reeval_end`` of every retrain row: search steps + the run's first retrain's steps."""
     retrains = frame[frame["phase"] == "retrain"]
-    first = retrains.groupby("run_id", sort=False)["steps"].first()
-    return retrains["search_steps_total"] + retrains["run_id"].map(first)
+    return retrains["search_steps_total"] + retrains.groupby("run_id", sort=False)["steps"].transform("first")
 
 
 # -------------------------------------------------------------- the figures
@@ -245,4 +246,13 @@ def prepare(frame: pd.DataFrame) -> pd.DataFrame:
             "--as-study: the log has no retrain rows of retrain_every_new_best runs; the study drew its "
             "retrain-end curve, Experiment 2 and P(best identified) from them"
         )
-    return analysis.drop_short_runs(frame, SHORT_RUN_FRACTION)
+    return drop_short_runs(frame)
+
+
+def drop_short_runs(frame: pd.DataFrame) -> pd.DataFrame:
+    """Drop runs ending below SHORT_RUN_FRACTION x the mean final steps_total of their configuration."""
+    final = frame.groupby("run_id", sort=False).agg(
+        steps=("steps_total", "max"), strategy=("strategy", "first"), budget=("budget_per_design", "first")
+    )
+    peers = final.groupby(["strategy", "budget"])["steps"].transform("mean")
+    return frame[frame["run_id"].isin(final.index[final["steps"] >= SHORT_RUN_FRACTION * peers])]

@@ -395,7 +395,8 @@ def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
             "the study's seed loop (first seed left out, one seed past the last counted as 0) and missing values as 0.",
             f"- Bands: {study.CONFIDENCE:.0%} (5% and 95% quantiles), {settings.resamples} bootstrap resamples of the "
             f"seeds with a value, seed {settings.seed}.",
-            f"- Short-run filter: runs ending below {study.SHORT_RUN_FRACTION:g} x the mean final steps_total dropped: "
+            f"- Short-run filter: runs ending below {study.SHORT_RUN_FRACTION:g} x the mean final steps_total of their "
+            "configuration dropped: "
             f"{len(result.dropped_runs)} ({', '.join(result.dropped_runs) or 'none'}).",
             "- Real retrain_end runs are not drawn (the study had none); single phase curves come from single_phase runs.",
         ]

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from services import as_study
+from services import analysis, as_study
 from services.report import ReportError, write_report
 from tests.test_analysis import NAN, POINTS, hand_log
 
@@ -105,3 +105,13 @@ def test_as_study_needs_retrain_every_new_best_runs_and_writes_nothing_without(t
     with pytest.raises(ReportError, match="--as-study: the log has no retrain rows of retrain_every_new_best"):
         write_report(folder, as_study=True)
     assert sorted(p.name for p in folder.iterdir()) == ["evaluations.parquet"]
+
+
+def test_short_runs_are_judged_against_their_own_configuration():
+    log = hand_log()
+    # retrain_end's run ends at 700, below 0.95 x the mean of all runs (750), but it is the
+    # only run of its configuration: kept, where a global mean would drop it
+    assert "retrain_end-0.5-1" not in set(analysis.drop_short_runs(log, 0.95)["run_id"])
+    assert "retrain_end-0.5-1" in set(as_study.drop_short_runs(log)["run_id"])
+    # every-new-best seed 2 ends at 700 against its configuration's mean of 850: dropped
+    assert "retrain_every_new_best-0.5-2" not in set(as_study.drop_short_runs(log)["run_id"])
