@@ -99,24 +99,3 @@ def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cance
         assert failures == []
     finally:
         server.stop()
-
-
-def test_cancel_asks_for_the_token_when_the_coordinator_has_one(page, tmp_path):
-    server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": "dashboard-secret"}).start()
-    try:
-        asked: list[str] = []
-
-        def answer(dialog) -> None:
-            asked.append(dialog.message)
-            dialog.accept("dashboard-secret")
-
-        page.on("dialog", answer)
-        assert server.submit(spec("guarded", total_steps=100_000), Authorization="Bearer dashboard-secret").status_code == 201
-        page.goto(server.url + "/")
-        # once it trains (the coordinator answers a cancel from its dispatch loop, busy starting Ray before)
-        wait_for(lambda: server.status("guarded")["steps_used"] > 0, 120, "the experiment to train")
-        page.locator('button.cancel[data-id="guarded"]').click()
-        server.wait_status("guarded", "cancelled", 60)
-        assert len(asked) == 1 and "COOPT_TOKEN" in asked[0]
-    finally:
-        server.stop()

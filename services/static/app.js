@@ -53,45 +53,66 @@ async function getJSON(path) {
 
 // ---- experiments and workers (polled) ------------------------------------------
 
+// Rows are rebuilt only when the experiments or their statuses change; otherwise their
+// numbers are updated in place, so a click (on a row or its cancel button) is never lost
+// to a row replaced between the press and the release.
 function renderExperiments(experiments) {
   const body = document.querySelector("#experiments tbody");
   document.getElementById("no-experiments").hidden = experiments.length > 0;
-  body.replaceChildren(...experiments.map((x) => {
-    const progress = el("progress", { max: String(x.steps_total), value: String(x.steps_used), "data-id": x.id });
-    const best = el("td", { class: "best" }, ...Object.entries(x.best).map(([label, value]) => el("span", {}, `${label}: ${number(value)}`)));
-    const links = el("td", { class: "links" },
-      el("a", { href: x.links.evaluations }, "parquet"),
-      el("a", { href: x.links.summary }, "summary"),
-      el("a", { href: x.links.figures.best_so_far, target: "_blank" }, "figure"));
-    if (x.status === "running") {
-      const cancel = el("button", { class: "cancel", "data-id": x.id, title: "stop dispatching; the log so far is kept" }, "cancel");
-      cancel.addEventListener("click", (event) => { event.stopPropagation(); cancelExperiment(x.id); });
-      links.append(cancel);
-    }
-    if (x.id === state.selected) {
-      if (state.selectedStatus === "running" && x.status !== "running") state.figuresAt = 0;  // draw the final ones
-      state.selectedStatus = x.status;
-    }
-    const row = el("tr", { "data-id": x.id, class: x.id === state.selected ? "selected" : "" },
-      el("td", {}, x.id),
-      el("td", { class: `status-${x.status}` }, x.error ? `${x.status}: ${x.error}` : x.status),
-      el("td", {}, progress, el("span", { class: "steps" }, `${count(x.steps_used)} / ${count(x.steps_total)}`)),
-      el("td", { class: "num" }, x.designs),
-      best,
-      links);
-    row.addEventListener("click", (event) => {
-      if (event.target.tagName === "A") return;
-      state.pinned = true;
-      select(x.id, x.steps_total / Math.max(x.runs.length, 1));
-    });
-    return row;
-  }));
+  const key = experiments.map((x) => `${x.id}:${x.status}`).join("|");
+  if (body.dataset.key !== key) {
+    body.replaceChildren(...experiments.map(experimentRow));
+    body.dataset.key = key;
+  }
+  experiments.forEach((x, i) => updateExperimentRow(body.children[i], x));
   if (!state.pinned && experiments.length) {
     const running = experiments.filter((x) => x.status === "running");
     const pick = running.length ? running[running.length - 1] : experiments[experiments.length - 1];
     if (pick.id !== state.selected) select(pick.id, pick.steps_total / Math.max(pick.runs.length, 1));
   }
   refreshFigures();
+}
+
+function experimentRow(x) {
+  const links = el("td", { class: "links" },
+    el("a", { href: x.links.evaluations }, "parquet"),
+    el("a", { href: x.links.summary }, "summary"),
+    el("a", { href: x.links.figures.best_so_far, target: "_blank" }, "figure"));
+  if (x.status === "running") {
+    const cancel = el("button", { class: "cancel", "data-id": x.id, title: "stop dispatching; the log so far is kept" }, "cancel");
+    cancel.addEventListener("click", (event) => { event.stopPropagation(); cancelExperiment(x.id); });
+    links.append(cancel);
+  }
+  const row = el("tr", { "data-id": x.id },
+    el("td", {}, x.id),
+    el("td", { class: `status-${x.status}` }, x.error ? `${x.status}: ${x.error}` : x.status),
+    el("td", {}, el("progress", { "data-id": x.id }), el("span", { class: "steps" })),
+    el("td", { class: "num designs" }),
+    el("td", { class: "best" }),
+    links);
+  row.addEventListener("click", (event) => {
+    if (event.target.tagName === "A") return;
+    state.pinned = true;
+    select(x.id, x.steps_total / Math.max(x.runs.length, 1));
+  });
+  return row;
+}
+
+function updateExperimentRow(row, x) {
+  row.classList.toggle("selected", x.id === state.selected);
+  const progress = row.querySelector("progress");
+  progress.max = x.steps_total;
+  progress.value = x.steps_used;
+  progress.setAttribute("max", String(x.steps_total));
+  progress.setAttribute("value", String(x.steps_used));
+  row.querySelector(".steps").textContent = `${count(x.steps_used)} / ${count(x.steps_total)}`;
+  row.querySelector(".designs").textContent = x.designs;
+  row.querySelector(".best").replaceChildren(
+    ...Object.entries(x.best).map(([label, value]) => el("span", {}, `${label}: ${number(value)}`)));
+  if (x.id === state.selected) {
+    if (state.selectedStatus === "running" && x.status !== "running") state.figuresAt = 0;  // draw the final ones
+    state.selectedStatus = x.status;
+  }
 }
 
 function renderWorkers(workers) {
