@@ -1,11 +1,9 @@
-"""rem2d's Box2D engine: the study's constants, its world as built, agreement with the study's env, engine choice."""
+"""rem2d's Box2D engine: the study's constants, its world as built, fitnesses pinned from the study's env,
+engine choice. The live comparison with the study's env is benchmarks/rem2d_reference.py (it needs that env)."""
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,9 +23,6 @@ from envs.rem2d.problem import DEFAULT_ENGINE, ENGINES, MOTOR_GAIN
 from envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
 from services.spec import SpecError, validate
 
-REPO = Path(__file__).resolve().parents[1]
-STUDY = Path("/work/study/other_repos/gymrem2d/ModularER_2D")
-REFERENCE_PYTHON = REPO / ".cache" / "rem2d-ref-venv" / "bin" / "python"
 BOX2D = Rem2DProblem(engine="box2d")
 WAVE = {"amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}
 
@@ -99,20 +94,6 @@ def test_the_world_is_built_as_the_studys():
 def test_box2d_gives_the_studys_fitness_to_the_bit(design, seed, fitness):
     result = BOX2D.episode(design, gait(seed), 424, 0)
     assert result.fitness == fitness and not result.failed
-
-
-@pytest.mark.skipif(not (REFERENCE_PYTHON.exists() and STUDY.exists()), reason="needs the study's env (see benchmarks/rem2d_reference.py)")
-def test_box2d_matches_the_studys_env_on_random_designs():
-    rng = np.random.default_rng(21)
-    cases = [{"design": BOX2D.sample_design(rng), "params": rng.uniform(0, 1, N_PARAMS).tolist(), "length": 150}
-             for _ in range(4)]
-    request = json.dumps({"study": str(STUDY), "cases": cases})
-    out = subprocess.run([str(REFERENCE_PYTHON), str(REPO / "benchmarks" / "rem2d_reference" / "study_env.py")],
-                         input=request, capture_output=True, text=True, check=True)
-    study = json.loads(out.stdout)["results"]
-    ours = [BOX2D.episode(c["design"], np.array(c["params"]), c["length"], 0) for c in cases]
-    assert [r.fitness for r in ours] == [s["fitness"] for s in study]
-    assert [len(BOX2D.build_world(c["design"]).joints) for c in cases] == [s["joints"] for s in study]
 
 
 def test_both_engines_run_the_same_design_to_a_finite_fitness():
