@@ -123,16 +123,19 @@ def reconstructed_label(budget_per_design: float) -> str:
     return f"{RETRAIN_END} (reconstructed from {source})"
 
 
-def drop_short_runs(frame: pd.DataFrame, fraction: float = 0.95) -> pd.DataFrame:
-    """Drop runs whose final ``steps_total`` is below ``fraction`` x the mean.
+def drop_short_runs(frame: pd.DataFrame, fraction: float = 0.95, *, per_configuration: bool = False) -> pd.DataFrame:
+    """Drop runs whose final ``steps_total`` is below ``fraction`` x the mean of all
+    runs (or, ``per_configuration``, of the runs of their own configuration).
 
     The study's guard against crashed runs. It compared search steps; here the
     final ``steps_total`` (the ledger) is used, because a complete
     ``retrain_every_new_best`` run legitimately ends its search early.
     """
-    final = frame.groupby("run_id", sort=False)["steps_total"].max()
-    complete = final.index[final >= fraction * final.mean()]
-    return frame[frame["run_id"].isin(complete)]
+    final = frame.groupby("run_id", sort=False).agg(
+        steps=("steps_total", "max"), strategy=("strategy", "first"), budget=("budget_per_design", "first")
+    )
+    mean = final.groupby(["strategy", "budget"])["steps"].transform("mean") if per_configuration else final["steps"].mean()
+    return frame[frame["run_id"].isin(final.index[final["steps"] >= fraction * mean])]
 
 
 # ------------------------------------------------------------- the mechanism

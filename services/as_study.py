@@ -246,13 +246,4 @@ def prepare(frame: pd.DataFrame) -> pd.DataFrame:
             "--as-study: the log has no retrain rows of retrain_every_new_best runs; the study drew its "
             "retrain-end curve, Experiment 2 and P(best identified) from them"
         )
-    return drop_short_runs(frame)
-
-
-def drop_short_runs(frame: pd.DataFrame) -> pd.DataFrame:
-    """Drop runs ending below SHORT_RUN_FRACTION x the mean final steps_total of their configuration."""
-    final = frame.groupby("run_id", sort=False).agg(
-        steps=("steps_total", "max"), strategy=("strategy", "first"), budget=("budget_per_design", "first")
-    )
-    peers = final.groupby(["strategy", "budget"])["steps"].transform("mean")
-    return frame[frame["run_id"].isin(final.index[final["steps"] >= SHORT_RUN_FRACTION * peers])]
+    return analysis.drop_short_runs(frame, SHORT_RUN_FRACTION, per_configuration=True)

@@ -112,6 +112,6 @@ def test_short_runs_are_judged_against_their_own_configuration():
     # retrain_end's run ends at 700, below 0.95 x the mean of all runs (750), but it is the
     # only run of its configuration: kept, where a global mean would drop it
     assert "retrain_end-0.5-1" not in set(analysis.drop_short_runs(log, 0.95)["run_id"])
-    assert "retrain_end-0.5-1" in set(as_study.drop_short_runs(log)["run_id"])
+    assert "retrain_end-0.5-1" in set(as_study.prepare(log)["run_id"])
     # every-new-best seed 2 ends at 700 against its configuration's mean of 850: dropped
-    assert "retrain_every_new_best-0.5-2" not in set(as_study.drop_short_runs(log)["run_id"])
+    assert "retrain_every_new_best-0.5-2" not in set(as_study.prepare(log)["run_id"])
