@@ -151,6 +151,7 @@ class ExperimentEngine:
             allowance=planned.allowance,
             seed=planned.seed,
             resume=planned.resume,
+            send_resume=planned.send_resume,
             stop_below=None if planned.stop_below is None else list(planned.stop_below),
         )
 

@@ -34,7 +34,7 @@ task finished first. The search is told each design's *rung-0* fitness, so
 its selection compares every design at the same budget (a design's higher
 rungs would favour the designs already promoted). Promotions always use the
 design's search seed (whatever ``retrain_seed`` says): where the learner can
-resume (``resumes``: CMA-ES and DE on the quantity knob) a promotion continues
+resume (``resumes``: CMA-ES, DE and PPO on the quantity knob) a promotion continues
 the previous rung's training from the state in its result and is charged only
 its new steps; otherwise it trains again from the start with the search seed
 (which replays and continues the previous rung on a deterministic problem)
@@ -94,6 +94,7 @@ class PlannedTask:
     rung: int = 0
     rung_budget: float = 1.0  # this training's fraction of the full budget per design
     resume: dict[str, Any] | None = None  # the learner state a promotion continues from
+    send_resume: bool = False  # this training may be promoted and continued: its result carries its state
     stop_below: tuple[tuple[int, float], ...] | None = None  # early stopping reference; None: off
 
 
@@ -316,6 +317,7 @@ class RunScheduler:
             rung=rung,
             rung_budget=fractions[rung] if phase == SEARCH or rung else 1.0,
             resume=resume,
+            send_resume=self.resumes and rung + 1 < len(self._rungs),
             stop_below=stop_below,
         )
         self._planned[task.key] = task

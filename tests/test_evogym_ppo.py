@@ -26,7 +26,7 @@ from envs.base import InvalidDesign
 from envs.evogym.problem import EvogymProblem
 from workers.actor import Trainer
 from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.ppo import PPO, _Actor, _Normaliser, _TimeLimitIsTerminal, replay
+from workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, replay
 from workers.protocol import Task
 
 PROBLEM = EvogymProblem()
@@ -34,8 +34,8 @@ WALKER = {"body": [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 
 BLOCK = {"body": [[3] * 5 for _ in range(5)]}
 
 
-def train(learner: PPO, problem, design, quantity: int, length: int, seed: int):
-    items = list(learner.train(problem, design, quantity, length, seed))
+def train(learner: PPO, problem, design, quantity: int, length: int, seed: int, resume=None):
+    items = list(learner.train(problem, design, quantity, length, seed, resume=resume))
     assert all(isinstance(i, TrainingProgress) for i in items[:-1]) and isinstance(items[-1], TrainingOutcome)
     return items
 
@@ -130,6 +130,36 @@ def test_a_longer_training_with_the_same_seed_replays_the_shorter_and_continues_
     # a schedule that depends on quantity would break it: the rate at update 2 differs (1 - 2/4 vs 1 - 2/8)
     short, long = snapshots(4, lr_decay_updates=4), snapshots(8, lr_decay_updates=8)
     assert not same(short[0], long[0])
+
+
+def test_a_promotion_continues_the_training_and_is_charged_only_its_new_steps():
+    # successive halving's promotion (issue 13): weights, Adam's moments, normaliser and counters go on
+    learner = Watched(eval_interval=2)
+    first = train(learner, SHORT, WALKER, 2, 16, seed=3)[-1]
+    weights = {k: v.clone() for k, v in learner.model.policy.state_dict().items()}
+    adam = learner.model.policy.optimizer.state_dict()["state"]
+    state = first.resume
+    assert state["updates"] == 2 and state["num_timesteps"] == 3 * 16 and state["controller"] == first.controller
+
+    venv = VecNormalize(DummyVecEnv([lambda: SHORT.make_env(WALKER)]))
+    restored = PPO()._model(venv, 16, seed=99)
+    _restore(restored, venv, state)
+    assert all(torch.equal(weights[k], v) for k, v in restored.policy.state_dict().items())
+    restored_adam = restored.policy.optimizer.state_dict()["state"]
+    assert all(torch.equal(adam[i]["exp_avg"], restored_adam[i]["exp_avg"]) for i in adam)
+    assert np.array_equal(venv.obs_rms.mean, state["obs_rms"]["mean"]) and restored.num_timesteps == 48
+    venv.close()
+
+    items = train(learner, SHORT, WALKER, 6, 16, seed=3, resume=state)
+    resumed = items[-1]
+    # updates 3..6 (4 rollouts) and the evaluations after updates 4 and 6, at most 20 steps each
+    assert 4 * 16 < resumed.steps <= 4 * 16 + 2 * SHORT.episode_cap
+    assert resumed.steps <= learner.allowance(SHORT, 6, 16) - learner.allowance(SHORT, 2, 16)
+    assert resumed.fitness >= first.fitness  # the best evaluation so far carries over
+    assert resumed.resume["updates"] == 6 and resumed.resume["num_timesteps"] == 7 * 16
+    assert train(learner, SHORT, WALKER, 6, 16, seed=3, resume=state) == items  # deterministic
+    with pytest.raises(ValueError, match="does not continue"):
+        train(learner, SHORT, WALKER, 2, 16, seed=3, resume=state)
 
 
 def test_the_stored_controller_replays_its_fitness(two_updates):

@@ -81,7 +81,7 @@ class Trainer:
             node_id=node_id,
             worker=self.worker,
             stopped_early=outcome.stopped_early,
-            resume=outcome.resume,
+            resume=outcome.resume if task.send_resume else None,
             curve=None if curve is None else (outcome.curve if outcome.curve is not None else curve),
         )
 

@@ -9,7 +9,9 @@ Two optional parts make budgets follow the evidence:
 - ``Task.resume`` / ``Result.resume``: a resumable learner's state. A
   successive-halving promotion carries its previous rung's ``Result.resume``
   and is charged only its new steps. The state is stored with the result, so
-  a restarted coordinator replays the very same promotions.
+  a restarted coordinator replays the very same promotions. Only a task with
+  ``send_resume`` (one a promotion may continue) sends it back: a PPO state
+  (weights, Adam's moments, the best controller) is a few hundred KB.
 - ``Task.stop_below`` (early stopping): pairs ``(steps, reference)``, sorted by
   steps; the worker stops the training at its first progress point whose best
   fitness so far is strictly below the reference of the last pair at or
@@ -43,6 +45,7 @@ class Task:
     allowance: int
     seed: int
     resume: dict[str, Any] | None = None
+    send_resume: bool = False
     stop_below: list[tuple[int, float]] | None = None
 
 

@@ -7,3 +7,5 @@ seeds: 60
 knob: quantity
 strategies:
   - {name: retrain_end, budget_per_design: 0.25, early_stop: median}
+# The study's mutation (it mutates once; a child can equal its parent), as the paper presets.
+problem_params: {force_change: false}

@@ -12,3 +12,5 @@ strategies:
   - {name: retrain_end, budget_per_design: 0.25}
   - {name: successive_halving, budget_per_design: 0.25, eta: 3}
   - {name: successive_halving, budget_per_design: 0.1, eta: 3}
+# The study's mutation (it mutates once; a child can equal its parent), as the paper presets.
+problem_params: {force_change: false}

@@ -68,8 +68,9 @@ from __future__ import annotations
 import base64
 import io
 import math
+from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, ClassVar, Protocol
 
 import gymnasium as gym
@@ -111,6 +112,7 @@ STUDY_ENV_STEPS = 10_000_000
 
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
+    resumable: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -176,9 +178,28 @@ class PPO(Learner):
         return self.lr_decay_updates or max(1, STUDY_ENV_STEPS // length)
 
     def train(
-        self, problem: RLProblem, design: Design, quantity: int, length: int, seed: int
+        self,
+        problem: RLProblem,
+        design: Design,
+        quantity: int,
+        length: int,
+        seed: int,
+        resume: dict[str, Any] | None = None,
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
+        """Train ``quantity`` updates; with ``resume`` (an earlier outcome's state) continue that training.
+
+        A resumed training picks up the policy, Adam's moments, the normaliser's
+        statistics, the update count (so the learning rate and the evaluation
+        points go on where they were) and the best evaluation so far, and runs
+        updates from the next one up to ``quantity``, charging only those steps
+        and their evaluations. It is not the uninterrupted training's exact
+        continuation: the training episode in progress is not stored, so the
+        environment starts a new episode, and action noise is drawn from a
+        stream seeded by (seed, updates done).
+        """
         problem.validate(design)  # a bad body is the caller's error, not a failed training
+        if resume is not None and quantity <= resume["updates"]:
+            raise ValueError(f"quantity {quantity} does not continue a training of {resume['updates']} updates")
         _configure_torch()
         # Monitor records finished training episodes (the study's too: ppo/envs.py:51-55, run.py:151-153).
         venv = VecNormalize(
@@ -188,13 +209,22 @@ class PPO(Learner):
             gamma=self.gamma,
         )
         eval_env = problem.make_env(design)
-        model = self._model(venv, length, seed)
         evaluation_steps = _Counter()
         best: Evaluation | None = None
         controller: dict[str, Any] = {}
+        if resume is None:
+            model = self._model(venv, length, seed)
+            first_update = 0
+        else:
+            model = self._model(venv, length, _continuation_seed(seed, resume["updates"]))
+            _restore(model, venv, resume)
+            best = Evaluation(**resume["best"]) if resume["best"] is not None else None
+            controller = resume["controller"]
+            first_update = resume["updates"] + 1
+        start_timesteps = model.num_timesteps
         error: str | None = None
         try:
-            for j in _evaluation_points(quantity, self.eval_interval):
+            for j in (j for j in _evaluation_points(quantity, self.eval_interval) if j >= first_update):
                 model.learn((j + 1) * length - model.num_timesteps, reset_num_timesteps=False, log_interval=None)
                 _check_finite(model.policy)
                 due = j % self.eval_interval == 0 and len(model.ep_info_buffer) >= 2  # run.py:184-185
@@ -206,14 +236,14 @@ class PPO(Learner):
                 if best is None or evaluation.episode_return > best.episode_return:
                     best = evaluation
                     controller = self._controller(model.policy, _Normaliser.of(venv), j + 1, evaluation)
-                steps = model.num_timesteps + evaluation_steps.value
+                steps = model.num_timesteps - start_timesteps + evaluation_steps.value
                 yield TrainingProgress(steps, steps * problem.physics_substeps, best.episode_return)
         except Exception as err:  # the design's training broke; the run goes on with the steps it used
             error = f"training stopped after {model.num_timesteps} steps: {type(err).__name__}: {err}"
         finally:
             venv.close()
             eval_env.close()
-        steps = model.num_timesteps + evaluation_steps.value
+        steps = model.num_timesteps - start_timesteps + evaluation_steps.value
         failed = error is not None or (best is not None and best.unstable)
         yield TrainingOutcome(
             fitness=best.episode_return if best is not None else problem.failure_fitness,
@@ -222,6 +252,7 @@ class PPO(Learner):
             controller=controller,
             failed=failed,
             failure_reason=error or ("simulation unstable in the best evaluation episode" if failed else None),
+            resume=None if error is not None else _resume_state(model, venv, quantity, best, controller),
         )
 
     def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
@@ -277,6 +308,47 @@ class PPO(Learner):
             "evaluation_return": evaluation.episode_return,
             "evaluation_steps": evaluation.steps,
         }
+
+
+def _continuation_seed(seed: int, updates: int) -> int:
+    """The seed of a training resumed after ``updates``: its own stream, not a repeat of the first one's noise."""
+    return int(np.random.SeedSequence([seed, updates]).generate_state(1)[0])
+
+
+def _resume_state(
+    model: SB3PPO, venv: VecNormalize, updates: int, best: Evaluation | None, controller: dict[str, Any]
+) -> dict[str, Any]:
+    """What :meth:`PPO.train` continues from: weights and Adam's state, normaliser, counters, best so far."""
+    buffer = io.BytesIO()
+    torch.save({"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}, buffer)
+    return {
+        "updates": updates,
+        "num_timesteps": model.num_timesteps,
+        "weights": base64.b64encode(buffer.getvalue()).decode("ascii"),
+        "obs_rms": _running_stats(venv.obs_rms),
+        "ret_rms": _running_stats(venv.ret_rms),
+        # finished training episodes' return and length (not Monitor's wall-clock "t": a state is reproducible)
+        "episodes": [{"r": float(info["r"]), "l": int(info["l"])} for info in model.ep_info_buffer],
+        "best": None if best is None else asdict(best),
+        "controller": controller,
+    }
+
+
+def _restore(model: SB3PPO, venv: VecNormalize, state: dict[str, Any]) -> None:
+    weights = torch.load(io.BytesIO(base64.b64decode(state["weights"])), weights_only=True)
+    model.policy.load_state_dict(weights["policy"])
+    model.policy.optimizer.load_state_dict(weights["optimizer"])
+    for stats, saved in ((venv.obs_rms, state["obs_rms"]), (venv.ret_rms, state["ret_rms"])):
+        stats.mean, stats.var, stats.count = np.asarray(saved["mean"]), np.asarray(saved["var"]), saved["count"]
+    model.num_timesteps = state["num_timesteps"]
+    # SB3 keeps its episode buffers when learning goes on (reset_num_timesteps=False) and creates
+    # them only when both are missing; the evaluation rule reads how many training episodes finished.
+    model.ep_info_buffer = deque(state["episodes"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(maxlen=model._stats_window_size)
+
+
+def _running_stats(stats) -> dict[str, Any]:
+    return {"mean": np.asarray(stats.mean).tolist(), "var": np.asarray(stats.var).tolist(), "count": float(stats.count)}
 
 
 def _evaluation_points(quantity: int, interval: int) -> list[int]:
