@@ -238,7 +238,16 @@ BEYOND = {
 }
 
 
-def test_end_to_end_on_one_and_two_workers(ray_session, tmp_path):
+@pytest.fixture(scope="module")
+def beyond_runs(ray_session, tmp_path_factory):
+    """BEYOND through ``coopt run``'s pipeline on 1 and on 2 workers: the two experiment folders."""
+    from services.runner import run_experiment
+
+    out = tmp_path_factory.mktemp("beyond")
+    return [run_experiment(validate(BEYOND), out / f"w{n}", workers=n, progress=False) for n in (1, 2)]
+
+
+def test_end_to_end_on_one_and_two_workers(beyond_runs):
     import sqlite3
 
     import pandas as pd
@@ -246,9 +255,8 @@ def test_end_to_end_on_one_and_two_workers(ray_session, tmp_path):
 
     from services import analysis
     from services.evaluation_log import TIMING_COLUMNS
-    from services.runner import run_experiment
 
-    folders = [run_experiment(validate(BEYOND), tmp_path / f"w{n}", workers=n, progress=False) for n in (1, 2)]
+    folders = beyond_runs
     one, two = (pq.read_table(f / "evaluations.parquet").to_pandas().drop(columns=list(TIMING_COLUMNS)) for f in folders)
     pd.testing.assert_frame_equal(one, two)
     conn = sqlite3.connect(folders[0] / "state.sqlite")
@@ -266,3 +274,30 @@ def test_end_to_end_on_one_and_two_workers(ray_session, tmp_path):
     quality = {c.label: c for c in analysis.curves(analysis.load(folders[0]))}
     top = halving[halving.rung == 2].fitness.max()
     assert analysis.final_values(quality["successive_halving @ 0.25"])[0] == top
+
+
+def test_through_the_service_rows_events_and_summary_equal_coopt_runs(beyond_runs, tmp_path):
+    import pandas as pd
+
+    from tests.service_harness import Server, check_ledger, rows
+
+    server = Server(tmp_path / "data", "--workers", "2").start()
+    try:
+        assert server.submit(BEYOND).status_code == 201
+        events = list(server.events("beyond"))
+        status = server.status("beyond")
+        served = rows(server.parquet("beyond"))
+        summary = server.http.get("/experiments/beyond/summary").json()
+        figure = server.http.get("/experiments/beyond/figures/best_so_far.png")
+    finally:
+        server.stop()
+    assert status["status"] == "finished"
+    check_ledger(status, served)
+    ran = rows(beyond_runs[0] / "evaluations.parquet")
+    pd.testing.assert_frame_equal(served, ran)
+    evaluations = [data for kind, _, data in events if kind == "evaluation"]
+    assert {e["rung"] for e in evaluations} == {0, 1, 2} and any(e["stopped_early"] for e in evaluations)
+    table = {row["configuration"]: row for row in summary["table"]}
+    top = ran[(ran.strategy == "successive_halving") & (ran.rung == 2)].fitness.max()
+    assert table["successive_halving @ 0.25"]["final_mean"] == pytest.approx(top)
+    assert figure.status_code == 200 and figure.content.startswith(b"\x89PNG")
