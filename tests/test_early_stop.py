@@ -102,9 +102,9 @@ def test_cmaes_stops_after_the_first_episode_the_predicate_names_even_inside_a_g
     [
         ({"strategies": [{"name": "retrain_end", "budget_per_design": 0.5, "early_stop": "mean"}]}, "strategies.0.early_stop"),
         (
-            {"problem": "evogym", "problem_params": {}, "search_params": {},
+            {"problem": "robogrammar", "problem_params": {}, "search_params": {},
              "strategies": [{"name": "single_phase", "budget_per_design": 1.0, "early_stop": "median"}]},
-            "strategies.0.early_stop: learner ppo cannot stop a training early",
+            "strategies.0.early_stop: learner mppi cannot stop a training early",
         ),
     ],
 )

@@ -34,8 +34,8 @@ WALKER = {"body": [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 
 BLOCK = {"body": [[3] * 5 for _ in range(5)]}
 
 
-def train(learner: PPO, problem, design, quantity: int, length: int, seed: int, resume=None):
-    items = list(learner.train(problem, design, quantity, length, seed, resume=resume))
+def train(learner: PPO, problem, design, quantity: int, length: int, seed: int, resume=None, stop=None):
+    items = list(learner.train(problem, design, quantity, length, seed, resume=resume, stop=stop))
     assert all(isinstance(i, TrainingProgress) for i in items[:-1]) and isinstance(items[-1], TrainingOutcome)
     return items
 
@@ -160,6 +160,17 @@ def test_a_promotion_continues_the_training_and_is_charged_only_its_new_steps():
     assert train(learner, SHORT, WALKER, 6, 16, seed=3, resume=state) == items  # deterministic
     with pytest.raises(ValueError, match="does not continue"):
         train(learner, SHORT, WALKER, 2, 16, seed=3, resume=state)
+
+
+def test_a_stop_ends_the_training_after_the_evaluation_it_names():
+    # early stopping (issue 13) checks PPO at its evaluations, after updates 2, 4, 6 here
+    whole = train(PPO(eval_interval=2), SHORT, WALKER, 6, 16, seed=3)[-1]
+    never = train(PPO(eval_interval=2), SHORT, WALKER, 6, 16, seed=3, stop=lambda p: False)[-1]
+    assert (never.fitness, never.steps, never.stopped_early) == (whole.fitness, whole.steps, False)
+    assert len(never.curve) == 3 and never.curve[-1] == (never.steps, never.fitness)
+    first = never.curve[0]
+    stopped = train(PPO(eval_interval=2), SHORT, WALKER, 6, 16, seed=3, stop=lambda p: p.steps >= first[0])[-1]
+    assert stopped.stopped_early and (stopped.steps, stopped.fitness) == first and stopped.curve == [first]
 
 
 def test_the_stored_controller_replays_its_fitness(two_updates):

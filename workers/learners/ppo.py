@@ -82,7 +82,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from envs.base import Design, EpisodeResult
-from workers.learners.base import Learner, TrainingOutcome, TrainingProgress
+from workers.learners.base import Learner, Stop, TrainingOutcome, TrainingProgress
 
 
 class RLProblem(Protocol):
@@ -113,6 +113,7 @@ STUDY_ENV_STEPS = 10_000_000
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
     resumable: ClassVar[bool] = True
+    stoppable: ClassVar[bool] = True  # at its evaluations, where its best so far can change
 
     def __init__(
         self,
@@ -185,8 +186,13 @@ class PPO(Learner):
         length: int,
         seed: int,
         resume: dict[str, Any] | None = None,
+        stop: Stop | None = None,
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
         """Train ``quantity`` updates; with ``resume`` (an earlier outcome's state) continue that training.
+
+        With ``stop``, the training ends after the first evaluation whose progress
+        the predicate names (the only points where PPO's best so far moves), with
+        the steps it used, ``stopped_early`` and its curve of evaluations.
 
         A resumed training picks up the policy, Adam's moments, the normaliser's
         statistics, the update count (so the learning rate and the evaluation
@@ -222,6 +228,8 @@ class PPO(Learner):
             controller = resume["controller"]
             first_update = resume["updates"] + 1
         start_timesteps = model.num_timesteps
+        curve: list[tuple[int, float]] = []
+        stopped = False
         error: str | None = None
         try:
             for j in (j for j in _evaluation_points(quantity, self.eval_interval) if j >= first_update):
@@ -237,7 +245,12 @@ class PPO(Learner):
                     best = evaluation
                     controller = self._controller(model.policy, _Normaliser.of(venv), j + 1, evaluation)
                 steps = model.num_timesteps - start_timesteps + evaluation_steps.value
-                yield TrainingProgress(steps, steps * problem.physics_substeps, best.episode_return)
+                progress = TrainingProgress(steps, steps * problem.physics_substeps, best.episode_return)
+                curve.append((steps, best.episode_return))
+                yield progress
+                if stop is not None and j < quantity and stop(progress):
+                    stopped = True
+                    break
         except Exception as err:  # the design's training broke; the run goes on with the steps it used
             error = f"training stopped after {model.num_timesteps} steps: {type(err).__name__}: {err}"
         finally:
@@ -252,7 +265,9 @@ class PPO(Learner):
             controller=controller,
             failed=failed,
             failure_reason=error or ("simulation unstable in the best evaluation episode" if failed else None),
-            resume=None if error is not None else _resume_state(model, venv, quantity, best, controller),
+            stopped_early=stopped,
+            resume=None if error is not None or stopped else _resume_state(model, venv, quantity, best, controller),
+            curve=curve if stop is not None else None,
         )
 
     def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
