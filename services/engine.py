@@ -153,6 +153,7 @@ class ExperimentEngine:
             resume=planned.resume,
             send_resume=planned.send_resume,
             stop_below=None if planned.stop_below is None else list(planned.stop_below),
+            stop_final=planned.stop_final,
         )
 
     def _accept(self, run: RunState, key: str, result: Result) -> None:

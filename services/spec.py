@@ -34,7 +34,9 @@ class StrategySpec(BaseModel):
     budget_per_design: float = Field(gt=0.0, le=1.0)
     eta: int | None = Field(None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)")
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
-        None, description="median: stop a search training below the median of the run's earlier ones"
+        None,
+        description="median: stop a search training below the median of the run's earlier ones at the same steps;"
+        " curve: stop one whose extrapolated final is below the median final of the earlier ones that ran in full",
     )
 
 

@@ -17,7 +17,10 @@ Reduced values are ``int(fraction * default)``, as in the study.
 
 ``early_stop: median`` (any strategy) stops a search training at its first
 progress point whose best-so-far is below the median of the run's earlier
-search trainings at the same step count (see ``strategies/run.py``).
+search trainings at the same step count; ``early_stop: curve`` at its first
+progress point whose curve, extrapolated to the full training, ends below the
+median final fitness of the run's earlier search trainings that ran in full
+(see ``strategies/run.py``).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from typing import Literal
 
 Knob = Literal["quantity", "length"]
 STRATEGY_NAMES = ("single_phase", "retrain_end", "retrain_every_new_best", "successive_halving")
-EARLY_STOPS = ("median",)
+EARLY_STOPS = ("median", "curve")
 DEFAULT_ETA = 3
 
 

@@ -51,6 +51,14 @@ stops the training at its first progress point whose best-so-far is strictly
 below the reference at that point, and returns what it reached with the steps
 it used; the first batch records curves but is never stopped. Retrains and
 promotions are never stopped (they are the designs the search chose).
+
+``early_stop: curve`` (learning-curve extrapolation) works the same way with
+another reference: ``stop_final`` = (the search allowance, the median final
+fitness of the earlier batches' search trainings that were not stopped, once
+``MEDIAN_MIN_SAMPLES`` of them ran), and the worker stops a training whose
+best-so-far, extrapolated to the allowance (``workers.protocol.
+extrapolated_final``), falls below it: the median rule asks "is it behind the
+others at this point", the curve rule "will it end behind where they ended".
 """
 
 from __future__ import annotations
@@ -95,7 +103,8 @@ class PlannedTask:
     rung_budget: float = 1.0  # this training's fraction of the full budget per design
     resume: dict[str, Any] | None = None  # the learner state a promotion continues from
     send_resume: bool = False  # this training may be promoted and continued: its result carries its state
-    stop_below: tuple[tuple[int, float], ...] | None = None  # early stopping reference; None: off
+    stop_below: tuple[tuple[int, float], ...] | None = None  # early_stop: median's reference; None: off
+    stop_final: tuple[int, float] | None = None  # early_stop: curve's (horizon, reference); None: off
 
 
 @dataclass(frozen=True)
@@ -187,9 +196,12 @@ class RunScheduler:
         # successive halving: per rung, the committed (fitness, design id, design, resume state, eligible)
         self._rung_rows: list[list[tuple[float, int, Design, Any, bool]]] = [[] for _ in self._rungs]
         self._promoted: list[set[int]] = [set() for _ in self._rungs]
-        # early stopping: the committed search trainings' curves, and the current batch's reference
+        # early stopping: what committed search trainings tell (median: their curves; curve: the
+        # finals of those not stopped), and the current batch's reference
         self._curves: list[Any] = []
-        self._stop_below: tuple[tuple[int, float], ...] | None = () if strategy.early_stop else None
+        self._finals: list[float] = []
+        self._stop_below: tuple[tuple[int, float], ...] | None = () if strategy.early_stop == "median" else None
+        self._stop_final: tuple[int, float] | None = None
 
     # ---- what the coordinator asks -------------------------------------------------
 
@@ -222,7 +234,9 @@ class RunScheduler:
             return None
         design_id = self._next_design_id
         self._next_design_id += 1
-        task = self._plan(SEARCH, design_id, design, self.search_allowance, stop_below=self._stop_below)
+        task = self._plan(
+            SEARCH, design_id, design, self.search_allowance, stop_below=self._stop_below, stop_final=self._stop_final
+        )
         self._canonical.append(task.key)
         return task
 
@@ -250,8 +264,11 @@ class RunScheduler:
         self._batch = self.search.ask(self._search_steps / self.total_steps)
         self._batch_start = self._next_design_id
         self._batch_fitness = {}
-        if self._stop_below is not None:  # every earlier batch is committed: its curves are final
+        # every earlier batch is committed: what it tells early stopping is final
+        if self._stop_below is not None:
             self._stop_below = median_reference(self._curves)
+        if self.strategy.early_stop == "curve" and len(self._finals) >= MEDIAN_MIN_SAMPLES:
+            self._stop_final = (self.search_allowance.steps, float(np.median(self._finals)))
         if not self._batch:
             self._search_over = True
             return None
@@ -303,6 +320,7 @@ class RunScheduler:
         rung: int = 0,
         resume: dict[str, Any] | None = None,
         stop_below: tuple[tuple[int, float], ...] | None = None,
+        stop_final: tuple[int, float] | None = None,
     ) -> PlannedTask:
         fractions = self.strategy.rung_fractions()
         task = PlannedTask(
@@ -319,6 +337,7 @@ class RunScheduler:
             resume=resume,
             send_resume=self.resumes and rung + 1 < len(self._rungs),
             stop_below=stop_below,
+            stop_final=stop_final,
         )
         self._planned[task.key] = task
         return task
@@ -339,6 +358,8 @@ class RunScheduler:
             self._batch_fitness[task.design_id - self._batch_start] = result.fitness
             if self._stop_below is not None:
                 self._curves.append(getattr(result, "curve", None) or [])
+            if self.strategy.early_stop == "curve" and not getattr(result, "stopped_early", False):
+                self._finals.append(result.fitness)
         where = (task.phase, task.rung)
         is_new_best = result.fitness > self._best.get(where, -np.inf)
         if is_new_best:

@@ -20,7 +20,7 @@ from tests.test_retrain_seed import RecordingRem2D
 from tests.test_strategies import simulate as simulate_run
 from tests.service_harness import TINY
 from workers.learners import make_learner
-from workers.protocol import below_reference
+from workers.protocol import stop_predicate
 
 QUANTITY, LENGTH = 40, 100
 
@@ -37,16 +37,18 @@ class FakeResult:
 def fake_train(task) -> FakeResult:
     """A training whose episode ``i`` scores a fixed noisy value of (design, seed, i): fitness is
     the best of the first ``quantity`` episodes, a resumed training charges only its new ones, and
-    with ``stop_below`` it reports progress every 4 episodes and stops below the reference."""
+    with an early-stopping rule it reports progress every 4 episodes and stops where the worker's
+    rule (``stop_predicate``) says so."""
     genes = float(np.sum(task.design["genes"]))
     scores = genes * (1 - 1 / (2 + np.arange(task.quantity))) + np.random.default_rng(task.seed).normal(0, 0.1, task.quantity)
     start = len(task.resume["scores"]) if task.resume else 0
     end, curve, stopped = task.quantity, None, False
-    if task.stop_below is not None:
+    stop = stop_predicate(task)
+    if stop is not None:
         curve = []
         for done in range(min(start + 4, end), end + 1, 4):
             curve.append(((done - start) * task.length, float(scores[:done].max())))
-            if below_reference(task.stop_below, *curve[-1]) and done < end:
+            if stop(*curve[-1]) and done < end:
                 end, stopped = done, True
                 break
     return FakeResult(

@@ -19,7 +19,7 @@ from envs.base import Problem
 from envs.registry import make_problem
 from workers.learners import make_learner
 from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.protocol import Progress, Result, Task, below_reference
+from workers.protocol import Progress, Result, Task, stop_predicate
 
 
 class Trainer:
@@ -43,11 +43,10 @@ class Trainer:
         options: dict = {}
         if task.resume is not None:
             options["resume"] = task.resume
-        curve = None
-        if task.stop_below is not None:
-            curve = []
-            reference = task.stop_below
-            options["stop"] = lambda p: below_reference(reference, p.steps, p.best_fitness)
+        curve = [] if task.stop_below is not None else None  # the median rule's next references need it
+        stop = stop_predicate(task)
+        if stop is not None:
+            options["stop"] = lambda p: stop(p.steps, p.best_fitness)
         try:
             for item in learner.train(problem, task.design, task.quantity, task.length, task.seed, **options):
                 if isinstance(item, TrainingProgress):

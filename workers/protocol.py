@@ -12,17 +12,24 @@ Two optional parts make budgets follow the evidence:
   a restarted coordinator replays the very same promotions. Only a task with
   ``send_resume`` (one a promotion may continue) sends it back: a PPO state
   (weights, Adam's moments, the best controller) is a few hundred KB.
-- ``Task.stop_below`` (early stopping): pairs ``(steps, reference)``, sorted by
-  steps; the worker stops the training at its first progress point whose best
-  fitness so far is strictly below the reference of the last pair at or
-  before its steps. ``None`` turns it off; ``[]`` records the training's
+- ``Task.stop_below`` (``early_stop: median``): pairs ``(steps, reference)``,
+  sorted by steps; the worker stops the training at its first progress point
+  whose best fitness so far is strictly below the reference of the last pair
+  at or before its steps. ``None`` turns it off; ``[]`` records the training's
   progress points (``Result.curve``) without ever stopping it.
+- ``Task.stop_final`` (``early_stop: curve``): ``(horizon, reference)``; the
+  worker stops the training at its first progress point where its best so far,
+  extrapolated to ``horizon`` steps (:func:`extrapolated_final`), is strictly
+  below the reference. ``None`` turns it off.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
+
+import numpy as np
 
 Phase = Literal["search", "retrain"]
 
@@ -47,6 +54,7 @@ class Task:
     resume: dict[str, Any] | None = None
     send_resume: bool = False
     stop_below: list[tuple[int, float]] | None = None
+    stop_final: tuple[int, float] | None = None
 
 
 def below_reference(stop_below: list[tuple[int, float]], steps: int, best_fitness: float) -> bool:
@@ -57,6 +65,51 @@ def below_reference(stop_below: list[tuple[int, float]], steps: int, best_fitnes
             break
         reference = value
     return reference is not None and best_fitness < reference
+
+
+CURVE_MIN_POINTS = 3  # progress points before a curve is extrapolated
+CURVE_MIN_FRACTION = 0.1  # of the horizon, seen before a curve is extrapolated
+
+
+def extrapolated_final(points: Sequence[tuple[int, float]], horizon: int) -> float | None:
+    """Where a best-so-far curve is heading at ``horizon`` steps (None: too early to say).
+
+    The curve is taken as linear in log(steps) over its recent half (the points
+    at or after half its current steps), a shape that keeps rising and so errs
+    towards letting a training run: the prediction is the best so far plus
+    that slope (never negative) times the log-steps still to go. Nothing is
+    predicted before ``CURVE_MIN_POINTS`` points and ``CURVE_MIN_FRACTION`` of
+    the horizon, nor from a curve with a non-finite value in its recent half.
+    """
+    if len(points) < CURVE_MIN_POINTS or points[-1][0] < CURVE_MIN_FRACTION * horizon or points[0][0] <= 0:
+        return None
+    steps = np.array([p[0] for p in points], dtype=float)
+    best = np.array([p[1] for p in points], dtype=float)
+    recent = steps >= steps[-1] / 2
+    x, y = np.log(steps[recent]), best[recent]
+    if not np.isfinite(y).all():
+        return None
+    slope = 0.0 if np.ptp(x) == 0 else max(0.0, float(np.polyfit(x, y, 1)[0]))
+    return float(best[-1] + slope * (np.log(horizon) - x[-1]))
+
+
+def stop_predicate(task: Task) -> Callable[[int, float], bool] | None:
+    """The task's early-stopping rule over its progress points ``(steps, best so far)``, fed in
+    order (None: the task is never stopped). The worker and the tests' fake workers share it."""
+    if task.stop_below is not None:
+        reference = task.stop_below
+        return lambda steps, best: below_reference(reference, steps, best)
+    if task.stop_final is not None:
+        horizon, final_reference = task.stop_final
+        points: list[tuple[int, float]] = []
+
+        def below_final(steps: int, best: float) -> bool:
+            points.append((steps, best))
+            final = extrapolated_final(points, horizon)
+            return final is not None and final < final_reference
+
+        return below_final
+    return None
 
 
 @dataclass(frozen=True)
