@@ -14,7 +14,7 @@ are labelled ``<strategy>+<early_stop> @ <budget>`` so the report's
 statistics keep them apart.
 
     .venv/bin/python benchmarks/strategies.py [SPEC.yaml ...] [--out runs/beyond] [--workers N]
-        [--seeds N] [--total-steps N] [--quantity Q] [--length L] [--population P]
+        [--seeds N] [--total-steps N] [--quantity Q] [--length L] [--population P] [--report-only]
 
 Without specs: ``examples/beyond/rem2d.yaml`` and ``rem2d-median.yaml``. The
 overrides scale a run down (a smoke test); the specs' own values are the
@@ -123,12 +123,21 @@ def main() -> None:
     parser.add_argument("--population", type=int, default=None)
     parser.add_argument("--points", type=int, default=200)
     parser.add_argument("--resamples", type=int, default=2000)
+    parser.add_argument(
+        "--report-only", action="store_true", help="tables of the evaluation logs already written under --out, running nothing"
+    )
     args = parser.parse_args()
 
     frames: dict[str, list[pd.DataFrame]] = {}
     for path in args.specs:
         experiment = load(path, args)
-        folder = run_experiment(experiment, args.out, workers=args.workers, progress=False)
+        if args.report_only:
+            folder = args.out / experiment.name
+            if not (folder / analysis.LOG_NAME).exists():
+                print(f"{experiment.name}: no evaluation log under {args.out} yet", file=sys.stderr)
+                continue
+        else:
+            folder = run_experiment(experiment, args.out, workers=args.workers, progress=False)
         frames.setdefault(experiment.spec.problem, []).append(frame_of(experiment, folder))
     for problem, parts in frames.items():
         print(f"\n## {problem}\n")
