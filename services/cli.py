@@ -48,9 +48,11 @@ def _parser() -> argparse.ArgumentParser:
 
     report = sub.add_parser("report", help="redraw an experiment's figures and summary from its Parquet log")
     report.add_argument("experiment_dir", type=Path)
-    report.add_argument("--confidence", type=float, default=0.95)
+    report.add_argument("--confidence", type=float, default=None, help="of the bootstrap bands (default 0.95)")
     report.add_argument("--resamples", type=_positive, default=2000)
-    report.add_argument("--coverage", type=float, default=0.75)
+    report.add_argument(
+        "--coverage", type=float, default=None, help="share of seeds a curve point needs (default 0.75)"
+    )
     report.add_argument("--format", default="png", help="comma-separated: png,svg,pdf")
     report.add_argument(
         "--reconstruct-retrain-end",
@@ -113,15 +115,15 @@ def _report(args: argparse.Namespace) -> int:
     from services.report import ReportError, write_report
 
     formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
-    for name, value in (("--confidence", args.confidence), ("--coverage", args.coverage)):
+    given = {name: value for name, value in (("confidence", args.confidence), ("coverage", args.coverage)) if value is not None}
+    for name, value in given.items():
         if not 0.0 < value <= 1.0:
-            raise SpecError(f"{name}: must be in (0, 1]")
+            raise SpecError(f"--{name}: must be in (0, 1]")
     try:
         paths = write_report(
             args.experiment_dir,
-            confidence=args.confidence,
+            **given,
             resamples=args.resamples,
-            coverage=args.coverage,
             formats=formats,
             reconstruct_retrain_end=args.reconstruct_retrain_end,
             as_study=args.as_study,

@@ -474,14 +474,19 @@ def _summary_markdown(
 
 # -------------------------------------------------------------------- entry
 
+# coopt's defaults (a 95% band; a point kept where 75% of the seeds have a value): the study's
+# code used a 90% band, which --as-study takes, and the same coverage.
+DEFAULT_CONFIDENCE = 0.95
+DEFAULT_COVERAGE = 0.75
+
 
 def _check_as_study_options(
     confidence: float, coverage: float, reconstruct_retrain_end: bool, short_run_fraction: float | None
 ) -> None:
     """--as-study fixes the study's settings; a different one asked for with it is a contradiction."""
     given = {
-        "confidence": confidence != 0.95,
-        "coverage": coverage != 0.75,
+        "confidence": confidence != DEFAULT_CONFIDENCE,
+        "coverage": coverage != DEFAULT_COVERAGE,
         "reconstruct_retrain_end": reconstruct_retrain_end,
         "short_run_fraction": short_run_fraction is not None,
     }
@@ -497,9 +502,9 @@ def _check_as_study_options(
 def write_report(
     experiment_dir: str | Path,
     *,
-    confidence: float = 0.95,
+    confidence: float = DEFAULT_CONFIDENCE,
     resamples: int = 2000,
-    coverage: float = 0.75,
+    coverage: float = DEFAULT_COVERAGE,
     formats: Sequence[str] | str = ("png",),
     reconstruct_retrain_end: bool = False,
     seed: int = 0,
