@@ -11,7 +11,9 @@ from __future__ import annotations
 import hashlib
 import json
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -58,7 +60,13 @@ class Problem(ABC):
     ``default_quantity`` is how much optimisation a controller gets per design
     (the knob the study's "budget per design" reduces), ``default_length`` the
     episode length in steps. ``failure_fitness`` is the documented penalty for
-    a design whose simulation blows up.
+    a design whose simulation blows up. ``default_learner``, ``default_search``
+    and ``default_search_params`` are what a spec gets when it names none (a
+    problem without them needs the spec to name its learner and search).
+
+    Views: a problem offers the ones its learners need - ``ParametricProblem``
+    (CMA-ES, DE), ``make_env(design)`` returning a Gymnasium ``Env`` (PPO, and
+    any RL library through ``coopt.make_env``), ``rollout_model(design)`` (MPPI).
     """
 
     name: ClassVar[str]
@@ -67,6 +75,9 @@ class Problem(ABC):
     quantity_unit: ClassVar[str]
     step_unit: ClassVar[str]
     failure_fitness: ClassVar[float]
+    default_learner: ClassVar[str | None] = None
+    default_search: ClassVar[str | None] = None
+    default_search_params: ClassVar[Mapping[str, Any]] = MappingProxyType({})
 
     @abstractmethod
     def sample_design(self, rng: np.random.Generator) -> Design:

@@ -1,74 +1,39 @@
-"""Problems by the name a spec uses, with each problem's default learner and search.
+"""Problems by the name a spec uses: the four shipped ones, ``module:Class``, or a ``coopt.problems`` entry point.
 
-Problems are imported lazily so that naming one never pays for the others'
-simulators.
+Each problem class states its own default learner and search
+(``Problem.default_learner`` and friends), so a plug-in problem brings its
+defaults the same way the shipped ones do. Problems are imported lazily so
+that naming one never pays for the others' simulators.
 """
 
 from __future__ import annotations
 
-import importlib
-from dataclasses import dataclass, field
 from typing import Any
 
 from envs.base import Problem
+from envs.plugins import Registry
+
+PROBLEMS: Registry[Problem] = Registry(
+    kind="problem",
+    group="coopt.problems",
+    base=Problem,
+    builtins={
+        "rem2d": "envs.rem2d.problem:Rem2DProblem",
+        "evogym": "envs.evogym.problem:EvogymProblem",
+        "rem3d": "envs.rem3d.problem:Rem3DProblem",
+        "robogrammar": "envs.robogrammar.problem:RoboGrammarProblem",
+    },
+)
 
 
-@dataclass(frozen=True)
-class ProblemEntry:
-    name: str
-    target: str  # "module:Class"
-    learner: str
-    search: str
-    search_params: dict[str, Any] = field(default_factory=dict)
-
-    def load(self) -> type[Problem]:
-        module, cls = self.target.split(":")
-        return getattr(importlib.import_module(module), cls)
-
-
-PROBLEMS: dict[str, ProblemEntry] = {
-    entry.name: entry
-    for entry in [
-        ProblemEntry(
-            "rem2d",
-            "envs.rem2d.problem:Rem2DProblem",
-            learner="cmaes",
-            search="tournament_ga",
-            search_params={"population": 100, "tournament_size": 4},
-        ),
-        ProblemEntry(
-            "evogym",
-            "envs.evogym.problem:EvogymProblem",
-            learner="ppo",
-            search="evogym_ga",
-            search_params={"population": 25},
-        ),
-        ProblemEntry(
-            "rem3d",
-            "envs.rem3d.problem:Rem3DProblem",
-            learner="de",  # the study's code trained with nevergrad's TwoPointsDE (its text says CMA-ES)
-            search="tournament_ga",
-            search_params={"population": 100, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False},
-        ),
-        ProblemEntry(
-            "robogrammar",
-            "envs.robogrammar.problem:RoboGrammarProblem",
-            learner="mppi",
-            search="mcts",
-        ),
-    ]
-}
-
-
-def problem_entry(name: str) -> ProblemEntry:
-    if name not in PROBLEMS:
-        raise ValueError(f"unknown problem {name!r}; known: {', '.join(sorted(PROBLEMS))}")
-    return PROBLEMS[name]
+def problem_class(name: str) -> type[Problem]:
+    """The class ``name`` resolves to; PluginError (a ValueError) says why it does not."""
+    return PROBLEMS.load(name)
 
 
 def make_problem(name: str, params: dict[str, Any]) -> Problem:
     """Build problem ``name`` with its constructor params; bad params raise ValueError."""
-    cls = problem_entry(name).load()
+    cls = problem_class(name)
     try:
         return cls(**params)
     except TypeError as err:

@@ -15,11 +15,13 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from envs.registry import make_problem, problem_entry
+from envs.contract import ContractError, check_problem, check_view
+from envs.registry import make_problem, problem_class
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
 from strategies.search import SEARCHES, make_search
 from workers.learners import make_learner
+from workers.learners.base import Learner
 
 KNOB_PARAMS = ("quantity", "length")
 
@@ -138,32 +140,51 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     except ValidationError as err:
         raise SpecError(_describe(err)) from None
     try:
-        entry = problem_entry(spec.problem)
+        problem_class(spec.problem)
     except ValueError as err:
         raise SpecError(f"problem: {err}") from None
-    params = dict(spec.problem_params)
-    knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
-    for k, v in knobs.items():
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise SpecError(f"problem_params.{k}: must be a positive integer")
+    params, knobs = split_knobs(spec.problem_params)
     try:
         problem = make_problem(spec.problem, params)
     except ValueError as err:
         raise SpecError(f"problem_params: {err}") from None
-    learner_name = spec.learner or entry.learner
+    except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
+        raise SpecError(f"problem: constructing {spec.problem} raised {type(err).__name__}: {err}") from None
+    try:
+        check_problem(problem, spec.problem)
+    except ContractError as err:
+        raise SpecError(f"problem: {err}") from None
+    learner_name = spec.learner or problem.default_learner
+    if learner_name is None:
+        raise SpecError(f"learner: problem {spec.problem} has no default_learner; name the learner in the spec")
     try:
         learner = make_learner(learner_name, spec.learner_params)
     except ValueError as err:
         raise SpecError(f"learner: {err}") from None
-    search_name = spec.search or entry.search
-    if search_name not in SEARCHES:
-        raise SpecError(f"search: unknown search {search_name!r}; known: {', '.join(sorted(SEARCHES))}")
-    search_params = {**entry.search_params, **spec.search_params} if search_name == entry.search else dict(spec.search_params)
+    except Exception as err:  # noqa: BLE001
+        raise SpecError(f"learner: constructing {learner_name} raised {type(err).__name__}: {err}") from None
+    try:
+        _check_learner(learner, learner_name)
+        check_view(problem, spec.problem, learner_name, learner.requires)
+    except ContractError as err:
+        raise SpecError(f"learner: {err}") from None
+    search_name = spec.search or problem.default_search
+    if search_name is None:
+        raise SpecError(f"search: problem {spec.problem} has no default_search; name the search in the spec")
+    try:
+        SEARCHES.load(search_name)
+    except ValueError as err:
+        raise SpecError(f"search: {err}") from None
+    search_params = (
+        {**problem.default_search_params, **spec.search_params}
+        if search_name == problem.default_search
+        else dict(spec.search_params)
+    )
     _check_search_params(search_name, problem, search_params)
 
     quantity = knobs.get("quantity", problem.default_quantity)
     length = knobs.get("length", problem.default_length)
-    full = Allowance(quantity, length, learner.allowance(problem, quantity, length))
+    full = Allowance(quantity, length, _allowance(learner, learner_name, problem, quantity, length))
     seen: set[tuple[str, float]] = set()
     runs: list[RunConfig] = []
     for i, s in enumerate(spec.strategies):
@@ -173,11 +194,12 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         seen.add((s.name, s.budget_per_design))
         try:
             strategy = Strategy(s.name, s.budget_per_design, spec.knob, s.eta, s.early_stop)
-            rungs = [Allowance(q, n, learner.allowance(problem, q, n)) for q, n in strategy.rungs(quantity, length)]
+            shapes = strategy.rungs(quantity, length)
         except ValueError as err:
             message = str(err)
             name = message.split()[0]  # Strategy's messages start with the field they are about
             raise SpecError(f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}") from None
+        rungs = [Allowance(q, n, _allowance(learner, learner_name, problem, q, n)) for q, n in shapes]
         if strategy.early_stop and not learner.stoppable:
             raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
         reduced = rungs[0]
@@ -218,6 +240,36 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     )
 
 
+def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, int]]:
+    """The problem's constructor params and the budget knobs (``quantity``, ``length``) a spec sets beside them."""
+    params = dict(problem_params)
+    knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
+    for k, v in knobs.items():
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise SpecError(f"problem_params.{k}: must be a positive integer")
+    return params, knobs
+
+
+def _check_learner(learner: Learner, name: str) -> None:
+    """A plug-in learner's flags have the types the engine relies on."""
+    for attribute in ("resumable", "stoppable"):
+        if not isinstance(getattr(learner, attribute), bool):
+            raise ContractError(f"{name}.{attribute} must be a bool, got {getattr(learner, attribute)!r}")
+    if not (isinstance(learner.requires, tuple) and all(isinstance(a, str) for a in learner.requires)):
+        raise ContractError(f"{name}.requires must be a tuple of attribute names, got {learner.requires!r}")
+
+
+def _allowance(learner: Learner, name: str, problem: Any, quantity: int, length: int) -> int:
+    """The learner's step allowance for one training, which the ledger reserves: a positive int."""
+    try:
+        steps = learner.allowance(problem, quantity, length)
+    except Exception as err:  # noqa: BLE001
+        raise SpecError(f"learner: {name}.allowance raised {type(err).__name__}: {err}") from None
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise SpecError(f"learner: {name}.allowance must return a positive int of steps, got {steps!r}")
+    return int(steps)
+
+
 MAX_POPULATION = 100_000  # the study's largest is 100; a generation is sampled whole, in memory
 
 
@@ -235,6 +287,8 @@ def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> Non
     except ValueError as err:
         message = str(err)
         raise SpecError(message if message.startswith("search_params") else f"search_params: {message}") from None
+    except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
+        raise SpecError(f"search: constructing {name} raised {type(err).__name__}: {err}") from None
 
 
 def _describe(err: ValidationError) -> str:

@@ -14,6 +14,8 @@ a learner that crashes outright scores what upstream gives an exploding body.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import gymnasium as gym
 import numpy as np
 
@@ -36,6 +38,9 @@ class EvogymProblem(Problem):
     quantity_unit = "PPO updates"
     step_unit = "Walker-v0 step (30 physics updates)"
     failure_fitness = INSTABILITY_PENALTY
+    default_learner = "ppo"
+    default_search = "evogym_ga"
+    default_search_params = MappingProxyType({"population": 25})
     episode_cap = EPISODE_CAP
     physics_substeps = PHYSICS_SUBSTEPS
 

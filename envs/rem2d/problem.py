@@ -29,6 +29,8 @@ leave upstream's fitness at the last finite x.)
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
@@ -84,6 +86,9 @@ class Rem2DProblem(ParametricProblem):
     quantity_unit = "episodes"
     step_unit = "simulation step (1/50 s)"
     failure_fitness = -100.0
+    default_learner = "cmaes"
+    default_search = "tournament_ga"
+    default_search_params = MappingProxyType({"population": 100, "tournament_size": 4})
 
     def __init__(
         self,

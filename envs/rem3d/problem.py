@@ -30,6 +30,8 @@ towards it), while the row's ``failed`` flag still tells the two apart.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
@@ -64,6 +66,11 @@ class Rem3DProblem(ParametricProblem):
     quantity_unit = "episodes"
     step_unit = "physics step (1/240 s)"
     failure_fitness = -1.0
+    default_learner = "de"  # the study's code trained with nevergrad's TwoPointsDE (its text says CMA-ES)
+    default_search = "tournament_ga"
+    default_search_params = MappingProxyType(
+        {"population": 100, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False}
+    )
 
     def __init__(self, *, morph_mutation_prob: float = 0.1, force_change: bool = True) -> None:
         if isinstance(morph_mutation_prob, bool) or not isinstance(morph_mutation_prob, (int, float)):

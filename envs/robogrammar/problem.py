@@ -66,6 +66,8 @@ class RoboGrammarProblem(Problem):
     quantity_unit = "MPPI samples per control step"
     step_unit = "MPPI sample x control step (a control step is `substeps` physics steps of 1/240 s; horizon not counted)"
     failure_fitness = -10.0
+    default_learner = "mppi"
+    default_search = "mcts"
 
     def __init__(self, *, max_rules: int = 40, substeps: int = 16, result_bound: float = 10.0,
                  above_bound: str = "penalty", sample_tries: int = 1000) -> None:

@@ -1,4 +1,4 @@
-"""Design searches, by the name a spec uses for them."""
+"""Design searches by the name a spec uses: shipped, ``module:Class``, or a ``coopt.searches`` entry point."""
 
 from __future__ import annotations
 
@@ -7,19 +7,25 @@ from typing import Any
 import numpy as np
 
 from envs.base import Problem
+from envs.plugins import Registry
 from strategies.search.base import Search
-from strategies.search.evogym_ga import EvogymGA
-from strategies.search.mcts import MCTS
-from strategies.search.tournament_ga import TournamentGA
 
-SEARCHES: dict[str, type[Search]] = {TournamentGA.name: TournamentGA, EvogymGA.name: EvogymGA, MCTS.name: MCTS}
+SEARCHES: Registry[Search] = Registry(
+    kind="search",
+    group="coopt.searches",
+    base=Search,
+    builtins={
+        "tournament_ga": "strategies.search.tournament_ga:TournamentGA",
+        "evogym_ga": "strategies.search.evogym_ga:EvogymGA",
+        "mcts": "strategies.search.mcts:MCTS",
+    },
+)
 
 
 def make_search(name: str, problem: Problem, rng: np.random.Generator, params: dict[str, Any]) -> Search:
     """Build the search ``name``; unknown names and bad params raise ValueError."""
-    if name not in SEARCHES:
-        raise ValueError(f"unknown search {name!r}; known: {', '.join(sorted(SEARCHES))}")
+    cls = SEARCHES.load(name)
     try:
-        return SEARCHES[name](problem, rng, **params)
+        return cls(problem, rng, **params)
     except TypeError as err:
         raise ValueError(f"search_params: {err}") from None

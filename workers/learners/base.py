@@ -70,9 +70,13 @@ class StopTraining(Exception):
 
 
 class Learner(ABC):
+    """``requires`` names the problem attributes this learner's view of a problem uses
+    (checked at submission, so a learner never meets a problem it cannot train)."""
+
     name: ClassVar[str]
     resumable: ClassVar[bool] = False
     stoppable: ClassVar[bool] = False
+    requires: ClassVar[tuple[str, ...]] = ()
 
     @abstractmethod
     def allowance(self, problem: Problem, quantity: int, length: int) -> int:
@@ -181,6 +185,7 @@ class ParametricLearner(Learner):
 
     resumable = True
     stoppable = True
+    requires = ("n_params", "episode", "episode_charge")
 
     def allowance(self, problem: ParametricProblem, quantity: int, length: int) -> int:
         return quantity * problem.episode_charge(length)

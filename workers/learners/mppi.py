@@ -85,6 +85,7 @@ class ModelPredictiveProblem(Protocol):
 
 class MPPI(Learner):
     name = "mppi"
+    requires = ("rollout_model",)  # ModelPredictiveProblem
 
     def __init__(
         self,

@@ -111,6 +111,7 @@ STUDY_ENV_STEPS = 10_000_000
 
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
+    requires = ("make_env", "episode_cap", "physics_substeps")  # RLProblem
 
     def __init__(
         self,
