@@ -91,6 +91,10 @@ class EvogymProblem(Problem):
 
     # -- reinforcement-learning view ----------------------------------------
 
-    def make_env(self, design: Design) -> gym.Env:
-        """A fresh Walker-v0 for ``design``; ``info["unstable"]`` marks an episode the simulator ended."""
+    def make_env(self, design: Design, length: int | None = None) -> gym.Env:
+        """A fresh Walker-v0 for ``design``; ``info["unstable"]`` marks an episode the simulator ended.
+
+        Evogym's ``length`` is the PPO rollout, which Walker-v0's episodes do not depend on (they end at
+        500 steps, or at the goal, or when the simulation goes unstable), so it changes nothing here; it
+        is taken so that every problem's ``make_env`` accepts a spec's knobs."""
         return make_walker(encoding.body_of(design))

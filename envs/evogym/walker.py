@@ -26,8 +26,12 @@ INSTABILITY_PENALTY = -3.0
 GOAL_X = 99 * 0.1
 
 
-class FlagInstability(gym.Wrapper):
+class FlagInstability(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Marks steps that ended the episode because the simulation became unstable."""
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)  # so the wrapped env's spec can be recreated
+        gym.Wrapper.__init__(self, env)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -36,6 +40,23 @@ class FlagInstability(gym.Wrapper):
             x = float(np.mean(sim.object_pos_at_time(sim.get_time(), "robot")[0]))
             info = {**info, "unstable": not x > GOAL_X}
         return obs, reward, terminated, truncated, info
+
+
+class SeededReset(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Seeds ``np_random`` on ``reset(seed=...)``, as Gymnasium's ``Env.reset`` does.
+
+    evogym's base ``reset`` never calls Gymnasium's, so a seeded reset leaves the
+    generator unset (``check_env`` refuses that). Walker-v0 draws nothing from it.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            gym.Env.reset(self.env.unwrapped, seed=seed)
+        return self.env.reset(seed=seed, options=options)
 
 
 def make_walker(body: np.ndarray) -> gym.Env:
@@ -47,4 +68,4 @@ def make_walker(body: np.ndarray) -> gym.Env:
         max_episode_steps=EPISODE_CAP,
         disable_env_checker=True,
     )
-    return FlagInstability(env)
+    return FlagInstability(SeededReset(env))

@@ -84,6 +84,15 @@ class Box2DWorld:
             [(*body.position, *body.linearVelocity, body.angularVelocity) for body in self.bodies], dtype=float
         )
 
+    def observation(self) -> np.ndarray:
+        """The root's x, y, angle, vx, vy, angular velocity, then every joint's angle, then their speeds."""
+        root = self.bodies[0]
+        return np.array(
+            [*root.position, root.angle, *root.linearVelocity, root.angularVelocity,
+             *(joint.angle for joint in self.joints), *(joint.speed for joint in self.joints)],
+            dtype=float,
+        )
+
     def extend_ground(self, states: np.ndarray, steps: int) -> None:
         """Nothing to do: the whole terrain is in the world (static bodies cost Box2D nothing per step)."""
 

@@ -39,6 +39,7 @@ from envs.rem2d.box2d_world import Box2DWorld, build_box2d_world
 from envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
 from envs.rem2d.episode import run_episode
 from envs.rem2d.geometry import layout
+from envs.rem2d.gym_env import Rem2DEnv
 from envs.rem2d.terrain import make_terrain
 from envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
 
@@ -193,6 +194,12 @@ class Rem2DProblem(ParametricProblem):
             )
         charged = rollout.steps + 1 if rollout.steps == length else rollout.steps
         return EpisodeResult(rollout.fitness, charged, rollout.steps)
+
+    # -- Gymnasium view ------------------------------------------------------
+
+    def make_env(self, design: Design, length: int | None = None) -> Rem2DEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 424): :mod:`.gym_env`."""
+        return Rem2DEnv(self, design, self.default_length if length is None else length)
 
     def episode_charge(self, length: int) -> int:
         """The study's ``length + 1`` env steps per whole episode (see the module docstring)."""

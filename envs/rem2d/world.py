@@ -166,6 +166,17 @@ class World:
         reach = GROUND_MARGIN + 2 * steps * DT * float(np.abs(states[:, 2]).max())
         self.ground.cover(float(states[:, 0].min()) - reach, float(states[:, 0].max()) + reach)
 
+    def observation(self) -> np.ndarray:
+        """As :meth:`.box2d_world.Box2DWorld.observation`: root x, y, angle, velocities, joint angles, joint speeds."""
+        root = self.bodies[0]
+        pairs = [(self.bodies[parent], self.bodies[j + 1]) for j, parent in enumerate(self.parents)]
+        return np.array(
+            [*root.position, root.angle, *root.velocity, root.angular_velocity,
+             *(child.angle - parent.angle - rest for (parent, child), rest in zip(pairs, self.rests)),
+             *(child.angular_velocity - parent.angular_velocity for parent, child in pairs)],
+            dtype=float,
+        )
+
     def body_states(self) -> np.ndarray:
         """``(n_bodies, 5)``: x, y, vx, vy, angular velocity of every body, in one call.
 

@@ -80,7 +80,7 @@ def run_episode(robot: Robot, targets: np.ndarray) -> Rollout:
     reason = instability(robot)
     if reason is not None:
         return Rollout(math.nan, 1, reason)
-    first = _distance_from_origin(robot)
+    first = distance_from_origin(robot)
     for begin in range(1, length, CHECK_INTERVAL):
         for row in rows[begin : begin + CHECK_INTERVAL]:
             control(body, joints, mode, targetPositions=row, forces=forces, physicsClientId=client)
@@ -88,10 +88,10 @@ def run_episode(robot: Robot, targets: np.ndarray) -> Rollout:
         reason = instability(robot)
         if reason is not None:
             return Rollout(math.nan, min(begin + CHECK_INTERVAL, length), reason)
-    return Rollout(_distance_from_origin(robot) - first, length, None)
+    return Rollout(distance_from_origin(robot) - first, length, None)
 
 
-def _distance_from_origin(robot: Robot) -> float:
+def distance_from_origin(robot: Robot) -> float:
     """The study's reward, computed as it does (abstract_three.py:275-281: the norm with z set to 0)."""
     (x, y, _), _ = pb.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)
     return float(np.linalg.norm(np.array([x, y, 0.0])))

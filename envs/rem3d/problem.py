@@ -40,6 +40,7 @@ from envs.rem3d import design as encoding
 from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
 from envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
 from envs.rem3d.episode import run_episode
+from envs.rem3d.gym_env import Rem3DEnv
 from envs.rem3d.variation import crossover_designs, mutate_design
 from envs.rem3d.world import DT, BulletWorld, Robot
 
@@ -139,6 +140,10 @@ class Rem3DProblem(ParametricProblem):
         if self._world is None:
             self._world = BulletWorld()
         return self._world.build(assembly)
+
+    def make_env(self, design: Design, length: int | None = None) -> Rem3DEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`."""
+        return Rem3DEnv(self, design, self.default_length if length is None else length)
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""

@@ -36,6 +36,7 @@ from mujoco import rollout
 from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
 from envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
 from envs.robogrammar.graph import GrammarError
+from envs.robogrammar.gym_env import RoboGrammarEnv
 from envs.robogrammar.robot import Robot, build_robot, describe_collisions
 from envs.robogrammar.simulation import RolloutModel, build_model, initial_state
 
@@ -182,6 +183,10 @@ class RoboGrammarProblem(Problem):
         model = build_model(self.robot(design))
         return RolloutModel(model, initial_state(model), self.substeps, self.result_bound, self.failure_fitness,
                             keep_above_bound=self.above_bound == "keep")
+
+    def make_env(self, design: Design, length: int | None = None) -> RoboGrammarEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` control steps (default 128): :mod:`.gym_env`."""
+        return RoboGrammarEnv(self, design, self.default_length if length is None else length)
 
     def replay(self, design: Design, inputs: np.ndarray) -> EpisodeResult:
         """Play an open-loop sequence of joint targets (one row per control step), e.g. a trained controller's."""

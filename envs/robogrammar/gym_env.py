@@ -1,0 +1,66 @@
+"""The Gymnasium view of a RoboGrammar design: the problem's MuJoCo model and score, one control step at a time.
+
+Action: the target angle of every actuated hinge (``model.nu``), what MPPI
+applies, held for ``substeps`` (16) physics steps of 1/240 s by the
+problem's position servos; clipped to +-pi (the hinges have no limits and
+MPPI's targets are not bounded, so a target beyond pi is clipped here).
+
+Observation (float32, ``nq + nv``): MuJoCo's ``qpos`` (the base's position
+and orientation quaternion w, x, y, z, then the hinge angles) and ``qvel``
+(the base's linear and angular velocity, then the hinge velocities).
+
+Episode: ``length`` control steps (default 128), rolled out with
+``mujoco.rollout`` from the robot at rest, as the problem's
+:meth:`~envs.robogrammar.problem.RoboGrammarProblem.replay` does (in pieces
+or at once the trajectory is the same bit for bit: warm starts are off). The
+fitness so far is the sum of the objective over the physics steps so far
+divided by all ``length x substeps`` of them, and the last step's is the
+problem's score of the whole trajectory (:meth:`.simulation.RolloutModel.score`):
+its mean, flagged in ``info`` when above the result bound (and then the
+penalty unless ``above_bound: keep``). A non-finite state terminates the
+episode with the failure fitness -10, as MPPI's training stops.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from envs.base import Design
+from envs.gym_view import Advance, DesignEnv
+
+
+class RoboGrammarEnv(DesignEnv):
+    def __init__(self, problem, design: Design, length: int) -> None:  # problem: RoboGrammarProblem
+        self._view = problem.rollout_model(design)
+        model = self._view.model
+        super().__init__(model.nu, math.pi, model.nq + model.nv, length, problem.failure_fitness)
+        self._data = mujoco.MjData(model)
+        self._state = self._view.initial_state.copy()
+        self._rewards = np.zeros(0)
+
+    def _start(self) -> np.ndarray:
+        self._state = self._view.initial_state.copy()
+        self._rewards = np.zeros(0)
+        return self._observe()
+
+    def _advance(self, action: np.ndarray, t: int) -> Advance:
+        view = self._view
+        controls = np.broadcast_to(action, (1, view.substeps, action.size))
+        states, _ = rollout.rollout(view.model, self._data, self._state[None], controls)
+        self._state = states[0, -1].copy()
+        chunk = view.rewards(states[0])
+        self._rewards = np.concatenate([self._rewards, chunk])
+        if not np.isfinite(chunk).all():
+            return Advance(self._observe(), view.failure_fitness, unstable="simulation diverged (non-finite state)")
+        if t + 1 < self.length:
+            return Advance(self._observe(), float(self._rewards.sum()) / (self.length * view.substeps))
+        fitness, reason = view.score(self._rewards)
+        return Advance(self._observe(), fitness, flag=reason)
+
+    def _observe(self) -> np.ndarray:
+        model = self._view.model
+        return self._state[1 : 1 + model.nq + model.nv]  # mjSTATE_FULLPHYSICS: time, qpos, qvel, ...
