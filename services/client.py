@@ -6,16 +6,20 @@ simulators: a researcher's laptop can submit to a coordinator elsewhere.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import httpx
 
 from services.progress import ProgressBar
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 TERMINAL = ("finished", "cancelled", "failed")
@@ -45,9 +49,14 @@ class CooptClient:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def submit(self, spec: Path | str) -> dict[str, Any]:
-        """Submit a spec file (YAML or JSON) or spec text; returns the ``Submitted`` answer."""
-        text = Path(spec).read_text() if isinstance(spec, Path) else spec
+    def submit(self, spec: Path | str | Mapping[str, Any]) -> dict[str, Any]:
+        """Submit a spec file (YAML or JSON), spec text, or a spec mapping; returns the ``Submitted`` answer."""
+        if isinstance(spec, Path):
+            text = spec.read_text()
+        elif isinstance(spec, Mapping):
+            text = json.dumps(dict(spec))  # JSON is YAML
+        else:
+            text = spec
         return self._request("POST", "/experiments", content=text.encode(), headers={"Content-Type": "application/yaml"})
 
     def experiments(self) -> list[dict[str, Any]]:
@@ -58,6 +67,18 @@ class CooptClient:
 
     def cancel(self, experiment_id: str) -> dict[str, Any]:
         return self._request("POST", f"/experiments/{experiment_id}/cancel")
+
+    def evaluations(self, experiment_id: str) -> "pd.DataFrame":
+        """The experiment's evaluation log so far, as ``coopt.load`` reads a folder's."""
+        import pandas as pd  # only this call needs it
+
+        try:
+            response = self._http.get(f"/experiments/{experiment_id}/evaluations.parquet")
+        except httpx.HTTPError as err:
+            raise ClientError(f"url: cannot reach {self.url} ({err})") from None
+        if response.status_code >= 400:
+            raise ClientError(_detail(response), response.status_code)
+        return pd.read_parquet(io.BytesIO(response.content))
 
     def events(self, experiment_id: str) -> Iterator[tuple[str, dict[str, Any]]]:
         """``(kind, data)`` of every event, from the first, until the experiment stops."""

@@ -4,10 +4,11 @@ Both feed it the same events (an ``evaluation`` per committed row, a
 ``run_finished`` per run), the engine's in-process and the service's over
 Server-Sent Events, so the two commands show the same bar.
 
-On a terminal it is a tqdm bar. When stderr is a file or a pipe (a cluster
-job's log), a redrawn bar would write a line per task, so it writes one plain
-line at most every ``LOG_EVERY_S`` seconds (and a last one at the end)
-instead.
+On a terminal it is a tqdm bar; in a Jupyter kernel (``coopt.run`` from a
+notebook) it is ``tqdm.auto``'s widget. When stderr is a file or a pipe (a
+cluster job's log), a redrawn bar would write a line per task, so it writes
+one plain line at most every ``LOG_EVERY_S`` seconds (and a last one at the
+end) instead.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any, TextIO
 
 from tqdm import tqdm
+from tqdm.auto import tqdm as auto_tqdm
 
 from strategies.budget import Strategy, counts_for_quality
 
@@ -38,18 +40,26 @@ def on_quality_curve(row: Mapping[str, Any]) -> bool:
 LOG_EVERY_S = 10.0
 
 
+def in_notebook() -> bool:
+    """Whether this process is a Jupyter kernel, decided as ``tqdm.autonotebook`` decides it
+    (its stderr is not a terminal, yet a bar is what the reader wants)."""
+    ipython = sys.modules.get("IPython")
+    shell = ipython.get_ipython() if ipython is not None else None
+    return shell is not None and "IPKernelApp" in getattr(shell, "config", {})
+
+
 class ProgressBar:
     """Steps used over all runs, with the best quality so far per configuration."""
 
     def __init__(self, name: str, total_steps: int, enabled: bool = True, stream: TextIO | None = None) -> None:
         self._stream = stream or sys.stderr
         self._enabled = enabled
-        self._terminal = self._stream.isatty()
+        notebook = stream is None and in_notebook()
+        self._terminal = notebook or self._stream.isatty()
         self._name, self._total = name, total_steps
-        self._bar = tqdm(
-            total=total_steps, unit="step", unit_scale=True, desc=name, file=self._stream,
-            disable=not (enabled and self._terminal),
-        )
+        options = {"total": total_steps, "unit": "step", "unit_scale": True, "desc": name,
+                   "disable": not (enabled and self._terminal)}
+        self._bar = auto_tqdm(**options) if notebook else tqdm(file=self._stream, **options)
         self._best: dict[str, float] = {}
         self._done = 0
         self._logged_at = time.monotonic()

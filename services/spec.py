@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from envs.base import Problem
 from envs.contract import ContractError, check_problem, check_view
 from envs.registry import make_problem, problem_class
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
@@ -139,21 +140,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         spec = data if isinstance(data, ExperimentSpec) else ExperimentSpec.model_validate(data)
     except ValidationError as err:
         raise SpecError(_describe(err)) from None
-    try:
-        problem_class(spec.problem)
-    except ValueError as err:
-        raise SpecError(f"problem: {err}") from None
-    params, knobs = split_knobs(spec.problem_params)
-    try:
-        problem = make_problem(spec.problem, params)
-    except ValueError as err:
-        raise SpecError(f"problem_params: {err}") from None
-    except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
-        raise SpecError(f"problem: constructing {spec.problem} raised {type(err).__name__}: {err}") from None
-    try:
-        check_problem(problem, spec.problem)
-    except ContractError as err:
-        raise SpecError(f"problem: {err}") from None
+    problem, params, knobs = build_problem(spec.problem, spec.problem_params)
     learner_name = spec.learner or problem.default_learner
     if learner_name is None:
         raise SpecError(f"learner: problem {spec.problem} has no default_learner; name the learner in the spec")
@@ -238,6 +225,27 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         search_params=search_params,
         runs=runs,
     )
+
+
+def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, dict[str, Any], dict[str, int]]:
+    """The problem a spec names, built from its ``problem_params`` and checked against the Problem
+    contract, with its constructor params and the budget knobs; SpecError names the field at fault."""
+    try:
+        problem_class(name)
+    except ValueError as err:
+        raise SpecError(f"problem: {err}") from None
+    params, knobs = split_knobs(problem_params)
+    try:
+        problem = make_problem(name, params)
+    except ValueError as err:
+        raise SpecError(f"problem_params: {err}") from None
+    except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
+        raise SpecError(f"problem: constructing {name} raised {type(err).__name__}: {err}") from None
+    try:
+        check_problem(problem, name)
+    except ContractError as err:
+        raise SpecError(f"problem: {err}") from None
+    return problem, params, knobs
 
 
 def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, int]]:

@@ -1,0 +1,124 @@
+"""coopt from Python: run an experiment, read its log, draw its report, simulate a design, talk to a service.
+
+A thin front over the rooms that do the work (``services/``, ``envs/``), so a
+notebook or a script needs one import::
+
+    import coopt
+
+    folder = coopt.run("examples/quick-rem2d.yaml", out="runs")   # or a dict, or an ExperimentSpec
+    frame = coopt.load(folder)                                    # the evaluation log, one row per training
+    coopt.report(folder, confidence=0.9)                          # figures/ and summary.md, redrawn
+    best = frame.loc[frame.fitness.idxmax()]
+    env = coopt.make_env(best.problem, json.loads(best.design))   # a gymnasium.Env for that design
+    with coopt.Client("http://127.0.0.1:8000") as client:         # a running `coopt serve`
+        client.submit({"name": ..., ...})
+
+Bad input raises :class:`SpecError` (a ValueError) whose message starts with
+the field, the same words as ``coopt run``'s. Heavy parts (Ray, matplotlib,
+the simulators) are imported when a function needs them, not by ``import coopt``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from services.client import ClientError
+from services.client import CooptClient as Client
+from services.spec import Experiment, ExperimentSpec, SpecError, build_problem, load_spec_file, validate
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+    import pandas as pd
+
+__all__ = ["Client", "ClientError", "ExperimentSpec", "SpecError", "load", "make_env", "report", "run"]
+
+SpecLike = Mapping[str, Any] | str | os.PathLike | ExperimentSpec
+
+
+def experiment(spec: SpecLike) -> Experiment:
+    """The validated experiment of ``spec``: a mapping (as the YAML reads), a path to a YAML or JSON
+    file, or an :class:`ExperimentSpec`. SpecError names the first bad field."""
+    if isinstance(spec, (str, os.PathLike)):
+        return load_spec_file(Path(spec))
+    if isinstance(spec, ExperimentSpec):
+        return validate(spec)
+    if isinstance(spec, Mapping):
+        return validate(dict(spec))
+    raise SpecError(f"spec: must be a mapping, a path or an ExperimentSpec, got {type(spec).__name__}")
+
+
+def run(
+    spec: SpecLike,
+    *,
+    out: str | os.PathLike = "runs",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run (or resume) an experiment to completion, as ``coopt run`` does; return its folder ``out/<name>``.
+
+    ``workers`` caps the trainer actors (default: one per CPU); ``ray_address``
+    joins an existing Ray cluster instead of starting a local one. Progress is
+    a tqdm bar (a widget in Jupyter). The folder holds ``evaluations.parquet``,
+    ``state.sqlite``, ``figures/`` and ``summary.md``; running the same spec
+    into the same ``out`` again resumes it from the stored results.
+    """
+    from services.runner import run_experiment  # Ray is imported only when an experiment runs
+
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise SpecError(f"workers: must be a positive integer, got {workers!r}")
+    return run_experiment(experiment(spec), Path(out), workers=workers, ray_address=ray_address, progress=progress)
+
+
+def load(folder: str | os.PathLike, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """An experiment's evaluation log (``evaluations.parquet``) as a pandas DataFrame, all columns
+    unless told which; the columns are the README's "Evaluation log"."""
+    from services.analysis import load as load_log
+
+    return load_log(folder, columns)
+
+
+def report(
+    folder: str | os.PathLike,
+    *,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    coverage: float = 0.75,
+    formats: Sequence[str] = ("png",),
+    reconstruct_retrain_end: bool = False,
+    as_study: bool = False,
+) -> list[Path]:
+    """Redraw an experiment's figures and summary from its log, as ``coopt report`` does; return the
+    files written. ``as_study`` draws them the study's way, into ``folder/as_study/``."""
+    from services.report import write_report  # matplotlib is imported only for a report
+
+    return write_report(
+        folder,
+        confidence=confidence,
+        resamples=resamples,
+        coverage=coverage,
+        formats=formats,
+        reconstruct_retrain_end=reconstruct_retrain_end,
+        as_study=as_study,
+    )
+
+
+def make_env(problem: str, design: Mapping[str, Any], **problem_params: Any) -> gym.Env:
+    """A Gymnasium Env that simulates ``design`` of ``problem`` (a spec's problem name: built in,
+    ``module:Class`` or an entry point), built with the spec's ``problem_params``.
+
+    ``length`` sets the episode length where it is the problem's episode
+    (rem2d, rem3d: steps; robogrammar: control steps; evogym's episodes are
+    Walker-v0's 500 steps whatever its rollout length); ``quantity`` is the
+    learner's and changes nothing here. Observations and actions are each
+    problem's ``gym_env`` module's; the README's "Python" section lists them.
+    Raises SpecError for bad params, InvalidDesign (a ValueError) for a bad design.
+    """
+    instance, _, knobs = build_problem(problem, problem_params)
+    if not callable(getattr(instance, "make_env", None)):
+        raise SpecError(f"problem: {problem} has no Gymnasium view (a make_env(design, length) method)")
+    instance.validate(dict(design))
+    return instance.make_env(dict(design), knobs.get("length"))
