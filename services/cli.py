@@ -22,6 +22,7 @@ EXIT_BAD_INPUT = 2
 
 
 def main(argv: list[str] | None = None) -> int:
+    _import_from_working_directory()
     parser = _parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -30,6 +31,16 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, ClientError, RayClusterError) as err:
         print(f"coopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def _import_from_working_directory() -> None:
+    """Put the working directory first on the import path, as ``python -m`` does, so a spec's
+    ``problem: my_module:MyProblem`` imports ``my_module.py`` from where ``coopt`` was started (a console
+    script's path starts at its own bin/ instead). Local Ray workers get the driver's working
+    directory on their path too; on a cluster see the README's "Add your own problem"."""
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
 
 
 def _parser() -> argparse.ArgumentParser:
