@@ -1,0 +1,69 @@
+"""`import coopt`: run a spec given as a mapping, a path or the pydantic model, load its log, redraw
+its report, and replay a logged design and controller in the design's Gymnasium env."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+import coopt
+from envs.registry import make_problem
+from envs.rem2d import design as rem2d_design
+from envs.rem2d.controller import joint_targets, waves
+from tests.service_harness import TINY
+
+SPEC = {**TINY, "name": "api", "seeds": [1]}
+
+
+@pytest.fixture(scope="module")
+def folder(ray_session, tmp_path_factory):
+    return coopt.run(SPEC, out=tmp_path_factory.mktemp("api"), workers=1, progress=False)
+
+
+def test_run_returns_the_folder_and_load_reads_its_log(folder):
+    assert folder.name == "api" and (folder / "evaluations.parquet").exists()
+    frame = coopt.load(folder)
+    assert set(frame.run_id) == {"single_phase-1-s1", "retrain_every_new_best-0.5-s1"}
+    assert list(coopt.load(folder, columns=["fitness"]).columns) == ["fitness"]
+
+
+def test_a_yaml_path_and_the_model_are_the_same_spec_and_resume_the_same_folder(folder, tmp_path):
+    path = tmp_path / "api.yaml"
+    path.write_text(yaml.safe_dump(SPEC, sort_keys=False))
+    before = coopt.load(folder)
+    assert coopt.run(path, out=folder.parent, workers=1, progress=False) == folder
+    assert coopt.run(coopt.ExperimentSpec.model_validate(SPEC), out=folder.parent, workers=1, progress=False) == folder
+    assert coopt.load(folder).fitness.tolist() == before.fitness.tolist()  # resumed: nothing ran again
+
+
+def test_bad_input_names_the_field(tmp_path):
+    with pytest.raises(coopt.SpecError, match="^total_steps"):
+        coopt.run({**SPEC, "total_steps": -1}, out=tmp_path)
+    with pytest.raises(coopt.SpecError, match="^spec: cannot read"):
+        coopt.run(str(tmp_path / "missing.yaml"), out=tmp_path)
+    with pytest.raises(coopt.SpecError, match="^workers"):
+        coopt.run(SPEC, out=tmp_path, workers=0)
+    assert not any(tmp_path.iterdir())
+
+
+def test_report_redraws_the_figures(folder):
+    written = coopt.report(folder, confidence=0.9, resamples=200, formats=["svg"])
+    assert {p.name for p in written} >= {"best_so_far.svg", "summary.md", "summary.csv"}
+
+
+def test_the_best_logged_design_replays_to_its_fitness_in_its_gym_env(folder):
+    best = coopt.load(folder).query("phase == 'search'").sort_values("fitness").iloc[-1]
+    design, params = json.loads(best.design), np.asarray(json.loads(best.controller)["params"])
+    problem = make_problem("rem2d", {})
+    modules = [visit.module for visit in rem2d_design.iter_modules(design)]
+    targets = joint_targets(waves(params, modules, problem.build_world(design).joint_modules), int(best.length))
+    env = coopt.make_env(best.problem, design, length=int(best.length))
+    env.reset(seed=0)
+    for row in targets:
+        _, _, terminated, truncated, info = env.step(row)
+        if terminated or truncated:
+            break
+    assert info["fitness"] == best.fitness
