@@ -38,7 +38,7 @@ __all__ = ["Client", "ClientError", "ExperimentSpec", "SpecError", "load", "make
 SpecLike = Mapping[str, Any] | str | os.PathLike | ExperimentSpec
 
 
-def experiment(spec: SpecLike) -> Experiment:
+def _experiment(spec: SpecLike) -> Experiment:
     """The validated experiment of ``spec``: a mapping (as the YAML reads), a path to a YAML or JSON
     file, or an :class:`ExperimentSpec`. SpecError names the first bad field."""
     if isinstance(spec, (str, os.PathLike)):
@@ -70,7 +70,7 @@ def run(
 
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SpecError(f"workers: must be a positive integer, got {workers!r}")
-    return run_experiment(experiment(spec), Path(out), workers=workers, ray_address=ray_address, progress=progress)
+    return run_experiment(_experiment(spec), Path(out), workers=workers, ray_address=ray_address, progress=progress)
 
 
 def load(folder: str | os.PathLike, columns: Sequence[str] | None = None) -> pd.DataFrame:

@@ -38,6 +38,7 @@ COPY envs/ envs/
 COPY strategies/ strategies/
 COPY workers/ workers/
 COPY services/ services/
+COPY coopt/ coopt/
 RUN pip install --no-deps . \
  && useradd --create-home --uid 10001 coopt \
  && mkdir /data && chown coopt /data

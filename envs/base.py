@@ -65,7 +65,7 @@ class Problem(ABC):
     problem without them needs the spec to name its learner and search).
 
     Views: a problem offers the ones its learners need - ``ParametricProblem``
-    (CMA-ES, DE), ``make_env(design)`` returning a Gymnasium ``Env`` (PPO, and
+    (CMA-ES, DE), ``make_env(design, length)`` returning a Gymnasium ``Env`` (PPO, and
     any RL library through ``coopt.make_env``), ``rollout_model(design)`` (MPPI).
     """
 
