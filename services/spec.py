@@ -238,7 +238,8 @@ def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, d
     try:
         problem = make_problem(name, params)
     except ValueError as err:
-        raise SpecError(f"problem_params: {err}") from None
+        message = str(err)
+        raise SpecError(message if message.startswith("problem_params") else f"problem_params: {message}") from None
     except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
         raise SpecError(f"problem: constructing {name} raised {type(err).__name__}: {err}") from None
     try:
