@@ -1,4 +1,4 @@
-# The template problem under two of the study's strategies, about a minute on 2 cores:
+# The template problem under two of the study's strategies: 4 runs, 306 trainings, 15 CPU seconds:
 #   cd examples/custom_problem && coopt run walker.yaml
 # (or, with the folder installed, `problem: planar_walker`).
 name: planar-walker
