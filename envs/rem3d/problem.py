@@ -30,6 +30,8 @@ towards it), while the row's ``failed`` flag still tells the two apart.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
@@ -38,6 +40,7 @@ from envs.rem3d import design as encoding
 from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
 from envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
 from envs.rem3d.episode import run_episode
+from envs.rem3d.gym_env import Rem3DEnv
 from envs.rem3d.variation import crossover_designs, mutate_design
 from envs.rem3d.world import DT, BulletWorld, Robot
 
@@ -64,6 +67,11 @@ class Rem3DProblem(ParametricProblem):
     quantity_unit = "episodes"
     step_unit = "physics step (1/240 s)"
     failure_fitness = -1.0
+    default_learner = "de"  # the study's code trained with nevergrad's TwoPointsDE (its text says CMA-ES)
+    default_search = "tournament_ga"
+    default_search_params = MappingProxyType(
+        {"population": 100, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False}
+    )
 
     def __init__(self, *, morph_mutation_prob: float = 0.1, force_change: bool = True) -> None:
         if isinstance(morph_mutation_prob, bool) or not isinstance(morph_mutation_prob, (int, float)):
@@ -132,6 +140,10 @@ class Rem3DProblem(ParametricProblem):
         if self._world is None:
             self._world = BulletWorld()
         return self._world.build(assembly)
+
+    def make_env(self, design: Design, length: int | None = None) -> Rem3DEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`."""
+        return Rem3DEnv(self, design, self.default_length if length is None else length)
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""

@@ -114,6 +114,7 @@ class PPO(Learner):
     name: ClassVar[str] = "ppo"
     resumable: ClassVar[bool] = True
     stoppable: ClassVar[bool] = True  # at its evaluations, where its best so far can change
+    requires = ("make_env", "episode_cap", "physics_substeps")  # RLProblem
 
     def __init__(
         self,
