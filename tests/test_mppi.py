@@ -67,7 +67,7 @@ def test_a_longer_training_with_the_same_seed_replays_the_shorter_one_and_contin
 
 
 def test_beats_standing_still_and_its_controller_replays_to_its_fitness(problem):
-    outcome = train(problem, MPPI(first_samples=16), quantity=8, length=24, seed=1)[-1]
+    outcome = train(problem, MPPI(first_samples=16), quantity=16, length=24, seed=1)[-1]
     still = problem.replay(WALKER, np.zeros((24, 4)))
     assert not outcome.failed
     assert outcome.fitness > still.fitness + 0.01
