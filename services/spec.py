@@ -9,30 +9,56 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
-from envs.registry import make_problem, problem_entry
+from envs.registry import PROBLEMS, make_problem, problem_entry
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
 from strategies.search import SEARCHES, make_search
-from workers.learners import make_learner
+from workers.learners import learner_names, make_learner
 
 KNOB_PARAMS = ("quantity", "length")
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"  # a folder name: no path, no hidden file
 
 
 class SpecError(ValueError):
     """A spec that cannot run; the message starts with the offending field."""
 
 
+# Every constraint a field's type can carry is in its model, so the check and the JSON
+# Schema (and the service's OpenAPI document) are one thing. Strict: a JSON Schema
+# `integer` is not `true` or `"3"`, so neither is ours. What no schema can say (a
+# problem's own params, one design's budget against total_steps) is checked in validate().
+STRICT = ConfigDict(extra="forbid", strict=True)
+
+
+def _distinct(seeds: list[int]) -> list[int]:
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("must not repeat a seed")
+    return seeds
+
+
+SeedCount = Annotated[int, Field(ge=1, description="seeds 1..n"), Tag("count")]
+SeedList = Annotated[
+    list[Annotated[int, Field(ge=0)]],
+    Field(min_length=1, json_schema_extra={"uniqueItems": True}, description="these seeds"),
+    AfterValidator(_distinct),
+    Tag("list"),
+]
+Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinstance(v, list) else "count")]
+
+
 class StrategySpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = STRICT
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
     budget_per_design: float = Field(gt=0.0, le=1.0)
-    eta: int | None = Field(None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)")
+    eta: int | None = Field(
+        None, ge=2, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
+    )
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
         None, description="median: stop a search training below the median of the run's earlier ones"
     )
@@ -41,11 +67,11 @@ class StrategySpec(BaseModel):
 class ExperimentSpec(BaseModel):
     """The experiment spec, as written in YAML or JSON by a researcher."""
 
-    model_config = ConfigDict(extra="forbid")
-    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
-    problem: str
-    total_steps: int = Field(gt=0)
-    seeds: int | list[int] = Field(description="a count (seeds 1..n) or an explicit list")
+    model_config = STRICT
+    name: str = Field(pattern=NAME_PATTERN, description="the experiment's id and folder name")
+    problem: Literal[tuple(PROBLEMS)]  # type: ignore[valid-type]
+    total_steps: int = Field(ge=1, description="steps per run, search and retrain together")
+    seeds: Seeds = Field(description="a count (seeds 1..n) or an explicit list of distinct seeds")
     knob: Literal["quantity", "length"] = "quantity"
     retrain_seed: RetrainSeed = Field(
         "search",
@@ -53,25 +79,10 @@ class ExperimentSpec(BaseModel):
     )
     strategies: list[StrategySpec] = Field(min_length=1)
     problem_params: dict[str, Any] = Field(default_factory=dict)
-    search: str | None = None
+    search: Literal[tuple(SEARCHES)] | None = None  # type: ignore[valid-type]
     search_params: dict[str, Any] = Field(default_factory=dict)
-    learner: str | None = None
+    learner: Literal[tuple(learner_names())] | None = None  # type: ignore[valid-type]
     learner_params: dict[str, Any] = Field(default_factory=dict)
-
-    @field_validator("seeds")
-    @classmethod
-    def _seeds(cls, value: int | list[int]) -> int | list[int]:
-        if isinstance(value, int):
-            if value < 1:
-                raise ValueError("must be at least 1")
-        else:
-            if not value:
-                raise ValueError("must not be empty")
-            if len(set(value)) != len(value):
-                raise ValueError("must not repeat a seed")
-            if any(s < 0 for s in value):
-                raise ValueError("must be non-negative")
-        return value
 
     @property
     def seed_list(self) -> list[int]:
@@ -137,10 +148,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         spec = data if isinstance(data, ExperimentSpec) else ExperimentSpec.model_validate(data)
     except ValidationError as err:
         raise SpecError(_describe(err)) from None
-    try:
-        entry = problem_entry(spec.problem)
-    except ValueError as err:
-        raise SpecError(f"problem: {err}") from None
+    entry = problem_entry(spec.problem)
     params = dict(spec.problem_params)
     knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
     for k, v in knobs.items():
@@ -156,8 +164,6 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     except ValueError as err:
         raise SpecError(f"learner: {err}") from None
     search_name = spec.search or entry.search
-    if search_name not in SEARCHES:
-        raise SpecError(f"search: unknown search {search_name!r}; known: {', '.join(sorted(SEARCHES))}")
     search_params = {**entry.search_params, **spec.search_params} if search_name == entry.search else dict(spec.search_params)
     _check_search_params(search_name, problem, search_params)
 
@@ -244,6 +250,8 @@ def _describe(err: ValidationError) -> str:
         message = e["msg"]
         if e["type"] == "extra_forbidden":
             message = "unknown field"
+        elif e["type"] == "literal_error":
+            message = f"unknown {e['loc'][-1]} {e['input']!r}; known: {e['ctx']['expected']}"
         lines.append(f"{field}: {message}")
     return "; ".join(lines)
 
