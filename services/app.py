@@ -8,6 +8,13 @@ number of seeds and ``total_steps``; each refusal is a 4xx whose ``detail``
 starts with the field it is about. When a token is configured (always when
 the server listens beyond loopback), every state-changing call needs
 ``Authorization: Bearer <COOPT_TOKEN>``.
+
+The OpenAPI document is the contract, and says what this server does: the
+spec's schema is its model's, with this server's limits on seeds and
+total_steps; auth is a bearer scheme, optional when the server has no token;
+every error is a JSON :class:`~services.schemas.Problem`; ``OPTIONS`` and every
+405 list in ``Allow`` the methods the path has. ``tests/test_openapi_contract.py``
+holds the server to it with schemathesis.
 """
 
 # No `from __future__ import annotations`: FastAPI reads the routes' annotations, which
@@ -18,26 +25,35 @@ import json
 from collections.abc import AsyncIterable, AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
 from fastapi import Depends, FastAPI, Header, Request, Response
+from fastapi import Path as PathParameter
 from fastapi.concurrency import run_in_threadpool
-from fastapi.exceptions import HTTPException
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.exceptions import HTTPException, RequestValidationError
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from fastapi.staticfiles import StaticFiles
 from pydantic import ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from services.coordinator import Coordinator, ServiceError
 from services.schemas import ExperimentStatus, Health, Limits, Problem, Submitted, Summary, WorkerStatus
-from services.spec import Experiment, ExperimentSpec, SpecError, parse_spec_text, validate
+from services.spec import NAME_PATTERN, Experiment, ExperimentSpec, SpecError, describe, parse_spec_text, validate
+from services.status import FIGURES
 
 STATIC = Path(__file__).parent / "static"
 PARQUET = "application/vnd.apache.parquet"
 JSON_TYPES = ("application/json", "text/json")
+
+
+ExperimentId = Annotated[str, PathParameter(pattern=NAME_PATTERN, description="the experiment's id: its spec's name")]
+Figure = Annotated[Literal[FIGURES], PathParameter(description="a figure of the report")]  # type: ignore[valid-type]
 
 
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
@@ -60,7 +76,11 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         version="0.1.0",
         lifespan=lifespan,
     )
-    bearer = HTTPBearer(auto_error=False, description="COOPT_TOKEN; required for changes when the server has one")
+    bearer = HTTPBearer(
+        auto_error=False,
+        description="COOPT_TOKEN: "
+        + ("this server requires it for every change" if token else "this server has none, so changes need no token"),
+    )
 
     def authorised(credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> None:
         if token is None:
@@ -74,6 +94,36 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
     @app.exception_handler(ServiceError)
     async def service_error(request: Request, error: ServiceError) -> JSONResponse:
         return JSONResponse({"detail": error.detail}, status_code=error.status_code)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(request: Request, error: RequestValidationError) -> JSONResponse:
+        """A bad path or header is a Problem naming it, as a bad spec is (``experiment_id: ...``)."""
+        errors = [{**e, "loc": tuple(e["loc"][1:]) or e["loc"]} for e in error.errors()]
+        return JSONResponse({"detail": describe(errors)}, status_code=422)
+
+    def allowed_methods(request: Request) -> set[str]:
+        """Every method some route has for this path (Starlette's 405 names only the first route's)."""
+        methods: set[str] = set()
+        for route in app.router.routes:
+            if getattr(route, "methods", None) and route.matches(request.scope)[0] is not Match.NONE:
+                methods |= route.methods  # type: ignore[attr-defined]
+        return methods - {"OPTIONS"}
+
+    def allow(request: Request, status_code: int) -> Response:
+        methods = allowed_methods(request)
+        if not methods:
+            return JSONResponse({"detail": f"path: no resource at {request.url.path}"}, status_code=404)
+        header = {"Allow": ", ".join(sorted(methods | {"OPTIONS"}))}
+        if status_code == 204:
+            return Response(status_code=204, headers=header)
+        detail = f"method: {request.method} is not allowed here; allowed: {header['Allow']}"
+        return JSONResponse({"detail": detail}, status_code=405, headers=header)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, error: StarletteHTTPException) -> Response:
+        if error.status_code == 405:
+            return allow(request, 405)
+        return await http_exception_handler(request, error)
 
     def json_bytes(body: bytes) -> Response:
         """Status JSON the coordinator rendered already, handed out as it is."""
@@ -104,14 +154,17 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         response_model=Submitted,
         tags=["experiments"],
         dependencies=[Depends(authorised)],
-        responses=_errors(400, 401, 409, 413, 422, 429),
+        responses={
+            201: {"headers": {"Location": {"description": "the experiment's status", "schema": {"type": "string"}}}},
+            **_errors(400, 401, 409, 413, 422, 429),
+        },
         openapi_extra={
             "requestBody": {
                 "required": True,
                 "description": "the experiment spec, as for `coopt run`",
                 "content": {
                     "application/json": {"schema": {"$ref": "#/components/schemas/ExperimentSpec"}},
-                    "application/yaml": {"schema": {"type": "string"}},
+                    "application/yaml": {"schema": {"$ref": "#/components/schemas/ExperimentSpec"}},
                 },
             }
         },
@@ -134,9 +187,9 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         "/experiments/{experiment_id}",
         response_model=ExperimentStatus,
         tags=["experiments"],
-        responses=_errors(404),
+        responses=_errors(404, 422),
     )
-    async def experiment(experiment_id: str) -> Response:
+    async def experiment(experiment_id: ExperimentId) -> Response:
         """Status, and per run the ledger (used / reserved / total, by phase), designs and best fitness."""
         return json_bytes(coordinator.status(experiment_id))
 
@@ -145,14 +198,28 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         response_model=ExperimentStatus,
         tags=["experiments"],
         dependencies=[Depends(authorised)],
-        responses=_errors(401, 404, 409, 503),
+        responses=_errors(401, 404, 409, 422, 503),
     )
-    async def cancel(experiment_id: str) -> Response:
+    async def cancel(experiment_id: ExperimentId) -> Response:
         """Stop dispatching; in-flight reservations are released and the log exported."""
         return json_bytes(await run_in_threadpool(coordinator.cancel, experiment_id))
 
+    @app.delete(
+        "/experiments/{experiment_id}",
+        status_code=204,
+        response_class=Response,
+        tags=["experiments"],
+        dependencies=[Depends(authorised)],
+        responses=_errors(401, 404, 409, 422),
+    )
+    async def delete(experiment_id: ExperimentId) -> Response:
+        """Remove a stopped experiment (finished, cancelled, failed or incomplete) and its folder,
+        so that its name can be used again; a running one is a 409 (cancel it first)."""
+        await run_in_threadpool(coordinator.delete, experiment_id)
+        return Response(status_code=204)
+
     async def subscription(
-        experiment_id: str, last_event_id: Annotated[str | None, Header()] = None
+        experiment_id: ExperimentId, last_event_id: Annotated[str | None, Header()] = None
     ) -> tuple[str, list, Any]:
         loop = asyncio.get_running_loop()
         backlog, live = await run_in_threadpool(coordinator.subscribe, experiment_id, loop, last_event_id)
@@ -162,7 +229,7 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         "/experiments/{experiment_id}/events",
         response_class=EventSourceResponse,
         tags=["experiments"],
-        responses=_errors(404),
+        responses=_errors(404, 422),
     )
     async def events(subscribed: Annotated[tuple, Depends(subscription)]) -> AsyncIterable[ServerSentEvent]:
         """Server-Sent Events, each an ``Event`` (``kind``, ``experiment``, ``data``) named by its kind.
@@ -193,9 +260,9 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         "/experiments/{experiment_id}/evaluations.parquet",
         tags=["results"],
         response_class=Response,
-        responses={200: {"content": {PARQUET: {}}, "description": "the evaluation log"}, **_errors(404)},
+        responses={200: {"content": {PARQUET: {}}, "description": "the evaluation log"}, **_errors(404, 422)},
     )
-    def evaluations(experiment_id: str) -> Response:
+    def evaluations(experiment_id: ExperimentId) -> Response:
         """The evaluation log so far (final once the experiment has stopped)."""
         log = coordinator.evaluations(experiment_id)
         filename = f"{experiment_id}-evaluations.parquet"
@@ -207,9 +274,9 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         "/experiments/{experiment_id}/figures/{figure}.png",
         tags=["results"],
         response_class=Response,
-        responses={200: {"content": {"image/png": {}}, "description": "a figure of the report"}, **_errors(404, 409)},
+        responses={200: {"content": {"image/png": {}}, "description": "a figure of the report"}, **_errors(404, 409, 422)},
     )
-    def figure(experiment_id: str, figure: str) -> FileResponse:
+    def figure(experiment_id: ExperimentId, figure: Figure) -> FileResponse:
         """A figure of the study's report, drawn from the rows so far."""
         return FileResponse(coordinator.figure(experiment_id, figure), media_type="image/png")
 
@@ -217,11 +284,15 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         "/experiments/{experiment_id}/summary",
         response_model=Summary,
         tags=["results"],
-        responses=_errors(404, 409),
+        responses=_errors(404, 409, 422),
     )
-    def summary(experiment_id: str) -> Summary:
+    def summary(experiment_id: ExperimentId) -> Summary:
         """The report's summary (Markdown and its table), from the rows so far."""
         return coordinator.summary(experiment_id)
+
+    @app.options("/{path:path}", include_in_schema=False, status_code=204)
+    async def options(request: Request) -> Response:
+        return allow(request, 204)
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
@@ -229,12 +300,27 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
             spec = ExperimentSpec.model_json_schema(ref_template="#/components/schemas/{model}")
             components = schema.setdefault("components", {}).setdefault("schemas", {})
             components.update(spec.pop("$defs", {}))
-            components["ExperimentSpec"] = spec
+            components["ExperimentSpec"] = _with_limits(spec, limits)
+            for operation in (op for path in schema["paths"].values() for op in path.values()):
+                if token is None and "security" in operation:
+                    operation["security"].append({})  # no token: a change needs no Authorization
+                for code, response in operation["responses"].items():
+                    if int(code) >= 400:  # every refusal is a Problem in JSON, the event stream's too
+                        response["content"] = {"application/json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
             app.openapi_schema = schema
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
     return app
+
+
+def _with_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
+    """The spec's schema with this server's limits, which :func:`admit` enforces."""
+    properties = spec["properties"]
+    properties["total_steps"]["maximum"] = limits.max_total_steps
+    count, listed = properties["seeds"]["oneOf"]
+    count["maximum"] = listed["maxItems"] = limits.max_seeds
+    return spec
 
 
 async def _read_body(request: Request, limit: int) -> bytes:

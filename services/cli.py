@@ -16,6 +16,7 @@ from typing import Any
 from services.client import DEFAULT_URL, ClientError, CooptClient
 from services.schemas import Limits
 from services.spec import SpecError, load_spec_file
+from services.writer_lock import FolderLocked
 from workers.errors import RayClusterError
 
 EXIT_BAD_INPUT = 2
@@ -27,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.command(args)
-    except (SpecError, ClientError, RayClusterError) as err:
+    except (SpecError, ClientError, RayClusterError, FolderLocked) as err:
         print(f"coopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

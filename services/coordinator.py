@@ -15,7 +15,11 @@ On start-up every experiment whose status is ``running`` resumes by replay
 (see :mod:`services.engine`): tasks that were in flight are dispatched again
 with the same ids and seeds, and the ledger counts them once. Folders that
 ``coopt run`` left unfinished are shown as ``incomplete`` and left alone, so
-no experiment ever has two writers.
+no experiment ever has two writers; the OS enforces it (see
+:mod:`services.writer_lock`): a second coordinator on the same data folder is
+refused, and a folder a live ``coopt run`` is writing is skipped, with a
+logged reason. A stopped experiment can be deleted, folder and all, which
+frees its name.
 
 Events: the engine's events are translated into the API's
 :class:`~services.schemas.Event` and fanned out to Server-Sent-Event
@@ -35,6 +39,7 @@ import logging
 import math
 import os
 import queue
+import shutil
 import subprocess
 import sys
 import threading
@@ -74,7 +79,9 @@ from services.store import (
     evaluations_table,
     open_read_only,
     write_parquet,
+    writer_lock,
 )
+from services.writer_lock import FolderLocked, WriterLock
 from workers.pool import WorkerPool
 
 log = logging.getLogger(__name__)
@@ -83,6 +90,7 @@ LOG_NAME = "evaluations.parquet"
 POLL_S = 0.1  # longest wait for worker messages or commands
 SNAPSHOT_EVERY_S = 0.25  # a running experiment's status is re-rendered at most this often
 TERMINAL = frozenset({"finished", "cancelled", "failed"})
+STOPPED = TERMINAL | {"incomplete"}  # what may be deleted
 
 
 class ServiceError(Exception):
@@ -122,6 +130,10 @@ class Coordinator:
         limits: Limits = Limits(),
     ) -> None:
         self.data_dir = Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self._claim = WriterLock(
+            self.data_dir / ".coordinator.lock", f"--data: {self.data_dir} is served by another coordinator"
+        )
         self.workers = workers
         self.ray_address = ray_address
         self.limits = limits
@@ -142,9 +154,12 @@ class Coordinator:
 
     def start(self) -> None:
         """Load every experiment of the data folder, queue the unfinished ones, start dispatching."""
-        self.data_dir.mkdir(parents=True, exist_ok=True)
         for path in sorted(self.data_dir.glob("*/state.sqlite")):
-            record = self._load(path.parent)
+            try:
+                record = self._load(path.parent)
+            except FolderLocked as err:
+                log.warning("skipping %s; restart the coordinator once that process has ended to see it", err)
+                continue
             if record is None:
                 continue
             self._records[record.name] = record
@@ -159,6 +174,7 @@ class Coordinator:
         self._stopping.set()
         if self._thread is not None:
             self._thread.join()
+        self._claim.release()
 
     # ---- what the API asks ---------------------------------------------------------
 
@@ -202,6 +218,26 @@ class Coordinator:
         if not done.wait(timeout_s):
             raise ServiceError(503, "cancel: the coordinator is busy (starting workers?); try again")
         return record.snapshot
+
+    def delete(self, name: str) -> None:
+        """Remove a stopped experiment, folder and all, so that its name can be used again."""
+        with self._lock:
+            record = self._record(name)
+            if record.status not in STOPPED:
+                raise ServiceError(
+                    409, f"status: experiment {name!r} is {record.status}; cancel it first, only a stopped one can be deleted"
+                )
+            try:
+                lock = writer_lock(record.folder / "state.sqlite")
+            except FolderLocked as err:
+                raise ServiceError(409, f"status: experiment {name!r} is {record.status}, but {err}") from None
+            del self._records[name]
+            self._live_rows.pop(name, None)
+        try:
+            with self._report_lock:  # no report is being drawn into it
+                shutil.rmtree(record.folder)
+        finally:
+            lock.release()
 
     def status(self, name: str) -> bytes:
         return self._record(name).snapshot
@@ -266,7 +302,9 @@ class Coordinator:
 
     def unsubscribe(self, name: str, subscription: Subscription) -> None:
         with self._lock:
-            self._records[name].subscribers.discard(subscription)
+            record = self._records.get(name)  # None once deleted
+            if record is not None:
+                record.subscribers.discard(subscription)
 
     def evaluations(self, name: str) -> Path | bytes:
         """The Parquet log: the exported file of a stopped experiment, a fresh snapshot otherwise."""

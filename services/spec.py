@@ -147,7 +147,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     try:
         spec = data if isinstance(data, ExperimentSpec) else ExperimentSpec.model_validate(data)
     except ValidationError as err:
-        raise SpecError(_describe(err)) from None
+        raise SpecError(describe(err.errors())) from None
     entry = problem_entry(spec.problem)
     params = dict(spec.problem_params)
     knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
@@ -163,6 +163,8 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         learner = make_learner(learner_name, spec.learner_params)
     except ValueError as err:
         raise SpecError(f"learner: {err}") from None
+    if not isinstance(problem, learner.trains):
+        raise SpecError(f"learner: {learner_name} cannot train {spec.problem} designs")
     search_name = spec.search or entry.search
     search_params = {**entry.search_params, **spec.search_params} if search_name == entry.search else dict(spec.search_params)
     _check_search_params(search_name, problem, search_params)
@@ -243,9 +245,10 @@ def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> Non
         raise SpecError(message if message.startswith("search_params") else f"search_params: {message}") from None
 
 
-def _describe(err: ValidationError) -> str:
+def describe(errors: list[dict[str, Any]]) -> str:
+    """Pydantic's errors as one line, each part starting with its field (``seeds.count: ...``)."""
     lines = []
-    for e in err.errors():
+    for e in errors:
         field = ".".join(str(p) for p in e["loc"]) or "spec"
         message = e["msg"]
         if e["type"] == "extra_forbidden":

@@ -3,7 +3,8 @@
 Everything is written before it is acted on: a reservation before dispatch,
 a raw result as soon as it arrives, and an evaluation row together with the
 ledger settlement that pays for it. Restarting from this file replays the
-runs exactly (see :mod:`services.engine`).
+runs exactly (see :mod:`services.engine`). Opening a store makes this process
+its one writer until it is closed (see :mod:`services.writer_lock`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pyarrow.parquet as pq
 
 from services.evaluation_log import COLUMNS, SCHEMA
 from services.ledger import Balance, StepLedger
+from services.writer_lock import WriterLock
 from workers.protocol import Result
 
 _SQL_TYPES = {pa.string(): "TEXT", pa.int64(): "INTEGER", pa.float64(): "REAL", pa.bool_(): "INTEGER"}
@@ -76,9 +78,16 @@ def evaluation_rows(conn: sqlite3.Connection, columns: list[str]) -> list[dict[s
     return [{c: bool(v) if c in bools else v for c, v in zip(columns, row)} for row in cursor]
 
 
+def writer_lock(path: Path) -> WriterLock:
+    """Be the one writer of the store at ``path`` (:class:`FolderLocked` if another process is)."""
+    path = Path(path)
+    return WriterLock(path.with_name(path.name + ".lock"), f"{path.parent}: another process is writing this experiment")
+
+
 class ExperimentStore:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
+        self._lock = writer_lock(self.path)
         self.conn = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
         self.conn.execute("PRAGMA journal_mode=WAL")
         self.conn.execute("PRAGMA synchronous=NORMAL")
@@ -87,6 +96,7 @@ class ExperimentStore:
 
     def close(self) -> None:
         self.conn.close()
+        self._lock.release()
 
     # ---- experiment and runs -------------------------------------------------------
 

@@ -73,6 +73,7 @@ class Learner(ABC):
     name: ClassVar[str]
     resumable: ClassVar[bool] = False
     stoppable: ClassVar[bool] = False
+    trains: ClassVar[type] = Problem  # the kind of problem it can train; a spec pairing it with another is refused
 
     @abstractmethod
     def allowance(self, problem: Problem, quantity: int, length: int) -> int:
@@ -181,6 +182,7 @@ class ParametricLearner(Learner):
 
     resumable = True
     stoppable = True
+    trains = ParametricProblem
 
     def allowance(self, problem: ParametricProblem, quantity: int, length: int) -> int:
         return quantity * problem.episode_charge(length)

@@ -85,6 +85,7 @@ class ModelPredictiveProblem(Protocol):
 
 class MPPI(Learner):
     name = "mppi"
+    trains = ModelPredictiveProblem
 
     def __init__(
         self,

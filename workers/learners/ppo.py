@@ -70,7 +70,7 @@ import io
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
@@ -84,6 +84,7 @@ from envs.base import Design, EpisodeResult
 from workers.learners.base import Learner, TrainingOutcome, TrainingProgress
 
 
+@runtime_checkable
 class RLProblem(Protocol):
     """The view PPO needs of a problem: a Gymnasium env per design, and how steps are counted."""
 
@@ -111,6 +112,7 @@ STUDY_ENV_STEPS = 10_000_000
 
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
+    trains = RLProblem
 
     def __init__(
         self,
