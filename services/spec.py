@@ -55,7 +55,9 @@ Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinst
 class StrategySpec(BaseModel):
     model_config = STRICT
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
-    budget_per_design: float = Field(gt=0.0, le=1.0)
+    budget_per_design: float = Field(
+        ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
+    )
     eta: int | None = Field(
         None, ge=2, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
     )
