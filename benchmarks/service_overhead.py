@@ -17,7 +17,8 @@ Prints, side by side:
 - the time from ``kill -9`` of the coordinator to the first task the
   restarted one dispatches (it resumes by itself).
 
-Usage: ``.venv/bin/python benchmarks/service_overhead.py [--repeats 5] [--total-steps 60000]``.
+Usage: ``.venv/bin/python benchmarks/service_overhead.py [--repeats 5] [--total-steps 60000]``;
+``--repeats 0`` measures only the latency, the memory and the restart (a few minutes less).
 Everything runs on loopback, with local Ray and 2 workers, and stops by itself.
 """
 
@@ -211,17 +212,20 @@ def main() -> None:
         finally:
             server.stop()
 
-    run_rate = statistics.median(run.steps_per_s for run, _ in pairs)
-    serve_rate = statistics.median(serve.steps_per_s for _, serve in pairs)
-    ratio = statistics.median(serve.steps_per_s / run.steps_per_s for run, serve in pairs)
-    busy_ratio = statistics.median(serve.utilisation / run.utilisation for run, serve in pairs)
+    def median(values: list[float], form: str) -> str:
+        return format(statistics.median(values), form) if values else "-"
+
+    run_rate = median([run.steps_per_s for run, _ in pairs], ",.0f")
+    serve_rate = median([serve.steps_per_s for _, serve in pairs], ",.0f")
+    ratio = median([serve.steps_per_s / run.steps_per_s for run, serve in pairs], ".3f")
+    busy_ratio = median([serve.utilisation / run.utilisation for run, serve in pairs], ".3f")
     p50, p99 = percentiles(saturating)
     poll50, poll99 = percentiles(polling)
     rows = [
-        ("throughput, coopt run (steps/s, median)", f"{run_rate:,.0f}", ""),
-        ("throughput, coopt serve + REST (steps/s, median)", f"{serve_rate:,.0f}", ""),
-        ("throughput ratio serve / run (median of pairs)", f"{ratio:.3f}", ">= 0.95"),
-        ("workers' busy fraction ratio serve / run (median of pairs)", f"{busy_ratio:.3f}", ""),
+        ("throughput, coopt run (steps/s, median)", run_rate, ""),
+        ("throughput, coopt serve + REST (steps/s, median)", serve_rate, ""),
+        ("throughput ratio serve / run (median of pairs)", ratio, ">= 0.95"),
+        ("workers' busy fraction ratio serve / run (median of pairs)", busy_ratio, ""),
         (f"GET /experiments/{{id}} p50, {CLIENTS} clients back to back (ms)", f"{p50:.1f}", ""),
         (f"GET /experiments/{{id}} p99, {CLIENTS} clients back to back (ms)", f"{p99:.1f}", "< 50"),
         (f"GET /experiments/{{id}} p50, {CLIENTS} clients polling every {POLL_PAUSE_S:g} s (ms)", f"{poll50:.1f}", ""),

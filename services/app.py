@@ -75,6 +75,11 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         summary="Co-optimise robot design and control under a fixed budget of simulation steps.",
         version="0.1.0",
         lifespan=lifespan,
+        # FastAPI's OpenTelemetry bridge mistakes the installed opentelemetry's unconfigured logger
+        # provider (moved to `opentelemetry.logs`) for a configured one, and so wraps every request
+        # in spans and metrics that go nowhere: a quarter of a status request's CPU. The coordinator
+        # exports no telemetry.
+        telemetry={"tracing": False, "metrics": False, "logs": False},
     )
     bearer = HTTPBearer(
         auto_error=False,

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import asyncio
 import csv
+import gc
 import io
 import json
 import logging
@@ -166,6 +167,7 @@ class Coordinator:
             if record.status == "running":
                 log.info("resuming %s", record.name)
                 self._commands.put(partial(self._start, record))
+        _settle_heap()
         self._thread = threading.Thread(target=self._loop, name="coopt-dispatcher", daemon=True)
         self._thread.start()
 
@@ -431,6 +433,7 @@ class Coordinator:
                 self.pool_state, self.pool_error = "failed", f"{type(err).__name__}: {err}"
                 raise
             self._dispatcher = Dispatcher(self._pool, on_failure=self._engine_failed)
+            _settle_heap()  # Ray's client, just built
             self.pool_state = "ready"
         return self._dispatcher
 
@@ -568,6 +571,17 @@ class Coordinator:
                 draw_report(live)
                 self._live_rows[record.name] = table.num_rows
             return live
+
+
+def _settle_heap() -> None:
+    """Put what start-up built (the modules, Ray's client) out of the garbage collector's sight.
+
+    They live as long as the process, yet every full collection walks them
+    all: some 200,000 objects, tens of milliseconds with the GIL held, which
+    every request in flight waits out (the status route's p99). Collected once
+    first, so no garbage is frozen with them."""
+    gc.collect()
+    gc.freeze()
 
 
 def draw_report(folder: Path) -> None:
