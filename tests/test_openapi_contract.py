@@ -41,7 +41,7 @@ def test_the_server_keeps_every_promise_of_its_openapi_document(tmp_path, token)
         ]  # fmt: skip
         if token:
             command += ["--header", f"Authorization: Bearer {token}"]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)  # its cache too
     finally:
         server.stop()
     assert done.returncode == 0, done.stdout[-8000:] + done.stderr[-2000:]
