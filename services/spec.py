@@ -9,33 +9,63 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from envs.base import Problem
 from envs.contract import ContractError, check_problem, check_view
-from envs.registry import make_problem, problem_class
+from envs.registry import PROBLEMS, make_problem, problem_class
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
 from strategies.search import SEARCHES, make_search
-from workers.learners import make_learner
+from workers.learners import LEARNERS, make_learner
 from workers.learners.base import Learner
 
 KNOB_PARAMS = ("quantity", "length")
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"  # a folder name: no path, no hidden file
+# a plug-in name: a built-in or entry-point name, or package.module:Class (envs/plugins.py resolves it)
+PLUGIN_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.-]*(:[A-Za-z_][A-Za-z0-9_.]*)?$"
 
 
 class SpecError(ValueError):
     """A spec that cannot run; the message starts with the offending field."""
 
 
+# Every constraint a field's type can carry is in its model, so the check and the JSON
+# Schema (and the service's OpenAPI document) are one thing. Strict: a JSON Schema
+# `integer` is not `true` or `"3"`, so neither is ours. What no schema can say (a
+# problem's own params, one design's budget against total_steps) is checked in validate().
+STRICT = ConfigDict(extra="forbid", strict=True)
+
+
+def _distinct(seeds: list[int]) -> list[int]:
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("must not repeat a seed")
+    return seeds
+
+
+SeedCount = Annotated[int, Field(ge=1, description="seeds 1..n"), Tag("count")]
+SeedList = Annotated[
+    list[Annotated[int, Field(ge=0)]],
+    Field(min_length=1, json_schema_extra={"uniqueItems": True}, description="these seeds"),
+    AfterValidator(_distinct),
+    Tag("list"),
+]
+Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinstance(v, list) else "count")]
+
+
 class StrategySpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = STRICT
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
-    budget_per_design: float = Field(gt=0.0, le=1.0)
-    eta: int | None = Field(None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)")
+    budget_per_design: float = Field(
+        ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
+    )
+    eta: int | None = Field(
+        None, ge=2, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
+    )
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
         None,
         description="median: stop a search training below the median of the run's earlier ones at the same steps;"
@@ -46,11 +76,13 @@ class StrategySpec(BaseModel):
 class ExperimentSpec(BaseModel):
     """The experiment spec, as written in YAML or JSON by a researcher."""
 
-    model_config = ConfigDict(extra="forbid")
-    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
-    problem: str
-    total_steps: int = Field(gt=0)
-    seeds: int | list[int] = Field(description="a count (seeds 1..n) or an explicit list")
+    model_config = STRICT
+    name: str = Field(pattern=NAME_PATTERN, description="the experiment's id and folder name")
+    problem: str = Field(
+        pattern=PLUGIN_PATTERN, description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class"
+    )
+    total_steps: int = Field(ge=1, description="steps per run, search and retrain together")
+    seeds: Seeds = Field(description="a count (seeds 1..n) or an explicit list of distinct seeds")
     knob: Literal["quantity", "length"] = "quantity"
     retrain_seed: RetrainSeed = Field(
         "search",
@@ -58,25 +90,18 @@ class ExperimentSpec(BaseModel):
     )
     strategies: list[StrategySpec] = Field(min_length=1)
     problem_params: dict[str, Any] = Field(default_factory=dict)
-    search: str | None = None
+    search: str | None = Field(
+        None,
+        pattern=PLUGIN_PATTERN,
+        description=f"default: the problem's; built in ({', '.join(SEARCHES.builtins)}), installed, or package.module:Class",
+    )
     search_params: dict[str, Any] = Field(default_factory=dict)
-    learner: str | None = None
+    learner: str | None = Field(
+        None,
+        pattern=PLUGIN_PATTERN,
+        description=f"default: the problem's; built in ({', '.join(LEARNERS.builtins)}), installed, or package.module:Class",
+    )
     learner_params: dict[str, Any] = Field(default_factory=dict)
-
-    @field_validator("seeds")
-    @classmethod
-    def _seeds(cls, value: int | list[int]) -> int | list[int]:
-        if isinstance(value, int):
-            if value < 1:
-                raise ValueError("must be at least 1")
-        else:
-            if not value:
-                raise ValueError("must not be empty")
-            if len(set(value)) != len(value):
-                raise ValueError("must not repeat a seed")
-            if any(s < 0 for s in value):
-                raise ValueError("must be non-negative")
-        return value
 
     @property
     def seed_list(self) -> list[int]:
@@ -141,7 +166,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     try:
         spec = data if isinstance(data, ExperimentSpec) else ExperimentSpec.model_validate(data)
     except ValidationError as err:
-        raise SpecError(_describe(err)) from None
+        raise SpecError(describe(err.errors())) from None
     problem, params, knobs = build_problem(spec.problem, spec.problem_params)
     learner_name = spec.learner or problem.default_learner
     if learner_name is None:
@@ -302,13 +327,16 @@ def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> Non
         raise SpecError(f"search: constructing {name} raised {type(err).__name__}: {err}") from None
 
 
-def _describe(err: ValidationError) -> str:
+def describe(errors: list[dict[str, Any]]) -> str:
+    """Pydantic's errors as one line, each part starting with its field (``seeds.count: ...``)."""
     lines = []
-    for e in err.errors():
+    for e in errors:
         field = ".".join(str(p) for p in e["loc"]) or "spec"
         message = e["msg"]
         if e["type"] == "extra_forbidden":
             message = "unknown field"
+        elif e["type"] == "literal_error":
+            message = f"unknown {e['loc'][-1]} {e['input']!r}; known: {e['ctx']['expected']}"
         lines.append(f"{field}: {message}")
     return "; ".join(lines)
 
