@@ -82,7 +82,7 @@ def test_rungs_grow_by_eta_up_to_the_full_budget():
 @pytest.mark.parametrize(
     "strategy, message",
     [
-        ({"name": "successive_halving", "budget_per_design": 0.25, "eta": 1}, "strategies.0.eta: eta must be an integer of at least 2"),
+        ({"name": "successive_halving", "budget_per_design": 0.25, "eta": 1}, "strategies.0.eta: Input should be greater than or equal to 2"),
         ({"name": "successive_halving", "budget_per_design": 0.25, "eta": 2.5}, "strategies.0.eta"),
         ({"name": "retrain_end", "budget_per_design": 0.25, "eta": 3}, "strategies.0.eta: eta is only for successive_halving"),
         ({"name": "successive_halving", "budget_per_design": 0.1}, "strategies.0.budget_per_design: budget_per_design 0.1 leaves quantity at 0"),
