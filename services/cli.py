@@ -16,9 +16,10 @@ from typing import Any
 from services.client import DEFAULT_URL, ClientError, CooptClient
 from services.schemas import Limits
 from services.spec import SpecError, load_spec_file
-from workers.errors import RayClusterError
+from workers.errors import RayClusterError, RayClusterLost
 
 EXIT_BAD_INPUT = 2
+EXIT_CLUSTER_LOST = 3  # the Ray cluster went away mid-run; the same command resumes it
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.command(args)
+    except RayClusterLost as err:
+        print(f"coopt: error: {err}", file=sys.stderr)
+        return EXIT_CLUSTER_LOST
     except (SpecError, ClientError, RayClusterError) as err:
         print(f"coopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -153,7 +157,7 @@ def _serve(args: argparse.Namespace) -> int:
     if token is None and not is_loopback(args.host):
         raise SpecError(f"--host: {args.host} is not a loopback address; set COOPT_TOKEN to require it for changes")
     if args.ray_address:
-        from workers.pool import check_cluster
+        from workers.ray_session import check_cluster
 
         check_cluster(args.ray_address)  # a wrong token fails now, not at the first experiment
     limits = Limits(args.max_body_bytes, args.max_seeds, args.max_total_steps, args.max_experiments)

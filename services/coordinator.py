@@ -47,7 +47,6 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow.parquet as pq
-import ray
 from pydantic import ValidationError
 
 from services.dispatcher import Dispatcher
@@ -75,7 +74,9 @@ from services.store import (
     open_read_only,
     write_parquet,
 )
+from workers.errors import RayClusterLost
 from workers.pool import WorkerPool
+from workers.ray_session import RECORD, end_leftovers
 
 log = logging.getLogger(__name__)
 
@@ -143,6 +144,7 @@ class Coordinator:
     def start(self) -> None:
         """Load every experiment of the data folder, queue the unfinished ones, start dispatching."""
         self.data_dir.mkdir(parents=True, exist_ok=True)
+        end_leftovers(self.data_dir / RECORD)  # a coordinator killed with -9 left its local Ray's agents
         for path in sorted(self.data_dir.glob("*/state.sqlite")):
             record = self._load(path.parent)
             if record is None:
@@ -354,14 +356,16 @@ class Coordinator:
                     self._dispatcher.route(POLL_S)
                     self._finish_done()
                 self._render_dirty()
+        except RayClusterLost as err:  # the cluster's to bring back; running experiments resume then
+            log.error("%s", err)
+            self.pool_state, self.pool_error = "failed", str(err)
         except Exception as err:
             log.exception("the dispatcher thread failed; running experiments resume on the next start")
             self.pool_state, self.pool_error = "failed", f"{type(err).__name__}: {err}"
             raise
         finally:
             if self._pool is not None:
-                self._pool.shutdown()
-                ray.shutdown()  # from this thread, as it started Ray: its agents go with it
+                self._pool.shutdown()  # and the Ray it started, from this thread, which started it
             with self._lock:
                 for record in self._records.values():
                     if record.store is not None:
@@ -388,7 +392,7 @@ class Coordinator:
         if self._dispatcher is None:
             self.pool_state, self.pool_error = "starting", None
             try:
-                self._pool = WorkerPool(self.workers, self.ray_address)
+                self._pool = WorkerPool(self.workers, self.ray_address, record=self.data_dir / RECORD)
             except Exception as err:
                 self.pool_state, self.pool_error = "failed", f"{type(err).__name__}: {err}"
                 raise

@@ -43,10 +43,13 @@ class Dispatcher:
         self.engines.append(engine)
 
     def remove(self, engine: ExperimentEngine) -> None:
-        """Stop dispatching for ``engine``; results of its tasks still running are dropped."""
+        """Stop dispatching for ``engine``: its tasks still running are asked to stop (their
+        workers come free at the next progress point) and their results are dropped."""
         if engine in self.engines:
             self.engines.remove(engine)
-        self._owner = {t: e for t, e in self._owner.items() if e is not engine}
+        for task_id in [t for t, e in self._owner.items() if e is engine]:
+            del self._owner[task_id]
+            self.pool.stop(task_id)
 
     def fill(self) -> None:
         """Hand tasks to idle workers until they are all busy or nobody has work."""

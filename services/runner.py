@@ -16,7 +16,8 @@ from services.engine import ExperimentEngine
 from services.progress import ProgressBar
 from services.spec import Experiment, SpecError
 from services.store import ExperimentStore
-from workers.pool import WorkerPool, check_cluster
+from workers.pool import WorkerPool
+from workers.ray_session import RECORD, check_cluster
 
 
 def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
@@ -53,9 +54,12 @@ class Drive:
 
 
 def drive(engine: ExperimentEngine, *, workers: int | None = None, ray_address: str | None = None) -> Drive:
-    """Start a worker pool, dispatch ``engine``'s runs until they are done, stop the pool."""
+    """Start a worker pool, dispatch ``engine``'s runs until they are done, stop the pool.
+
+    A local Ray's processes are recorded in the experiment's folder, so a run
+    killed with -9 has its leftovers ended by the next ``coopt run`` of it."""
     start = time.perf_counter()
-    pool = WorkerPool(workers, ray_address)
+    pool = WorkerPool(workers, ray_address, record=engine.store.path.parent / RECORD)
     started = time.perf_counter()
     try:
         dispatcher = Dispatcher(pool)

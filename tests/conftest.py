@@ -14,8 +14,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def ray_session():
     import ray
 
-    from workers.pool import start_ray
+    from workers.ray_session import RaySession
 
-    start_ray()
+    RaySession().start()
     yield ray
     ray.shutdown()

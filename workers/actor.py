@@ -4,6 +4,16 @@ One actor per worker slot, each pinned to one CPU with one BLAS/torch thread
 (set through the environment in :mod:`workers.pool`). ``train`` is a Ray
 streaming generator: it yields :class:`Progress` messages while the learner
 runs and one :class:`Result` at the end.
+
+``stop(task_id)`` runs on a thread of its own (the ``control`` concurrency
+group), beside a running ``train``: it marks the task, and the training ends
+at its next progress point - a stoppable learner (CMA-ES, DE) after its
+current episode, with the outcome it reached; any other learner at the next
+progress it yields, as a failed result - and the Result carries the steps
+used. A stop that arrives before its task starts still stops it; one for a
+task that already ended is harmless: the mark names a task id, which this
+actor is never given again (a stopped task is dropped, not re-sent), and a
+task clears its own mark when it ends.
 """
 
 from __future__ import annotations
@@ -28,6 +38,13 @@ class Trainer:
     def __init__(self, worker: str) -> None:
         self.worker = worker
         self._problems: dict[tuple[str, str], Problem] = {}
+        self._stop: str | None = None  # the task asked to stop (set from the control thread)
+
+    def stop(self, task_id: str) -> None:
+        self._stop = task_id
+
+    def _stopped(self, task_id: str) -> bool:
+        return self._stop == task_id
 
     def problem(self, name: str, params: dict) -> Problem:
         key = (name, json.dumps(params, sort_keys=True))
@@ -44,28 +61,34 @@ class Trainer:
         if task.resume is not None:
             options["resume"] = task.resume
         curve = None
-        if task.stop_below is not None:
+        reference = task.stop_below
+        if reference is not None:
             curve = []
-            reference = task.stop_below
-            options["stop"] = lambda p: below_reference(reference, p.steps, p.best_fitness)
+        if learner.stoppable:
+            options["stop"] = lambda p: self._stopped(task.task_id) or (
+                reference is not None and below_reference(reference, p.steps, p.best_fitness)
+            )
+        outcome = None
+        training = learner.train(problem, task.design, task.quantity, task.length, task.seed, **options)
         try:
-            for item in learner.train(problem, task.design, task.quantity, task.length, task.seed, **options):
+            for item in training:
                 if isinstance(item, TrainingProgress):
                     last = item
                     if curve is not None:
                         curve.append((item.steps, float(item.best_fitness)))
                     yield Progress(task.task_id, item.steps, item.physics_steps, item.best_fitness)
+                    if not learner.stoppable and self._stopped(task.task_id):
+                        training.close()
+                        break
                 else:
                     outcome = item
         except Exception as err:  # a simulator crash fails the design, not the run
-            outcome = TrainingOutcome(
-                fitness=problem.failure_fitness,
-                steps=last.steps,
-                physics_steps=last.physics_steps,
-                controller={},
-                failed=True,
-                failure_reason=f"{type(err).__name__}: {err}",
-            )
+            outcome = self._failed(problem, last, f"{type(err).__name__}: {err}")
+        finally:
+            if self._stopped(task.task_id):
+                self._stop = None
+        if outcome is None:  # a learner that cannot stop itself, abandoned at a progress point
+            outcome = self._failed(problem, last, "stopped: the coordinator asked this task to stop")
         if outcome.steps > task.allowance:
             raise RuntimeError(f"{task.task_id}: learner used {outcome.steps} > allowance {task.allowance}")
         yield Result(
@@ -85,8 +108,19 @@ class Trainer:
             curve=None if curve is None else (outcome.curve if outcome.curve is not None else curve),
         )
 
+    @staticmethod
+    def _failed(problem: Problem, last: TrainingProgress, reason: str) -> TrainingOutcome:
+        return TrainingOutcome(
+            fitness=problem.failure_fitness,
+            steps=last.steps,
+            physics_steps=last.physics_steps,
+            controller={},
+            failed=True,
+            failure_reason=reason,
+        )
 
-@ray.remote(num_cpus=1, max_restarts=0)
+
+@ray.remote(num_cpus=1, max_restarts=0, concurrency_groups={"control": 1})
 class TrainerActor:
     def __init__(self, worker: str) -> None:
         self._trainer = Trainer(worker)
@@ -97,3 +131,7 @@ class TrainerActor:
 
     def train(self, task: Task):
         yield from self._trainer.train(task, self._node_id)
+
+    @ray.method(concurrency_group="control")
+    def stop(self, task_id: str) -> None:
+        self._trainer.stop(task_id)

@@ -3,29 +3,34 @@
 The pool hands tasks to idle actors and turns their streams into a flat list
 of :class:`Progress` and :class:`Result` messages. An actor that dies
 mid-task is replaced and its task re-run with the same id and seed, so the
-coordinator sees exactly one result per task.
+coordinator sees exactly one result per task. If the local Ray itself dies
+(its raylet or GCS killed), a new one is started and every task that was in
+flight re-runs on it, the same way; a joined cluster that stops answering
+ends the pool with :class:`~workers.errors.RayClusterLost` (see
+:mod:`workers.ray_session`).
+
+``stop(task_id)`` asks the actor running a task to end it at its next
+progress point (a cancelled experiment's tasks): the actor answers with the
+usual Result, carrying the steps used, and becomes idle.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import ray
 from ray.exceptions import ObjectLostError, RayActorError
 
 from workers.actor import TrainerActor
-from workers.errors import RayClusterError
+from workers.errors import RayClusterLost
 from workers.protocol import Progress, Result, Task
+from workers.ray_session import RaySession
 
 log = logging.getLogger(__name__)
-
-# One thread per worker: the study's budgets are per CPU, and oversubscribed
-# BLAS/torch threads would make timings meaningless.
-THREAD_ENV = {name: "1" for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
 
 
 @dataclass
@@ -41,46 +46,6 @@ class WorkerInfo:
     def busy_fraction(self, now: float) -> float:
         busy = self.busy_s + (now - self.task_started if self.task_id else 0.0)
         return busy / max(now - self.started_at, 1e-9)
-
-
-def check_cluster(address: str) -> None:
-    """Ask the cluster's GCS once before joining it.
-
-    ``ray.init`` retries a refused or missing token for about 20 s and then
-    raises a bare "Failed to connect"; Ray's own GCS client answers a caller
-    with a wrong or missing token at once, so the user learns which setting
-    is wrong (Ray 2.60 heads use token authentication by default).
-    """
-    from ray._raylet import GcsClient  # Ray's GCS client, as ray.init itself uses it
-
-    try:
-        GcsClient(address=address).cluster_id
-    except ray.exceptions.AuthenticationError:
-        raise RayClusterError(
-            f"--ray-address {address}: the Ray cluster refused this process's token; set RAY_AUTH_MODE=token "
-            "and RAY_AUTH_TOKEN to the token the cluster's head was started with"
-        ) from None
-    except Exception as err:  # noqa: BLE001 - any other failure means nothing usable answers there
-        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise RayClusterError(f"--ray-address {address}: no Ray cluster answers there ({first_line})") from None
-
-
-def start_ray(ray_address: str | None = None) -> None:
-    """Start a local Ray (dashboard off) or join the cluster at ``ray_address``."""
-    if ray.is_initialized():
-        return
-    runtime_env = {"env_vars": THREAD_ENV}
-    if ray_address:
-        check_cluster(ray_address)
-        ray.init(address=ray_address, runtime_env=runtime_env, log_to_driver=False)
-    else:
-        ray.init(
-            address="local",  # a new local Ray, never one that happens to run on this machine
-            num_cpus=os.cpu_count(),
-            include_dashboard=False,
-            runtime_env=runtime_env,
-            log_to_driver=False,
-        )
 
 
 def _ready(refs: list, at_least: int, timeout: float) -> list:
@@ -102,7 +67,9 @@ class WorkerPool:
     full, or a node was lost) waits in Ray's queue and joins the pool when a
     node with a free CPU appears. Without a cap the pool follows the cluster,
     rescanning its CPUs every ``rescan_s`` seconds, so a node that joins gets
-    actors and takes work.
+    actors and takes work. ``record`` is where a local Ray's processes are
+    recorded, so the next start ends them if this process dies without
+    shutting them down (:func:`workers.ray_session.end_leftovers`).
     """
 
     def __init__(
@@ -111,22 +78,23 @@ class WorkerPool:
         ray_address: str | None = None,
         rescan_s: float = 2.0,
         start_timeout_s: float = 120.0,
+        record: Path | None = None,
     ) -> None:
-        start_ray(ray_address)
+        self._session = RaySession(ray_address, record)
+        self._session.start()
         self._cap = workers
         self._rescan_s = rescan_s
+        self._start_timeout_s = start_timeout_s
         self._scanned = 0.0
         self._serial = 0
+        self._lost = False
         self._actors: dict[str, ray.actor.ActorHandle] = {}
         self._starting: dict[ray.ObjectRef, str] = {}
         self.info: dict[str, WorkerInfo] = {}
         self._idle: deque[str] = deque()
         self._streams: dict[object, tuple[str, Task]] = {}
-        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor died
-        self._scale()
-        self._collect_started(start_timeout_s, at_least=1)
-        if not self.info:
-            raise RuntimeError(f"no trainer actor started within {start_timeout_s:.0f} s: no free CPU in the Ray cluster?")
+        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died
+        self._start_actors()
 
     @property
     def size(self) -> int:
@@ -148,8 +116,23 @@ class WorkerPool:
         info.task_id, info.task_started = task.task_id, time.monotonic()
         self._streams[self._actors[name].train.remote(task)] = (name, task)
 
+    def stop(self, task_id: str) -> None:
+        """Ask the actor running ``task_id`` to end it at its next progress point.
+
+        Its Result still comes back (with the steps it used) and frees the
+        actor; a task waiting for a re-run is simply dropped. Stopping a task
+        that is not here (finished, never submitted) does nothing."""
+        for name, task in self._streams.values():
+            if task.task_id == task_id:
+                self._actors[name].stop.remote(task_id)  # fire and forget: the Result is the answer
+                return
+        self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
+
     def poll(self, timeout: float) -> list[Progress | Result]:
         """Messages that arrived within ``timeout`` seconds (possibly none)."""
+        if not self._ray_alive():
+            self._restart_ray()
+            return []
         if time.monotonic() - self._scanned > self._rescan_s:
             self._scale()
         self._collect_started(0.0)
@@ -163,37 +146,76 @@ class WorkerPool:
             return []
         ready = _ready(list(self._streams), at_least=1, timeout=timeout)
         messages: list[Progress | Result] = []
+        lost: list[tuple[str, Task, Exception]] = []
         for stream in ready:
             name, task = self._streams[stream]
             try:
                 message = ray.get(next(stream))
             except (RayActorError, ObjectLostError, StopIteration) as err:
-                log.warning("worker %s lost task %s (%s); re-running it", name, task.task_id, type(err).__name__)
                 del self._streams[stream]
-                self._retire(name)
-                self._waiting.append(task)
+                lost.append((name, task, err))
                 continue
             messages.append(message)
             if isinstance(message, Result):
                 del self._streams[stream]
                 self._finish(name)
+        if lost:
+            self._waiting.extend(task for _, task, _ in lost)
+            if not self._ray_alive():  # not one actor lost: all of Ray
+                self._restart_ray()
+                return messages
+            for name, task, err in lost:
+                log.warning("worker %s lost task %s (%s); re-running it", name, task.task_id, type(err).__name__)
+                self._retire(name)
         return messages
 
     def actor_pid(self, worker: str) -> int:
         return self.info[worker].pid
 
     def shutdown(self) -> None:
-        for handle in self._actors.values():
-            ray.kill(handle)
+        """Kill the actors and shut down the Ray this pool started (a joined or borrowed one stays)."""
+        if not self._lost:  # a lost cluster is not asked anything: it would not answer
+            for handle in self._actors.values():
+                ray.kill(handle)
         self._actors.clear()
         self._starting.clear()
         self.info.clear()
         self._idle.clear()
+        self._session.close()
+
+    def _ray_alive(self) -> bool:
+        try:
+            return self._session.alive()
+        except RayClusterLost:
+            self._lost = True
+            raise
+
+    def _restart_ray(self) -> None:
+        """A new local Ray for the dead one; everything that was in flight re-runs on it."""
+        tasks = [task for _, task in self._streams.values()] + list(self._waiting)
+        log.warning("the local Ray died; starting a new one and re-running the %d tasks in flight", len(tasks))
+        self._streams.clear()
+        self._actors.clear()
+        self._starting.clear()
+        self.info.clear()
+        self._idle.clear()
+        self._session.restart()
+        self._waiting = deque(tasks)
+        self._start_actors()
+
+    def _start_actors(self) -> None:
+        self._scale()
+        self._collect_started(self._start_timeout_s, at_least=1)
+        if not self.info:
+            raise RuntimeError(
+                f"no trainer actor started within {self._start_timeout_s:.0f} s: no free CPU in the Ray cluster?"
+            )
 
     def _target(self) -> int:
         if self._cap is not None:
             return self._cap
-        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+        cpus = self._session.cpus()
+        return len(self._actors) if cpus is None else max(1, cpus)
 
     def _scale(self) -> None:
         """Start actors until alive + starting reaches the target."""
@@ -209,6 +231,7 @@ class WorkerPool:
         """Move actors that have come up into the idle queue."""
         if not self._starting:
             return
+        started = []
         for ref in _ready(list(self._starting), at_least=at_least, timeout=timeout):
             name = self._starting.pop(ref)
             try:
@@ -218,6 +241,9 @@ class WorkerPool:
                 continue
             self.info[name] = WorkerInfo(name, described["node_id"], described["pid"])
             self._idle.append(name)
+            started.append(described["pid"])
+        if started:
+            self._session.note_processes(started)
 
     def _finish(self, name: str) -> None:
         info = self.info[name]

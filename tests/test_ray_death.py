@@ -1,0 +1,122 @@
+"""coopt outlives its Ray: a local Ray killed by PID mid-run is replaced, a lost cluster ends the run in one line.
+
+``coopt run`` runs as its own process, as a user runs it; its Ray's processes
+are killed by PID (as the OOM killer would), never with ``ray stop``. The
+finished run's rows must equal an uninterrupted run's (timing columns aside),
+and Ray's ``[state-dump]`` tables (the tail of ``raylet.out`` Ray's driver
+prints when a raylet dies) must not reach the run's output.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import psutil
+import pytest
+import yaml
+
+from services.runner import run_experiment
+from services.spec import validate
+from tests.service_harness import ROOT, rows, spec, wait_for
+from workers.local_cluster import LocalCluster
+
+SPEC = spec("raydeath", total_steps=12_000)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(ray_session, tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    return rows(run_experiment(validate(SPEC), out, workers=1, progress=False) / "evaluations.parquet")
+
+
+def start_run(out, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
+    """``coopt run`` in a session of its own, its output in ``out/run.log``."""
+    path = out / "spec.yaml"
+    path.write_text(yaml.safe_dump(SPEC))
+    log = open(out / "run.log", "ab")
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.cli", "run", str(path), "--out", str(out), "--quiet", *args],
+        cwd=ROOT, env=env or {**os.environ, "RAY_AUTH_MODE": "disabled"}, stdout=log, stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
+def committed(out) -> int:
+    try:
+        with sqlite3.connect(out / SPEC["name"] / "state.sqlite") as conn:
+            return conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+    except sqlite3.OperationalError:  # not created yet
+        return 0
+
+
+def wait_for_rows(out, proc, count: int) -> None:
+    def enough() -> bool:
+        assert proc.poll() is None, (out / "run.log").read_text()[-3000:]
+        return committed(out) >= count
+
+    wait_for(enough, 120, f"{count} committed rows", every_s=0.1)
+
+
+def end(proc) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)  # whatever Ray left in the run's session
+    except ProcessLookupError:
+        pass
+
+
+@pytest.mark.parametrize("victims", ["raylet", "all of Ray"])
+def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrupted_run(uninterrupted, tmp_path, victims):
+    proc = start_run(tmp_path, "--workers", "2")
+    try:
+        wait_for_rows(tmp_path, proc, len(uninterrupted) // 3)
+        ray_processes = psutil.Process(proc.pid).children(recursive=True)
+        raylet = [p for p in ray_processes if p.name() == "raylet"]
+        assert len(raylet) == 1
+        for victim in raylet if victims == "raylet" else ray_processes:
+            victim.send_signal(signal.SIGKILL)
+        assert committed(tmp_path) < len(uninterrupted)
+        assert proc.wait(timeout=150) == 0, (tmp_path / "run.log").read_text()[-3000:]
+    finally:
+        end(proc)
+    output = (tmp_path / "run.log").read_text()
+    pd.testing.assert_frame_equal(rows(tmp_path / SPEC["name"] / "evaluations.parquet"), uninterrupted)
+    assert "the local Ray died; starting a new one" in output
+    assert "[state-dump]" not in output and "Traceback" not in output
+    # the dead Ray's leftovers (its agents outlive the raylet) were ended with it
+    assert not [p for p in ray_processes if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_a_lost_cluster_ends_the_run_in_one_line_and_the_same_command_resumes_it(uninterrupted, tmp_path):
+    with LocalCluster(head_cpus=2) as cluster:
+        proc = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
+        try:
+            wait_for_rows(tmp_path, proc, len(uninterrupted) // 3)
+            cluster.stop()
+            lost = time.monotonic()
+            code = proc.wait(timeout=90)
+            took = time.monotonic() - lost
+        finally:
+            end(proc)
+    output = (tmp_path / "run.log").read_text()
+    assert code == 3 and took < 60, output[-3000:]
+    last = [line for line in output.splitlines() if line.strip()][-1]
+    assert last.startswith(f"coopt: error: --ray-address {cluster.address}: the Ray cluster stopped answering")
+    assert "run the same command again" in last and "Traceback" not in output
+    assert committed(tmp_path) < len(uninterrupted)
+
+    with LocalCluster(head_cpus=2) as cluster:  # the cluster is back (at a new address here)
+        proc = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
+        try:
+            assert proc.wait(timeout=120) == 0, (tmp_path / "run.log").read_text()[-3000:]
+        finally:
+            end(proc)
+    pd.testing.assert_frame_equal(rows(tmp_path / SPEC["name"] / "evaluations.parquet"), uninterrupted)
