@@ -374,7 +374,9 @@ class Coordinator:
 
     @property
     def _dispatching(self) -> bool:
-        return self._dispatcher is not None and bool(self._dispatcher.engines)
+        """Experiments to serve, or tasks still coming back (a cancelled one's, stopping: their
+        workers are free only once their results are in)."""
+        return self._dispatcher is not None and (bool(self._dispatcher.engines) or self._dispatcher.pool.busy)
 
     def _run_commands(self, wait: float) -> None:
         try:
