@@ -1,0 +1,42 @@
+"""The Stop message at the trainer: a marked task ends at its next episode with the steps it used."""
+
+from __future__ import annotations
+
+from envs.rem2d.problem import Rem2DProblem
+from tests.test_successive_halving import design_with_params
+from workers.actor import Trainer
+from workers.protocol import Progress, Result, Task
+
+PROBLEM = Rem2DProblem(engine="pymunk")
+CHARGE = PROBLEM.episode_charge(60)
+DESIGN = design_with_params(PROBLEM)
+
+
+def task(task_id: str, quantity: int = 12) -> Task:
+    return Task(
+        task_id=task_id, run_id="r", problem="rem2d", problem_params={"engine": "pymunk"}, learner="cmaes",
+        learner_params={"popsize": 4}, phase="search", design_id=0, design=DESIGN, quantity=quantity, length=60,
+        allowance=quantity * CHARGE, seed=3,
+    )
+
+
+def test_a_stop_ends_the_running_task_after_its_current_episode():
+    trainer = Trainer("w")
+    stream = trainer.train(task("a"))
+    first = next(stream)
+    assert isinstance(first, Progress) and first.steps == 4 * CHARGE  # one generation of 4 episodes
+    trainer.stop("a")
+    result = list(stream)[-1]
+    assert isinstance(result, Result) and result.stopped_early and not result.failed
+    assert result.steps == 5 * CHARGE < task("a").allowance
+
+
+def test_a_stop_before_the_task_starts_stops_it_and_one_for_another_task_does_nothing():
+    trainer = Trainer("w")
+    trainer.stop("early")
+    assert list(trainer.train(task("early")))[-1].steps == CHARGE  # after its first episode
+    trainer.stop("finished-long-ago")
+    whole = list(trainer.train(task("b")))[-1]
+    assert not whole.stopped_early and whole.steps == task("b").allowance
+    again = list(trainer.train(task("early")))[-1]  # its mark was cleared when it ended
+    assert not again.stopped_early and again.steps == task("early").allowance
