@@ -1,4 +1,4 @@
-"""Crashes: the coordinator killed with -9 mid-run, and a trainer actor killed mid-task.
+"""Crashes: the coordinator killed with -9 mid-run, a trainer actor killed mid-task, the local Ray's raylet killed.
 
 Either way the experiment finishes by itself with an exact ledger and the very
 rows of an uninterrupted ``coopt run`` of the same spec (timing columns aside).
@@ -11,6 +11,7 @@ import signal
 import sqlite3
 
 import pandas as pd
+import psutil
 import pytest
 
 from services.runner import run_experiment
@@ -80,3 +81,21 @@ def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninter
     check_ledger(status, log)
     assert busy[0]["worker"] not in {w["worker"] for w in workers} and len(workers) == 2
     assert "lost task slow/" in server.log.read_text()  # noticed, and re-run on the replacement
+
+
+def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_finishes(uninterrupted, tmp_path):
+    server = Server(tmp_path / "data", "--workers", "2").start()
+    try:
+        assert server.submit(CRASH).status_code == 201
+        expected = len(uninterrupted["crash"])
+        wait_for(lambda: server.status("crash")["evaluations"] >= expected // 3, 120, "a third of the rows")
+        (raylet,) = [p for p in psutil.Process(server.process.pid).children(recursive=True) if p.name() == "raylet"]
+        raylet.kill()  # by PID, as the OOM killer would
+        status = server.wait_status("crash", "finished", timeout_s=150)
+        log = rows(server.parquet("crash"))
+    finally:
+        server.stop()
+    pd.testing.assert_frame_equal(log, uninterrupted["crash"])
+    check_ledger(status, log)
+    output = server.log.read_text()
+    assert "the local Ray died; starting a new one" in output and "[state-dump]" not in output

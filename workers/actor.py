@@ -1,7 +1,7 @@
 """The trainer actor: owns simulator instances of the problems it is asked to train on.
 
 One actor per worker slot, each pinned to one CPU with one BLAS/torch thread
-(set through the environment in :mod:`workers.pool`). ``train`` is a Ray
+(set through the environment in :mod:`workers.ray_session`). ``train`` is a Ray
 streaming generator: it yields :class:`Progress` messages while the learner
 runs and one :class:`Result` at the end.
 

@@ -27,9 +27,8 @@ starts its own. A record whose owner is still running is left alone.
 **Driver messages.** Ray's driver prints every error the cluster publishes
 straight to stdout; the one for a dead raylet carries the last 20 lines of
 ``raylet.out`` (``[state-dump]`` tables). :func:`route_cluster_messages`
-sends them to the ``ray`` logger instead, one warning line each (the first
-line of the message), so a worker's death stays visible and the dumps never
-reach the user's log.
+logs them instead, one warning line each (the message without the log tail),
+so a worker's death stays visible and the dumps never reach the user's log.
 """
 
 from __future__ import annotations
@@ -37,6 +36,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import signal
 import time
 from dataclasses import asdict, dataclass
@@ -53,6 +53,8 @@ RECORD = "ray-processes.json"
 PING_EVERY_S = 2.0
 LOST_AFTER_S = 20.0  # a cluster's GCS silent this long is gone (Ray itself gives up after 60 s)
 GCS_TIMEOUT_S = 2.0
+MESSAGE_CHARS = 400  # a published error in the log: one line, at most this long
+_RAYLET_TAIL = re.compile(r"Last \d+ lines of the Raylet logs:")
 
 # One thread per worker: the study's budgets are per CPU, and oversubscribed
 # BLAS/torch threads would make timings meaningless.
@@ -256,7 +258,7 @@ def check_cluster(address: str) -> None:
 
 
 def route_cluster_messages() -> None:
-    """Send the errors Ray's driver prints (see the module docstring) to the ``ray`` logger, one line each.
+    """Log the errors Ray's driver would print (see the module docstring), one line each.
 
     Ray has no setting for this: its driver thread ``listen_error_messages``
     calls ``ray._private.worker.print_to_stdstream`` for every published
@@ -272,8 +274,8 @@ def route_cluster_messages() -> None:
             original(data, ignore_prefix)
             return
         for message in data.get("lines", []):
-            first = next((line.strip() for line in str(message).splitlines() if line.strip()), "")
-            log.warning("Ray: %s", first.split(" Last 20 lines")[0])
+            text = " ".join(_RAYLET_TAIL.split(str(message))[0].split())  # the tail of raylet.out dropped
+            log.warning("Ray: %s", text if len(text) <= MESSAGE_CHARS else text[: MESSAGE_CHARS - 3] + "...")
 
     to_log.coopt_routed = True  # type: ignore[attr-defined]
     ray_worker.print_to_stdstream = to_log
