@@ -74,7 +74,9 @@ def end(proc) -> None:
 
 
 @pytest.mark.parametrize("victims", ["raylet", "all of Ray"])
-def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrupted_run(uninterrupted, tmp_path, victims):
+def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrupted_run(
+    uninterrupted, tmp_path, victims
+):
     proc = start_run(tmp_path, "--workers", "2")
     try:
         wait_for_rows(tmp_path, proc, len(uninterrupted) // 3)

@@ -72,7 +72,7 @@ def test_a_coordinator_killed_with_9_has_its_ray_leftovers_ended_by_the_next_sta
         second = Server(data, "--workers", "1").start()
         try:
             wait_for(lambda: all(e.find() is None for e in left), 30, "the leftovers to be ended")
-            assert "ended" in second.log.read_text() and "left behind by an earlier coopt" in second.log.read_text()
+            assert "leftover processes of a dead local Ray" in second.log.read_text()
         finally:
             second.stop()
     finally:

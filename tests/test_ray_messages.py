@@ -11,7 +11,8 @@ from workers.ray_session import route_cluster_messages
 RAYLET_DIED = (
     "Raylet is terminated. Termination is unexpected. Possible reasons include: (1) SIGKILL by the user or "
     "system OOM killer. Last 20 lines of the Raylet logs:\n"
-    "    [state-dump] \tNodeManager.ScheduleAndGrantLeases - 1 total (1 active)\n    [state-dump] DebugString() time ms: 0\n"
+    "    [state-dump] \tNodeManager.ScheduleAndGrantLeases - 1 total (1 active)\n"
+    "    [state-dump] DebugString() time ms: 0\n"
 )
 
 

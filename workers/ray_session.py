@@ -109,7 +109,7 @@ def end_leftovers(record: Path) -> int:
             except psutil.Error:
                 pass
     if ended:
-        log.warning("ended %d Ray processes left behind by an earlier coopt (recorded in %s)", ended, record)
+        log.warning("ended %d leftover processes of a dead local Ray (recorded in %s)", ended, record)
     record.unlink(missing_ok=True)
     return ended
 
