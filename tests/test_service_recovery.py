@@ -99,3 +99,4 @@ def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_f
     check_ledger(status, log)
     output = server.log.read_text()
     assert "the local Ray died; starting a new one" in output and "[state-dump]" not in output
+    assert "SIGTERM handler is not set" not in output and "Traceback" not in output

@@ -263,12 +263,18 @@ def route_cluster_messages() -> None:
     Ray has no setting for this: its driver thread ``listen_error_messages``
     calls ``ray._private.worker.print_to_stdstream`` for every published
     error, so that function is wrapped; worker output (``log_to_driver``,
-    off here) still goes to the original."""
+    off here) still goes to the original. Ray's note that it set no SIGTERM
+    handler (``ray.init`` off the main thread, as ``coopt serve`` calls it)
+    is dropped: the coordinator's own handler stops it gracefully."""
     import ray._private.worker as ray_worker
 
     original = ray_worker.print_to_stdstream
     if getattr(original, "coopt_routed", False):
         return
+    logging.getLogger(ray_worker.__name__).addFilter(
+        lambda record: not record.getMessage().startswith("SIGTERM handler is not set")
+    )
+
     def to_log(data: dict, ignore_prefix: bool) -> None:
         if data.get("pid") != "raylet":  # not a published error: worker output
             original(data, ignore_prefix)
