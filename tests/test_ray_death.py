@@ -26,7 +26,7 @@ from services.spec import validate
 from tests.service_harness import ROOT, rows, spec, wait_for
 from workers.local_cluster import LocalCluster
 
-SPEC = spec("raydeath", total_steps=12_000)
+SPEC = spec("raydeath", seeds=[1], total_steps=12_000)  # 2 runs, ~22 rows: a kill lands mid-run
 
 
 @pytest.fixture(scope="module")
