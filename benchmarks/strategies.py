@@ -36,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 from services import analysis  # noqa: E402
 from services.runner import run_experiment  # noqa: E402
 from services.spec import Experiment, parse_spec_text, validate  # noqa: E402
+from services.store import evaluations_table, open_read_only  # noqa: E402
 
 REFERENCE = analysis.configuration_label(analysis.RETRAIN_END, 0.25)
 DEFAULT_SPECS = [ROOT / "examples/beyond/rem2d.yaml", ROOT / "examples/beyond/rem2d-median.yaml"]
@@ -55,9 +56,24 @@ def load(path: Path, args: argparse.Namespace) -> Experiment:
     return validate(data)
 
 
+def stored_log(folder: Path) -> pd.DataFrame:
+    """An experiment's log: its Parquet export, or, while it still runs, its finished runs' rows
+    read beside the writer from SQLite (a run still going would end early on every curve)."""
+    if (folder / analysis.LOG_NAME).exists():
+        return analysis.load(folder)
+    conn = open_read_only(folder / "state.sqlite")
+    try:
+        frame = evaluations_table(conn).to_pandas()
+        finished = {run_id for run_id, in conn.execute("SELECT run_id FROM runs WHERE status = 'finished'")}
+    finally:
+        conn.close()
+    print(f"{folder.name}: still running; {len(finished)} finished runs", file=sys.stderr)
+    return frame[frame["run_id"].isin(finished)]
+
+
 def frame_of(experiment: Experiment, folder: Path) -> pd.DataFrame:
     """The experiment's log, with early-stopping variants labelled apart and run ids made unique."""
-    frame = analysis.load(folder)
+    frame = stored_log(folder)
     variant = {
         run.run_id: f"{run.strategy.name}+{run.strategy.early_stop}" if run.strategy.early_stop else run.strategy.name
         for run in experiment.runs
@@ -124,7 +140,7 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=200)
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument(
-        "--report-only", action="store_true", help="tables of the evaluation logs already written under --out, running nothing"
+        "--report-only", action="store_true", help="tables of what is stored under --out (finished runs of experiments still going), running nothing"
     )
     args = parser.parse_args()
 
@@ -133,8 +149,8 @@ def main() -> None:
         experiment = load(path, args)
         if args.report_only:
             folder = args.out / experiment.name
-            if not (folder / analysis.LOG_NAME).exists():
-                print(f"{experiment.name}: no evaluation log under {args.out} yet", file=sys.stderr)
+            if not (folder / "state.sqlite").exists():
+                print(f"{experiment.name}: nothing stored under {args.out}", file=sys.stderr)
                 continue
         else:
             folder = run_experiment(experiment, args.out, workers=args.workers, progress=False)
