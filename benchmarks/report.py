@@ -112,6 +112,8 @@ def _derive(frame: pd.DataFrame, strategy: str, budget: float, total: int) -> pd
     previous = frame.groupby(["run", "phase"])["best_fitness"].shift()
     frame["is_new_best"] = previous.isna() | (frame["fitness"] > previous)
     seed = frame["run"].to_numpy()
+    # each run on a worker of its own, one task after the other at 10k steps per second
+    started_at = 1.8e9 + (frame["steps_total"] - frame["steps"]) / 1e4
     run_id = pd.Series([f"{strategy}-{budget:g}-{s}" for s in range(seed.max() + 1)])[seed].to_numpy()
     return frame.assign(
         experiment="benchmark",
@@ -134,9 +136,12 @@ def _derive(frame: pd.DataFrame, strategy: str, budget: float, total: int) -> pd
         length=424,
         physics_steps=frame["steps"] * 4,
         controller='{"params": [0.1, 0.2, 0.3]}',
-        node_id="node-0",
-        wall_s=1.0,
-        cpu_s=1.0,
+        node_id=[f"node-{s % 2}" for s in seed],
+        worker=[f"{strategy}-{budget:g}-w{s}" for s in seed],
+        wall_s=frame["steps"] / 1e4,
+        cpu_s=frame["steps"] / 1e4,
+        started_at=started_at,
+        finished_at=started_at + frame["steps"] / 1e4,
         failed=False,
     )[COLUMNS]
 

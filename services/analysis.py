@@ -31,6 +31,7 @@ Conventions (where the study's code and text differ, the choice is noted):
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -70,6 +71,8 @@ ANALYSIS_COLUMNS = (
 
 # Read when present (logs written before they existed lack them).
 OPTIONAL_COLUMNS = ("retrain_seed", "rung", "rung_budget", "stopped_early")
+# The workers' timeline: where and when each task ran.
+TIMELINE_COLUMNS = ("node_id", "worker", "started_at", "finished_at")
 
 
 @dataclass(frozen=True)
@@ -649,3 +652,49 @@ def summary(
             row[name], row[f"{name} low"], row[f"{name} high"] = estimate
         rows.append(row)
     return pd.DataFrame(rows).set_index("configuration")
+
+
+# ------------------------------------------------------------------ workers
+
+
+@dataclass(frozen=True)
+class WorkerBusy:
+    """How busy each worker was: ``table`` (index worker) holds its node, tasks,
+    busy seconds and busy fraction; ``start`` / ``span`` are the dispatch span
+    (first task started to last task finished, over every worker) in epoch
+    seconds. Empty when the log has no timestamps."""
+
+    table: pd.DataFrame
+    start: float
+    span: float
+
+
+def worker_busy(frame: pd.DataFrame) -> WorkerBusy:
+    """Per worker: its tasks' time (``started_at`` to ``finished_at``) over the dispatch span.
+
+    The span is shared by all workers, so a worker that joined late or sat idle
+    waiting for a generation to finish shows it as a lower fraction; rows
+    without timestamps (stored before they existed) are left out. Times are
+    the workers' own clocks, so on a cluster they are as close as the nodes'
+    clocks are.
+    """
+    missing = [c for c in TIMELINE_COLUMNS if c not in frame]
+    timed = frame.iloc[:0] if missing else frame.dropna(subset=["started_at", "finished_at"])
+    if timed.empty:
+        empty = pd.DataFrame(columns=["node_id", "tasks", "busy_s", "busy_fraction"], index=pd.Index([], name="worker"))
+        return WorkerBusy(empty, float("nan"), 0.0)
+    start, end = float(timed["started_at"].min()), float(timed["finished_at"].max())
+    span = max(end - start, 1e-9)
+    table = (
+        timed.assign(busy_s=timed["finished_at"] - timed["started_at"])
+        .groupby("worker", sort=True)
+        .agg(node_id=("node_id", "first"), tasks=("busy_s", "size"), busy_s=("busy_s", "sum"))
+    )
+    table["busy_fraction"] = table["busy_s"] / span
+    order = sorted(table.index, key=lambda w: (table.at[w, "node_id"], _natural(w)))
+    return WorkerBusy(table.loc[order], start, span)
+
+
+def _natural(name: str) -> tuple:
+    """Sort key that puts worker-2 before worker-10."""
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name))

@@ -209,8 +209,11 @@ class ExperimentEngine:
             "is_new_best": c.is_new_best,
             "controller": json.dumps(result.controller, sort_keys=True),
             "node_id": result.node_id,
+            "worker": result.worker,
             "wall_s": result.wall_s,
             "cpu_s": result.cpu_s,
+            "started_at": result.started_at,
+            "finished_at": result.finished_at,
             "failed": result.failed,
             "stopped_early": result.stopped_early,
         }

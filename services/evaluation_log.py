@@ -30,6 +30,12 @@ Column meanings:
   used its allowance; its fitness and steps are what it reached and used.
 - ``retrain_seed``: ``search`` (a retrain reuses its design's search-training
   seed, the study's) or ``fresh`` (an independent seed); see ``strategies/run.py``.
+- ``node_id`` / ``worker``: the Ray node and the trainer actor that ran the task.
+- ``wall_s`` / ``cpu_s``: the training's own wall and CPU seconds on the worker.
+- ``started_at`` / ``finished_at``: epoch seconds on the worker's clock when the
+  worker began the task (problem and learner set-up included) and handed its
+  result back; a worker's gaps between them are the time it waited for work.
+  Null (NaN in pandas) in rows whose result was stored before they existed.
 - ``design``, ``complexity_detail``, ``controller``: JSON strings.
 """
 
@@ -68,8 +74,11 @@ SCHEMA = pa.schema(
         ("is_new_best", pa.bool_()),
         ("controller", pa.string()),
         ("node_id", pa.string()),
+        ("worker", pa.string()),
         ("wall_s", pa.float64()),
         ("cpu_s", pa.float64()),
+        ("started_at", pa.float64()),
+        ("finished_at", pa.float64()),
         ("failed", pa.bool_()),
         ("stopped_early", pa.bool_()),
     ]
@@ -77,4 +86,4 @@ SCHEMA = pa.schema(
 
 COLUMNS = SCHEMA.names
 # Columns that depend on where and how fast a task ran, not on what it computed.
-TIMING_COLUMNS = ("node_id", "wall_s", "cpu_s")
+TIMING_COLUMNS = ("node_id", "worker", "wall_s", "cpu_s", "started_at", "finished_at")

@@ -11,8 +11,11 @@ and writes, into ``experiment_dir/figures/``:
 - ``p_best_identified.<fmt>``: probability that the last retrained design is
   the best retrained so far (retrain_every_new_best runs);
 - ``complexity.<fmt>`` (Experiment 3): complexity of the best design so far;
+- ``workers.<fmt>``: the workers' timeline, one bar per task per worker,
+  grouped by node, from the rows' ``started_at`` / ``finished_at``;
 
-and ``summary.md`` / ``summary.csv`` in ``experiment_dir``. A figure whose
+and ``summary.md`` / ``summary.csv`` in ``experiment_dir`` (the summary also
+gives each worker's busy fraction: its tasks' time over the dispatch span). A figure whose
 comparison does not exist in the experiment (no retrain_every_new_best runs,
 or no retrain_end partner) is still written, as an empty figure saying why,
 so the set of files is always the same; ``summary.md`` says so too.
@@ -43,6 +46,7 @@ from matplotlib import pyplot as plt  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 from services import analysis  # noqa: E402
 from services import as_study as study  # noqa: E402
@@ -117,7 +121,7 @@ def _read_log(experiment_dir: Path) -> pd.DataFrame:
     missing = [column for column in analysis.ANALYSIS_COLUMNS if column not in names]
     if missing:
         raise ReportError(f"{path} lacks column(s) {', '.join(missing)}; see services/evaluation_log.py")
-    optional = [column for column in analysis.OPTIONAL_COLUMNS if column in names]
+    optional = [column for column in (*analysis.OPTIONAL_COLUMNS, *analysis.TIMELINE_COLUMNS) if column in names]
     frame = analysis.load(experiment_dir, columns=[*analysis.ANALYSIS_COLUMNS, *optional])
     if frame.empty:
         raise ReportError(f"{path} has no rows: nothing to report")
@@ -315,6 +319,51 @@ def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[
     }
 
 
+NO_TIMESTAMPS = "no started_at / finished_at in this log (written before coopt logged them): no timeline"
+LABELLED_WORKERS = 48  # above this many, the y axis names the nodes instead of every worker
+
+
+def _workers_figure(frame: pd.DataFrame, busy: analysis.WorkerBusy) -> Figure:
+    """One bar per task per worker (x: seconds since the first task started), the
+    workers grouped by node; white between bars is a worker waiting for work."""
+    workers = list(busy.table.index)
+    fig, ax = plt.subplots(figsize=(10, min(16.0, max(2.5, 0.25 * len(workers) + 1.2))))
+    ax.set_xlabel("seconds since the first task started (workers' clocks)")
+    ax.set_title(
+        f"Workers: one bar per task; busy fraction (busy / dispatch span) "
+        f"mean {busy.table['busy_fraction'].mean() if workers else float('nan'):.2f}",
+        fontsize=10,
+    )
+    if not workers:
+        ax.text(0.5, 0.5, NO_TIMESTAMPS, ha="center", va="center", wrap=True, transform=ax.transAxes)
+        ax.set_yticks([])
+        return fig
+    timed = frame.dropna(subset=["started_at", "finished_at"])
+    row = {worker: i for i, worker in enumerate(workers)}
+    palette = plt.get_cmap("tab10")
+    phases = sorted(timed["phase"].unique(), key=lambda phase: (phase != "search", phase))
+    for worker, rows in timed.sort_values("started_at").groupby("worker", sort=False):
+        start = (rows["started_at"] - busy.start).to_numpy()
+        width = (rows["finished_at"] - rows["started_at"]).to_numpy()
+        # consecutive tasks alternate in shade, so back-to-back bars stay apart without a fake gap
+        colours = [palette(phases.index(phase) % 10, alpha=1.0 - 0.35 * (i % 2)) for i, phase in enumerate(rows["phase"])]
+        ax.broken_barh(list(zip(start, width)), (row[worker] - 0.4, 0.8), facecolors=colours, linewidth=0)
+    nodes = busy.table["node_id"].to_numpy()
+    edges = [i for i in range(1, len(workers)) if nodes[i] != nodes[i - 1]]
+    for edge in edges:
+        ax.axhline(edge - 0.5, color="black", linewidth=0.6)
+    if len(workers) <= LABELLED_WORKERS:
+        ax.set_yticks(range(len(workers)), [f"{w} ({str(n)[:8]})" for w, n in zip(workers, nodes)], fontsize=7)
+    else:
+        bounds = [0, *edges, len(workers)]
+        ax.set_yticks([(a + b - 1) / 2 for a, b in zip(bounds, bounds[1:])], [f"node {str(nodes[a])[:8]}" for a in bounds[:-1]], fontsize=7)
+    ax.set_ylim(len(workers) - 0.5, -0.5)
+    ax.set_xlim(0.0, busy.span)
+    handles = [Patch(color=palette(i % 10), label=phase) for i, phase in enumerate(phases)]
+    ax.legend(handles=handles, title="phase", fontsize=8, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig
+
+
 def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
     """Write one figure in every format and release it."""
     paths = [stem.with_suffix(f".{fmt}") for fmt in formats]
@@ -417,24 +466,59 @@ def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
     ]
 
 
-def _figure_notes(result: _Analysis, formats: Sequence[str]) -> list[str]:
+def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> list[str]:
     """What each figure shows in this experiment, including absent comparisons."""
     ext = "/".join(formats)
     difference = (
         ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
     )
     p_best = ", ".join(b.label for b in result.p_best) if result.p_best else f"not drawn: {NO_P_BEST}"
-    return [
+    notes = [
         f"- `figures/best_so_far.{ext}`: best-so-far quality vs steps including retraining "
         "(single phase: best search fitness; two-phase: best retrained fitness).",
         f"- `figures/every_new_best_minus_end.{ext}`: {difference.replace(chr(10), ' ')}.",
         f"- `figures/p_best_identified.{ext}`: {p_best}.",
         f"- `figures/complexity.{ext}`: complexity of the best design found by search so far.",
     ]
+    if not as_study:
+        notes.append(f"- `figures/workers.{ext}`: the workers' timeline, one bar per task (see Workers).")
+    return notes
+
+
+def _workers_table(busy: analysis.WorkerBusy) -> list[str]:
+    """Each worker's busy fraction (per node when there are many workers)."""
+    if busy.table.empty:
+        return [f"Not measured: {NO_TIMESTAMPS}."]
+    table = busy.table
+    lines = [
+        f"Busy fraction = a worker's tasks' time (`started_at` to `finished_at`) over the dispatch span "
+        f"(first task started to last task finished, {busy.span:,.1f} s); mean over {len(table)} workers "
+        f"{table['busy_fraction'].mean():.3f}, lowest {table['busy_fraction'].min():.3f}.",
+        "",
+    ]
+    if len(table) <= LABELLED_WORKERS:
+        rows = [
+            [worker, str(row["node_id"])[:12], str(int(row["tasks"])), f"{row['busy_s']:,.1f}", f"{row['busy_fraction']:.3f}"]
+            for worker, row in table.iterrows()
+        ]
+        return lines + _markdown_table(["worker", "node", "tasks", "busy s", "busy fraction"], rows)
+    nodes = table.groupby("node_id", sort=False).agg(
+        workers=("tasks", "size"), tasks=("tasks", "sum"), mean=("busy_fraction", "mean"), low=("busy_fraction", "min")
+    )
+    rows = [
+        [str(node)[:12], str(int(r["workers"])), str(int(r["tasks"])), f"{r['mean']:.3f}", f"{r['low']:.3f}"]
+        for node, r in nodes.iterrows()
+    ]
+    return lines + _markdown_table(["node", "workers", "tasks", "mean busy fraction", "lowest"], rows)
 
 
 def _summary_markdown(
-    experiment_dir: Path, frame: pd.DataFrame, result: _Analysis, settings: _Settings, formats: Sequence[str]
+    experiment_dir: Path,
+    frame: pd.DataFrame,
+    result: _Analysis,
+    settings: _Settings,
+    formats: Sequence[str],
+    busy: analysis.WorkerBusy | None,
 ) -> str:
     """The human-readable summary: settings, tables, figure notes."""
     problems = ", ".join(sorted(map(str, frame["problem"].unique())))
@@ -466,9 +550,11 @@ def _summary_markdown(
         "",
         "## Figures",
         "",
-        *_figure_notes(result, formats),
+        *_figure_notes(result, formats, settings.as_study),
         "",
     ]
+    if busy is not None:
+        lines += ["## Workers", "", *_workers_table(busy), ""]
     return "\n".join(lines)
 
 
@@ -531,10 +617,15 @@ def write_report(
     figures_dir = out / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for stem, fig in _figures(result, confidence, as_study).items():
+    figures = _figures(result, confidence, as_study)
+    busy = None
+    if not as_study:  # the timeline is about this experiment's workers, not the study's curves
+        busy = analysis.worker_busy(frame)
+        figures["workers"] = _workers_figure(frame, busy)
+    for stem, fig in figures.items():
         written += _save(fig, figures_dir / stem, names)
     markdown = out / "summary.md"
-    markdown.write_text(_summary_markdown(directory, frame, result, settings, names))
+    markdown.write_text(_summary_markdown(directory, frame, result, settings, names, busy))
     table = out / "summary.csv"
     result.table.to_csv(table)
     return [*written, markdown, table]

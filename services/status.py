@@ -17,7 +17,7 @@ from services.store import RunSummary
 if TYPE_CHECKING:
     from services.coordinator import ExperimentRecord
 
-FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity")
+FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
 
 def render_status(record: ExperimentRecord, summaries: list[RunSummary]) -> ExperimentStatus:

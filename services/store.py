@@ -83,7 +83,15 @@ class ExperimentStore:
         self.conn.execute("PRAGMA journal_mode=WAL")
         self.conn.execute("PRAGMA synchronous=NORMAL")
         self.conn.executescript(TABLES)
+        self._add_new_columns()
         self.ledger = StepLedger(self.conn)
+
+    def _add_new_columns(self) -> None:
+        """A file written before a log column existed gets it (empty), so it still resumes."""
+        present = {row[1] for row in self.conn.execute("PRAGMA table_info(evaluations)")}
+        for f in SCHEMA:
+            if f.name not in present:
+                self.conn.execute(f"ALTER TABLE evaluations ADD COLUMN {f.name} {_SQL_TYPES[f.type]}")
 
     def close(self) -> None:
         self.conn.close()

@@ -47,8 +47,11 @@ def run_rows(strategy: str, budget: float, seed: int, rows: list[tuple], total: 
         physics_steps=frame["steps"],
         controller="{}",
         node_id="n",
+        worker="w",
         wall_s=0.0,
         cpu_s=0.0,
+        started_at=np.nan,
+        finished_at=np.nan,
         failed=False,
         rung=0,
         rung_budget=np.where(search, budget, 1.0),
@@ -290,3 +293,25 @@ def test_step_matrix_matches_reading_the_log_top_to_bottom(events, grid):
             seen = [(x, i) for i, (c, x, _) in enumerate(events) if c == run and x <= limit]
             expected = values[max(seen)[1]] if seen else np.nan  # largest x, later row on ties
             np.testing.assert_equal(got[run, j], expected)
+
+
+def test_worker_busy_is_each_workers_task_time_over_the_shared_dispatch_span():
+    frame = pd.DataFrame(
+        {
+            "node_id": ["n1", "n1", "n1", "n1"],
+            "worker": ["worker-10", "worker-10", "worker-2", "worker-2"],
+            "started_at": [100.0, 103.0, 101.0, np.nan],  # a row stored before timestamps: left out
+            "finished_at": [102.0, 105.0, 106.0, np.nan],
+        }
+    )
+    busy = analysis.worker_busy(frame)
+    assert busy.start == 100.0 and busy.span == 6.0  # first start 100, last finish 106
+    assert list(busy.table.index) == ["worker-2", "worker-10"]  # by node, then worker number
+    assert busy.table.loc["worker-10", "busy_fraction"] == pytest.approx(4 / 6)
+    assert busy.table.loc["worker-2", "busy_fraction"] == pytest.approx(5 / 6)
+    assert busy.table.loc["worker-10", "tasks"] == 2 and busy.table.loc["worker-2", "tasks"] == 1
+
+
+def test_worker_busy_of_a_log_without_timestamps_is_empty():
+    assert analysis.worker_busy(hand_log().drop(columns=["started_at", "finished_at"])).table.empty
+    assert analysis.worker_busy(hand_log()).table.empty  # NaN everywhere

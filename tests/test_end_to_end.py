@@ -5,6 +5,9 @@ from __future__ import annotations
 import sqlite3
 import subprocess
 import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import pandas as pd
 import pyarrow.parquet as pq
@@ -23,9 +26,23 @@ def rows(folder):
     return frame.drop(columns=list(TIMING_COLUMNS))
 
 
+@dataclass(frozen=True)
+class TimedRun:
+    folder: Path
+    started: float  # epoch seconds around the whole run_experiment call
+    finished: float
+
+
 @pytest.fixture(scope="module")
-def one_worker(ray_session, tmp_path_factory):
-    return run_experiment(validate(SPEC), tmp_path_factory.mktemp("w1"), workers=1, progress=False)
+def timed_one_worker(ray_session, tmp_path_factory):
+    started = time.time()
+    folder = run_experiment(validate(SPEC), tmp_path_factory.mktemp("w1"), workers=1, progress=False)
+    return TimedRun(folder, started, time.time())
+
+
+@pytest.fixture(scope="module")
+def one_worker(timed_one_worker):
+    return timed_one_worker.folder
 
 
 def test_one_and_two_workers_give_identical_rows(ray_session, one_worker, tmp_path):
@@ -59,10 +76,24 @@ def test_retrains_replay_their_search_training_by_default(one_worker):
     assert len(retrains) and (retrains >= search.loc[retrains.index]).all()
 
 
+def test_rows_carry_the_workers_timestamps_within_the_run(timed_one_worker):
+    frame = pq.read_table(timed_one_worker.folder / "evaluations.parquet").to_pandas()
+    assert frame.started_at.notna().all() and frame.finished_at.notna().all()
+    assert (frame.started_at <= frame.finished_at).all()
+    assert frame.started_at.min() >= timed_one_worker.started
+    assert frame.finished_at.max() <= timed_one_worker.finished
+    assert (frame.finished_at - frame.started_at >= frame.wall_s).all()  # the training lies inside the task
+    one = frame.sort_values("started_at")  # one worker runs one task at a time
+    assert (one.started_at.to_numpy()[1:] >= one.finished_at.to_numpy()[:-1]).all()
+    assert frame.worker.nunique() == 1 and frame.worker.iloc[0].startswith("worker-")
+
+
 def test_outputs_include_every_figure_and_the_summary(one_worker):
-    for figure in ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"):
+    for figure in ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers"):
         assert (one_worker / "figures" / f"{figure}.png").stat().st_size > 0
-    assert "single_phase @ 1" in (one_worker / "summary.md").read_text()
+    summary = (one_worker / "summary.md").read_text()
+    assert "single_phase @ 1" in summary
+    assert "## Workers" in summary and "mean over 1 workers" in summary
     assert "retrain_every_new_best @ 0.5" in (one_worker / "summary.csv").read_text()
 
 

@@ -11,7 +11,7 @@ from benchmarks.report import synthetic_log, write_log
 from services import analysis
 from services.report import ReportError, write_report
 
-FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity")
+FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +32,15 @@ def test_report_writes_every_file(experiment: Path):
     assert "retrain_end (reconstructed from retrain_every_new_best @ 0.25)" in table.index
     summary = (experiment / "summary.md").read_text()
     assert "| 1 | single_phase @ 1 |" in summary and "P(row > column)" in summary
+    assert "## Workers" in summary and "mean over 36 workers" in summary  # one per run: 9 configurations x 4 seeds
+
+
+def test_report_without_timestamps_still_writes_the_timeline_saying_why(tmp_path: Path):
+    frame = synthetic_log(seeds=2, designs=5, total_steps=5_000)
+    write_log(frame.assign(started_at=float("nan"), finished_at=float("nan")), tmp_path)
+    written = write_report(tmp_path, resamples=20)
+    assert (tmp_path / "figures" / "workers.png") in written
+    assert "Not measured: no started_at / finished_at in this log" in (tmp_path / "summary.md").read_text()
 
 
 def test_report_explains_a_missing_comparison(tmp_path: Path):

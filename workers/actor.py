@@ -36,6 +36,7 @@ class Trainer:
         return self._problems[key]
 
     def train(self, task: Task, node_id: str = "") -> Iterator[Progress | Result]:
+        started_at = time.time()  # epoch seconds: comparable across the workers of one machine
         problem = self.problem(task.problem, task.problem_params)
         learner = make_learner(task.learner, task.learner_params)
         wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -83,6 +84,8 @@ class Trainer:
             stopped_early=outcome.stopped_early,
             resume=outcome.resume,
             curve=None if curve is None else (outcome.curve if outcome.curve is not None else curve),
+            started_at=started_at,
+            finished_at=time.time(),
         )
 
 

@@ -19,6 +19,7 @@ Two optional parts make budgets follow the evidence:
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -68,7 +69,13 @@ class Progress:
 
 @dataclass(frozen=True)
 class Result:
-    """A finished task: what it cost, what it reached, and the controller to replay it."""
+    """A finished task: what it cost, what it reached, and the controller to replay it.
+
+    ``started_at`` / ``finished_at`` are epoch seconds on the worker's clock when
+    the worker began and ended the task (problem and learner set-up included), so
+    a worker's busy time and its idle gaps between tasks can be read from the
+    log; results stored before they existed read as NaN.
+    """
 
     task_id: str
     fitness: float
@@ -85,6 +92,8 @@ class Result:
     stopped_early: bool = False
     resume: dict[str, Any] | None = None
     curve: list[tuple[int, float]] | None = None  # (steps, best fitness so far) at each progress point
+    started_at: float = math.nan
+    finished_at: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
