@@ -8,6 +8,10 @@ Resuming is replay: the schedulers are rebuilt from the spec and fed the
 results already stored, in the order they ask for them, so they reach the
 very state they had; only tasks without a stored result are dispatched
 again, with the same ids and seeds.
+
+A result is stored with the rows it lets commit in one transaction, and the
+listener hears of them (rows, new bests, finished runs) only once that
+transaction is committed, so nothing is announced that a crash could take back.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ class ExperimentEngine:
         self._logged = store.committed_task_ids()
         self._in_flight: dict[str, tuple[RunState, str]] = {}
         self._turn = 0
+        self._outbox: list[tuple[str, dict[str, Any]]] = []  # events waiting for their commit
 
     def _new_run(self, config: RunConfig) -> RunState:
         self.store.open_run(config.run_id, config.index, self.experiment.spec.total_steps)
@@ -112,25 +117,44 @@ class ExperimentEngine:
 
     def on_result(self, result: Result) -> None:
         run, key = self._in_flight.pop(result.task_id)
-        self.store.save_result(run.config.run_id, result)
-        self.listener("result", {"run_id": run.config.run_id, "task_id": result.task_id, "fitness": result.fitness})
-        self._accept(run, key, result)
+        try:
+            with self.store.transaction():
+                self.store.save_result(run.config.run_id, result)
+                self._outbox.append(
+                    ("result", {"run_id": run.config.run_id, "task_id": result.task_id, "fitness": result.fitness})
+                )
+                self._accept(run, key, result)
+        except BaseException:
+            self._outbox.clear()  # rolled back: nothing of it happened
+            raise
+        self._send()
+
+    def _send(self) -> None:
+        """Hand the committed events to the listener."""
+        outbox, self._outbox = self._outbox, []
+        for kind, data in outbox:
+            self.listener(kind, data)
 
     def _next_for(self, run: RunState) -> Task | None:
-        while True:
-            planned = run.scheduler.next_task()
-            if planned is None:
-                self._finish_if_done(run)
-                return None
-            task = self._task(run, planned)
-            self.store.reserve(run.config.run_id, task.task_id, task.phase, task.allowance)
-            stored = self._stored.pop(task.task_id, None)
-            if stored is not None:  # replaying a resumed run
-                self._accept(run, planned.key, stored)
-                continue
-            self._in_flight[task.task_id] = (run, planned.key)
-            self.listener("task_started", {"run_id": run.config.run_id, "task_id": task.task_id, "phase": task.phase})
-            return task
+        try:
+            while True:
+                planned = run.scheduler.next_task()
+                if planned is None:
+                    self._finish_if_done(run)
+                    return None
+                task = self._task(run, planned)
+                self.store.reserve(run.config.run_id, task.task_id, task.phase, task.allowance)
+                stored = self._stored.pop(task.task_id, None)
+                if stored is not None:  # replaying a resumed run
+                    self._accept(run, planned.key, stored)
+                    continue
+                self._in_flight[task.task_id] = (run, planned.key)
+                self._outbox.append(
+                    ("task_started", {"run_id": run.config.run_id, "task_id": task.task_id, "phase": task.phase})
+                )
+                return task
+        finally:
+            self._send()
 
     def _task_id(self, run: RunState, key: str) -> str:
         return f"{self.experiment.name}/{run.config.run_id}/{key}"
@@ -163,7 +187,7 @@ class ExperimentEngine:
             run.designs += committed.task.phase == "search"
             if committed.is_new_best and counts_for_quality(committed.task.phase, committed.task.rung_budget):
                 run.best[committed.task.phase] = committed.best_fitness
-            self.listener("evaluation", row)
+            self._outbox.append(("evaluation", row))
         self._finish_if_done(run)
 
     def _finish_if_done(self, run: RunState) -> None:
@@ -171,9 +195,8 @@ class ExperimentEngine:
             return
         run.finished = True
         self.store.set_run_status(run.config.run_id, "finished")
-        self.listener(
-            "run_finished",
-            {"run_id": run.config.run_id, "unused_steps": run.scheduler.unused_steps, "designs": run.designs},
+        self._outbox.append(
+            ("run_finished", {"run_id": run.config.run_id, "unused_steps": run.scheduler.unused_steps, "designs": run.designs})
         )
 
     def _row(self, run: RunState, c: Committed) -> dict[str, Any]:

@@ -9,6 +9,12 @@ worker or coordinator died is counted once.
 Methods run on the caller's connection and do not commit; the caller groups a
 settlement with the evaluation row it pays for in one transaction, which is
 what keeps "ledger == sum of steps in the log" true at every instant.
+
+Each run keeps ``charged`` = its settled steps + its unsettled reservations,
+updated in the same statements as the ledger rows, so checking a reservation
+against the total costs the same on a run's first task and on its
+ten-thousandth (summing the run's ledger rows each time made the check grow
+with the run). ``balance`` still sums the rows, per phase.
 """
 
 from __future__ import annotations
@@ -19,7 +25,8 @@ from dataclasses import dataclass
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS run_budget (
     run_id TEXT PRIMARY KEY,
-    total_steps INTEGER NOT NULL CHECK (total_steps > 0)
+    total_steps INTEGER NOT NULL CHECK (total_steps > 0),
+    charged INTEGER NOT NULL DEFAULT 0
 );
 CREATE TABLE IF NOT EXISTS ledger (
     task_id TEXT PRIMARY KEY,
@@ -61,6 +68,14 @@ class StepLedger:
     def __init__(self, conn: sqlite3.Connection) -> None:
         self.conn = conn
         conn.executescript(SCHEMA)
+        if "charged" not in {row[1] for row in conn.execute("PRAGMA table_info(run_budget)")}:
+            # a file written before runs kept their charge: add it, computed from the rows
+            with conn:
+                conn.execute("ALTER TABLE run_budget ADD COLUMN charged INTEGER NOT NULL DEFAULT 0")
+                conn.execute(
+                    "UPDATE run_budget SET charged = (SELECT COALESCE(SUM(COALESCE(used, reserved)), 0)"
+                    " FROM ledger WHERE ledger.run_id = run_budget.run_id)"
+                )
 
     def open_run(self, run_id: str, total_steps: int) -> None:
         self.conn.execute(
@@ -76,19 +91,28 @@ class StepLedger:
             return
         if steps < 0:
             raise LedgerError(f"task {task_id}: cannot reserve {steps} steps")
-        if steps > self.balance(run_id).remaining:
-            raise LedgerError(f"task {task_id}: {steps} steps exceed what remains of run {run_id}")
-        self.conn.execute(
-            "INSERT INTO ledger(task_id, run_id, phase, reserved, used) VALUES (?, ?, ?, ?, NULL)",
-            (task_id, run_id, phase, steps),
+        charged = self.conn.execute(
+            "UPDATE run_budget SET charged = charged + ? WHERE run_id = ? AND charged + ? <= total_steps",
+            (steps, run_id, steps),
         )
+        if charged.rowcount == 0:
+            self.balance(run_id)  # raises for an unknown run
+            raise LedgerError(f"task {task_id}: {steps} steps exceed what remains of run {run_id}")
+        try:
+            self.conn.execute(
+                "INSERT INTO ledger(task_id, run_id, phase, reserved, used) VALUES (?, ?, ?, ?, NULL)",
+                (task_id, run_id, phase, steps),
+            )
+        except sqlite3.Error:  # e.g. an unknown phase: take the charge back, also outside a transaction
+            self.conn.execute("UPDATE run_budget SET charged = charged - ? WHERE run_id = ?", (steps, run_id))
+            raise
 
     def settle(self, task_id: str, used: int) -> None:
         """Charge what the task used; the rest of its reservation goes back to the run."""
-        row = self.conn.execute("SELECT reserved, used FROM ledger WHERE task_id = ?", (task_id,)).fetchone()
+        row = self.conn.execute("SELECT run_id, reserved, used FROM ledger WHERE task_id = ?", (task_id,)).fetchone()
         if row is None:
             raise LedgerError(f"task {task_id} was never reserved")
-        reserved, already = row
+        run_id, reserved, already = row
         if already is not None:
             if already != used:
                 raise LedgerError(f"task {task_id} was settled at {already}, not {used}")
@@ -96,10 +120,14 @@ class StepLedger:
         if not 0 <= used <= reserved:
             raise LedgerError(f"task {task_id} used {used} steps of a {reserved}-step reservation")
         self.conn.execute("UPDATE ledger SET used = ? WHERE task_id = ?", (used, task_id))
+        self.conn.execute("UPDATE run_budget SET charged = charged - ? WHERE run_id = ?", (reserved - used, run_id))
 
     def release(self, task_id: str) -> None:
         """Drop an unsettled reservation (a task that will never run)."""
-        self.conn.execute("DELETE FROM ledger WHERE task_id = ? AND used IS NULL", (task_id,))
+        row = self.conn.execute("SELECT run_id, reserved FROM ledger WHERE task_id = ? AND used IS NULL", (task_id,)).fetchone()
+        if row is not None:
+            self.conn.execute("DELETE FROM ledger WHERE task_id = ?", (task_id,))
+            self.conn.execute("UPDATE run_budget SET charged = charged - ? WHERE run_id = ?", (row[1], row[0]))
 
     def balance(self, run_id: str) -> Balance:
         row = self.conn.execute("SELECT total_steps FROM run_budget WHERE run_id = ?", (run_id,)).fetchone()

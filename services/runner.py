@@ -45,23 +45,25 @@ class WorkerReport:
 @dataclass(frozen=True)
 class Drive:
     """What driving an experiment to its end took: the dispatch loop's time (Ray's
-    start-up apart) and each worker's share of it, for the benchmarks and the notes."""
+    start-up apart), this process's CPU seconds in it (the coordinator's cost, Ray's
+    driver threads included) and each worker's share of it, for the benchmarks and the notes."""
 
     seconds: float
     startup_s: float
     workers: list[WorkerReport]
+    cpu_s: float = 0.0
 
 
 def drive(engine: ExperimentEngine, *, workers: int | None = None, ray_address: str | None = None) -> Drive:
     """Start a worker pool, dispatch ``engine``'s runs until they are done, stop the pool."""
     start = time.perf_counter()
     pool = WorkerPool(workers, ray_address)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     try:
         dispatcher = Dispatcher(pool)
         dispatcher.add(engine)
         dispatcher.run_until_done()
-        seconds = time.perf_counter() - started
+        seconds, cpu_s = time.perf_counter() - started, time.process_time() - cpu
         now = time.monotonic()
         reports = [
             WorkerReport(i.worker, i.node_id, i.pid, i.busy_fraction(now), _peak_rss_mb(i.pid))
@@ -69,7 +71,7 @@ def drive(engine: ExperimentEngine, *, workers: int | None = None, ray_address: 
         ]
     finally:
         pool.shutdown()
-    return Drive(seconds, started - start, reports)
+    return Drive(seconds, started - start, reports, cpu_s)
 
 
 def _peak_rss_mb(pid: int) -> float | None:

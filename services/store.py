@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +40,10 @@ CREATE TABLE IF NOT EXISTS evaluations (
     PRIMARY KEY (run_idx, seq), UNIQUE (task_id)
 );
 """
+
+_INSERT_EVALUATION = (
+    f"INSERT INTO evaluations(run_idx, seq, {', '.join(COLUMNS)}) VALUES ({', '.join('?' * (len(COLUMNS) + 2))})"
+)
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,31 @@ class ExperimentStore:
         self.conn.executescript(TABLES)
         self._add_new_columns()
         self.ledger = StepLedger(self.conn)
+        self._depth = 0  # open transaction() blocks
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        """One SQLite transaction: all of it is written, or none. A block inside another
+        joins the outer one, so a raw result and the rows it lets commit are written in
+        one commit (a commit is most of what storing a row costs)."""
+        if self._depth:
+            self._depth += 1
+            try:
+                yield
+            finally:
+                self._depth -= 1
+            return
+        self._depth = 1
+        self.conn.execute("BEGIN")
+        try:
+            yield
+        except BaseException:
+            self.conn.execute("ROLLBACK")
+            raise
+        else:
+            self.conn.execute("COMMIT")
+        finally:
+            self._depth = 0
 
     def _add_new_columns(self) -> None:
         """A file written before a log column existed gets it (empty), so it still resumes."""
@@ -106,8 +137,7 @@ class ExperimentStore:
         self.conn.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (key, value))
 
     def open_run(self, run_id: str, index: int, total_steps: int) -> None:
-        with self.conn:
-            self.conn.execute("BEGIN")
+        with self.transaction():
             self.conn.execute("INSERT OR IGNORE INTO runs(run_id, idx) VALUES (?, ?)", (run_id, index))
             self.ledger.open_run(run_id, total_steps)
 
@@ -120,8 +150,7 @@ class ExperimentStore:
     # ---- tasks ---------------------------------------------------------------------
 
     def reserve(self, run_id: str, task_id: str, phase: str, steps: int) -> None:
-        with self.conn:
-            self.conn.execute("BEGIN")
+        with self.transaction():
             self.ledger.reserve(run_id, task_id, phase, steps)
 
     def save_result(self, run_id: str, result: Result) -> None:
@@ -141,13 +170,8 @@ class ExperimentStore:
 
     def commit_evaluation(self, run_idx: int, seq: int, row: dict[str, Any]) -> None:
         """Write an evaluation row and settle its task in one transaction."""
-        columns = ["run_idx", "seq", *COLUMNS]
-        with self.conn:
-            self.conn.execute("BEGIN")
-            self.conn.execute(
-                f"INSERT INTO evaluations({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})",
-                (run_idx, seq, *(row[c] for c in COLUMNS)),
-            )
+        with self.transaction():
+            self.conn.execute(_INSERT_EVALUATION, (run_idx, seq, *(row[c] for c in COLUMNS)))
             self.ledger.settle(row["task_id"], row["steps"])
 
     def balance(self, run_id: str) -> Balance:
@@ -155,8 +179,7 @@ class ExperimentStore:
 
     def release_unsettled(self) -> None:
         """Drop every reservation no row pays for (a stopped experiment's in-flight tasks)."""
-        with self.conn:
-            self.conn.execute("BEGIN")
+        with self.transaction():
             task_ids = [row[0] for row in self.conn.execute("SELECT task_id FROM ledger WHERE used IS NULL")]
             for task_id in task_ids:
                 self.ledger.release(task_id)

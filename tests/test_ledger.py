@@ -38,6 +38,8 @@ def test_reserve_settle_release_never_exceed_the_total(tmp_path_factory, total, 
         balance = ledger.balance("r")
         assert 0 <= balance.used_total + balance.reserved_total <= total
         assert balance.used_total == sum(logged.values())
+        charged = conn.execute("SELECT charged FROM run_budget WHERE run_id = 'r'").fetchone()[0]
+        assert charged == balance.used_total + balance.reserved_total  # the running charge is the rows' sum
 
 
 def test_a_reservation_past_the_total_is_refused(tmp_path):
@@ -67,3 +69,19 @@ def test_reserve_and_settle_are_idempotent_by_task_id(tmp_path):
     ledger.reserve("r", "b", "search", 10)
     with pytest.raises(LedgerError, match="used 11 steps of a 10-step reservation"):
         ledger.settle("b", 11)
+
+
+def test_a_ledger_written_before_the_running_charge_gets_it_from_its_rows(tmp_path):
+    conn = sqlite3.connect(tmp_path / "s.sqlite", isolation_level=None)
+    conn.executescript(
+        "CREATE TABLE run_budget (run_id TEXT PRIMARY KEY, total_steps INTEGER NOT NULL);"
+        "CREATE TABLE ledger (task_id TEXT PRIMARY KEY, run_id TEXT NOT NULL, phase TEXT NOT NULL,"
+        " reserved INTEGER NOT NULL, used INTEGER);"
+        "INSERT INTO run_budget VALUES ('r', 100);"
+        "INSERT INTO ledger VALUES ('a', 'r', 'search', 40, 30), ('b', 'r', 'search', 50, NULL);"
+    )
+    ledger = StepLedger(conn)
+    assert conn.execute("SELECT charged FROM run_budget").fetchone()[0] == 80
+    with pytest.raises(LedgerError, match="exceed"):
+        ledger.reserve("r", "c", "search", 21)
+    ledger.reserve("r", "c", "search", 20)

@@ -20,7 +20,7 @@ Two optional parts make budgets follow the evidence:
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
 Phase = Literal["search", "retrain"]
@@ -96,7 +96,9 @@ class Result:
     finished_at: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields as a shallow dict: JSON-able as they are (``asdict``'s deep copy
+        was a third of the coordinator's time per task)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Result":
