@@ -1,0 +1,58 @@
+"""benchmarks/grid_plan.py's simulation on cases small enough to work out by hand."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks.grid_plan import BatchShape, SimRun, seeds_for, simulate
+from strategies.budget import Allowance, Strategy
+from strategies.run import RunScheduler
+
+ALLOWANCE = Allowance(quantity=1, length=10, steps=10)
+
+
+def run(search: str, designs: int = 4, population: int = 2, strategy: str = "single_phase") -> SimRun:
+    """One run of ``designs`` one-second tasks (10 steps at 10 steps/s)."""
+    scheduler = RunScheduler(
+        Strategy(strategy, 1.0), BatchShape(search, population), designs * ALLOWANCE.steps, ALLOWANCE, ALLOWANCE, 1
+    )
+    return SimRun("exp", scheduler, steps_per_s=10.0)
+
+
+def test_two_generations_of_two_on_two_cpus_take_two_seconds():
+    outcome = simulate([run("tournament_ga")], cpus=2, dispatch_s=0.0, spread=0.0)
+    assert (outcome.tasks, outcome.makespan_s, outcome.efficiency) == (4, 2.0, 1.0)
+
+
+def test_one_cpu_runs_the_four_tasks_one_after_the_other():
+    outcome = simulate([run("tournament_ga")], cpus=1, dispatch_s=0.0, spread=0.0)
+    assert (outcome.makespan_s, outcome.efficiency) == (4.0, 1.0)
+
+
+def test_the_coordinator_is_one_server_in_front_of_every_task():
+    # t=0: A waits 0.5 s for the coordinator (runs 0.5-1.5), B 1.0 s (1.0-2.0); the barrier
+    # holds the second generation until 2.0: C runs 2.5-3.5, D 3.0-4.0.
+    outcome = simulate([run("tournament_ga")], cpus=2, dispatch_s=0.5, spread=0.0)
+    assert outcome.makespan_s == pytest.approx(4.0)
+    assert outcome.efficiency == pytest.approx(4.0 / (2 * 4.0))
+    assert outcome.coordinator_load == pytest.approx(2.0 / 4.0)
+
+
+def test_a_search_asking_one_design_at_a_time_leaves_cpus_idle():
+    outcome = simulate([run("mcts")], cpus=4, dispatch_s=0.0, spread=0.0)
+    assert (outcome.makespan_s, outcome.efficiency) == (4.0, 0.25)
+
+
+def test_retrain_end_retrains_after_its_search():
+    # search: 4 designs of 10 steps less the held-back retrain = 3 designs (2 + 1), then the retrain
+    outcome = simulate([run("tournament_ga", strategy="retrain_end")], cpus=2, dispatch_s=0.0, spread=0.0)
+    assert (outcome.tasks, outcome.makespan_s) == (4, 3.0)
+
+
+def test_runs_share_the_cpus():
+    outcome = simulate([run("mcts"), run("mcts")], cpus=2, dispatch_s=0.0, spread=0.0)
+    assert (outcome.makespan_s, outcome.efficiency, outcome.finished) == (4.0, 1.0, {"exp": 4.0})
+
+
+def test_seeds_make_a_whole_number_of_cpus():
+    assert [seeds_for(cpus, 3) for cpus in (64, 1152, 10_000)] == [15, 5, 3]
