@@ -137,12 +137,14 @@ def bookkeeping(tasks: int, runs: int) -> float:
         start, training, count = time.thread_time(), 0.0, 0
         while not engine.done:
             task = engine.next_task()
+            engine.flush()  # as the dispatcher does: the reservation is durable before dispatch
             if task is None:  # the last call found every run finished
                 break
             before = time.thread_time()
             result = list(trainer.train(task))[-1]
             training += time.thread_time() - before
             engine.on_result(result)
+            engine.flush()
             count += 1
         spent = time.thread_time() - start - training
         store.close()

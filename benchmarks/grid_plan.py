@@ -109,6 +109,14 @@ class BatchShape(Search):
         pass
 
 
+class SimScheduler(RunScheduler):
+    """The real scheduler, with every task's seed 0: seeds decide nothing about timing, and
+    deriving them (numpy's SeedSequence) was a third of the simulation's time."""
+
+    def task_seed(self, phase: str, design_id: int) -> int:
+        return 0
+
+
 @dataclass(frozen=True)
 class SimResult:
     """What the scheduler needs of a result."""
@@ -137,6 +145,7 @@ class Outcome:
     tasks: int
     cpus: int
     finished: dict[str, float] = field(default_factory=dict)  # experiment -> when its last run finished
+    coordinator_by: dict[str, float] = field(default_factory=dict)  # experiment -> coordinator seconds
 
     @property
     def efficiency(self) -> float:
@@ -165,6 +174,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
     running: list[tuple[float, int, int, PlannedTask, float]] = []  # (end, order, run, task, duration)
     free, now, coordinator_free, busy_coordinator, task_s, count = cpus, 0.0, 0.0, 0.0, 0.0, 0
     quality = {i: 0.0 for i in range(len(runs))}
+    coordinator_by = dict.fromkeys(experiments, 0.0)
 
     def next_task() -> tuple[int, PlannedTask] | None:
         for _ in range(len(turn)):
@@ -191,6 +201,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
             cost = dispatch_s + (run.search_s if task.phase == "search" else 0.0)
             start = max(now, coordinator_free) + cost
             coordinator_free, busy_coordinator = start, busy_coordinator + cost
+            coordinator_by[run.experiment] += cost
             duration = task.allowance / run.steps_per_s * (rng.lognormal(-sigma**2 / 2, sigma) if spread else 1.0)
             heapq.heappush(running, (start + duration, count, index, task, duration))
             free, count, task_s = free - 1, count + 1, task_s + duration
@@ -212,7 +223,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
     finished: dict[str, float] = {}
     for run in runs:
         finished[run.experiment] = max(finished.get(run.experiment, 0.0), run.finished_at)
-    return Outcome(now, task_s, busy_coordinator, count, cpus, finished)
+    return Outcome(now, task_s, busy_coordinator, count, cpus, finished, coordinator_by)
 
 
 # ------------------------------------------------------------------ the grid
@@ -242,7 +253,7 @@ def sim_runs(experiments: list, seeds: int, search_s: dict[str, float], scale: f
         for config in experiment.runs:
             if config.seed not in keep:
                 continue
-            scheduler = RunScheduler(
+            scheduler = SimScheduler(
                 config.strategy, search_shape(experiment), experiment.spec.total_steps, config.search_allowance,
                 config.retrain_allowance, config.seed, experiment.spec.retrain_seed, config.rung_allowances, config.resumes,
             )
@@ -351,7 +362,11 @@ def main() -> None:
                       "so more CPUs do not shorten it; only faster tasks (e.g. MPPI threads per task) or a search "
                       "that asks several designs at once do")
             if load >= 0.9:
-                print(f"- the coordinator: busy {load:.0%} of the time (one process, one core): tasks wait for it")
+                shares = sorted(outcome.coordinator_by.items(), key=lambda item: -item[1])
+                top = ", ".join(f"{name} {seconds / outcome.coordinator_s:.0%}" for name, seconds in shares[:3])
+                print(f"- the coordinator: busy {load:.0%} of the time (one process, one core), so tasks wait for it; "
+                      f"{outcome.coordinator_s / 3600:,.1f} h of its CPU for the grid ({top}); "
+                      "the searches' ask/tell run on it (mcts: tens of ms per design)")
             if outcome.efficiency < GOAL_EFFICIENCY:
                 print(f"- efficiency {outcome.efficiency:.2f}: CPUs idle while the long runs finish "
                       "(the tail) and at generation barriers")

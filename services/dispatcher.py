@@ -49,21 +49,28 @@ class Dispatcher:
         self._owner = {t: e for t, e in self._owner.items() if e is not engine}
 
     def fill(self) -> None:
-        """Hand tasks to idle workers until they are all busy or nobody has work."""
-        while self.pool.idle > 0 and self.engines:
+        """Hand tasks to idle workers until they are all busy or nobody has work. The tasks'
+        reservations are committed together (``flush``) before any of them is submitted."""
+        asked: list[tuple[ExperimentEngine, Task]] = []
+        idle = self.pool.idle
+        while len(asked) < idle and self.engines:
             for _ in range(len(self.engines)):
                 engine = self.engines[self._turn % len(self.engines)]
                 self._turn += 1
                 task = self._guarded(engine, self._next_task, engine)
                 if task is not None:
-                    self._owner[task.task_id] = engine
-                    self.pool.submit(task)
+                    asked.append((engine, task))
                     break
             else:
-                return
+                break
+        self._flush()
+        for engine, task in asked:
+            if engine in self.engines:  # not taken out by a failed flush
+                self._owner[task.task_id] = engine
+                self.pool.submit(task)
 
     def route(self, timeout: float = 0.2) -> None:
-        """Route whatever the workers send back within ``timeout`` to its engine."""
+        """Route whatever the workers send back within ``timeout`` to its engine, then commit."""
         for message in self.pool.poll(timeout):
             engine = self._owner.get(message.task_id)
             if engine is None:  # its experiment was removed (cancelled) meanwhile
@@ -73,6 +80,11 @@ class Dispatcher:
                 self._guarded(engine, engine.on_result, message)
             else:
                 self._guarded(engine, engine.on_progress, message)
+        self._flush()
+
+    def _flush(self) -> None:
+        for engine in list(self.engines):
+            self._guarded(engine, engine.flush)
 
     def run_until_done(self, should_stop: Callable[[], bool] = lambda: False) -> None:
         while not all(e.done for e in self.engines) and not should_stop():

@@ -9,16 +9,22 @@ results already stored, in the order they ask for them, so they reach the
 very state they had; only tasks without a stored result are dispatched
 again, with the same ids and seeds.
 
-A result is stored with the rows it lets commit in one transaction, and the
-listener hears of them (rows, new bests, finished runs) only once that
-transaction is committed, so nothing is announced that a crash could take back.
+Commits are grouped: what ``on_result`` and ``next_task`` write (raw results,
+the rows they let commit with their settlements, reservations) goes into one
+open transaction that :meth:`ExperimentEngine.flush` commits. The dispatcher
+flushes after routing a batch of results and before submitting the tasks it
+asked for, so every reservation is durable before its task is dispatched; the
+listener hears of the rows, new bests and finished runs only after the
+commit, so nothing is announced that a crash could take back. (A commit is
+most of what storing a row costs: one per batch instead of one per write.)
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,6 +67,7 @@ class ExperimentEngine:
         self._in_flight: dict[str, tuple[RunState, str]] = {}
         self._turn = 0
         self._outbox: list[tuple[str, dict[str, Any]]] = []  # events waiting for their commit
+        self._batch: ExitStack | None = None  # the open transaction flush() commits
 
     def _new_run(self, config: RunConfig) -> RunState:
         self.store.open_run(config.run_id, config.index, self.experiment.spec.total_steps)
@@ -105,6 +112,7 @@ class ExperimentEngine:
     def stop(self, status: str) -> None:
         """Stop for good (cancelled, failed): give back every unsettled reservation and mark
         the unfinished runs, so the ledger again equals the committed rows."""
+        self.flush()
         self._in_flight.clear()
         self.store.release_unsettled()
         for run in self.runs:
@@ -116,27 +124,47 @@ class ExperimentEngine:
         self.listener("progress", {"run_id": run.config.run_id, **progress.__dict__})
 
     def on_result(self, result: Result) -> None:
+        """Store a result and commit the rows it completes (durable at the next flush)."""
         run, key = self._in_flight.pop(result.task_id)
-        try:
-            with self.store.transaction():
-                self.store.save_result(run.config.run_id, result)
-                self._outbox.append(
-                    ("result", {"run_id": run.config.run_id, "task_id": result.task_id, "fitness": result.fitness})
-                )
-                self._accept(run, key, result)
-        except BaseException:
-            self._outbox.clear()  # rolled back: nothing of it happened
-            raise
-        self._send()
+        with self._writing():
+            self.store.save_result(run.config.run_id, result)
+            self._outbox.append(
+                ("result", {"run_id": run.config.run_id, "task_id": result.task_id, "fitness": result.fitness})
+            )
+            self._accept(run, key, result)
 
-    def _send(self) -> None:
-        """Hand the committed events to the listener."""
+    def flush(self) -> None:
+        """Commit what was written since the last flush, then hand its events to the listener."""
+        batch, self._batch = self._batch, None
+        if batch is not None:
+            try:
+                batch.close()
+            except BaseException:
+                self._outbox.clear()
+                raise
         outbox, self._outbox = self._outbox, []
         for kind, data in outbox:
             self.listener(kind, data)
 
-    def _next_for(self, run: RunState) -> Task | None:
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Write inside the open transaction (begun if none is); an error rolls all of it back."""
+        if self._batch is None:
+            batch = ExitStack()
+            batch.enter_context(self.store.transaction())
+            self._batch = batch
         try:
+            yield
+        except BaseException as error:
+            batch, self._batch = self._batch, None
+            self._outbox.clear()  # rolled back: none of it happened
+            if batch is not None:
+                batch.__exit__(type(error), error, error.__traceback__)
+            raise
+
+    def _next_for(self, run: RunState) -> Task | None:
+        """The run's next task, reserved (durable at the next flush), or None."""
+        with self._writing():
             while True:
                 planned = run.scheduler.next_task()
                 if planned is None:
@@ -153,8 +181,6 @@ class ExperimentEngine:
                     ("task_started", {"run_id": run.config.run_id, "task_id": task.task_id, "phase": task.phase})
                 )
                 return task
-        finally:
-            self._send()
 
     def _task_id(self, run: RunState, key: str) -> str:
         return f"{self.experiment.name}/{run.config.run_id}/{key}"

@@ -1,8 +1,9 @@
 """An experiment's state in one SQLite file (WAL): spec, runs, ledger, results, evaluations.
 
 Everything is written before it is acted on: a reservation before dispatch,
-a raw result as soon as it arrives, and an evaluation row together with the
-ledger settlement that pays for it. Restarting from this file replays the
+a raw result before anything it decides is announced or dispatched, and an
+evaluation row together with the ledger settlement that pays for it (the
+engine groups a batch of these in one transaction, see :mod:`services.engine`). Restarting from this file replays the
 runs exactly (see :mod:`services.engine`).
 """
 
