@@ -146,6 +146,8 @@ class Outcome:
     cpus: int
     finished: dict[str, float] = field(default_factory=dict)  # experiment -> when its last run finished
     coordinator_by: dict[str, float] = field(default_factory=dict)  # experiment -> coordinator seconds
+    tasks_by: dict[str, int] = field(default_factory=dict)  # experiment -> tasks
+    searches_by: dict[str, int] = field(default_factory=dict)  # experiment -> search tasks (designs)
 
     @property
     def efficiency(self) -> float:
@@ -175,6 +177,8 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
     free, now, coordinator_free, busy_coordinator, task_s, count = cpus, 0.0, 0.0, 0.0, 0.0, 0
     quality = {i: 0.0 for i in range(len(runs))}
     coordinator_by = dict.fromkeys(experiments, 0.0)
+    tasks_by = dict.fromkeys(experiments, 0)
+    searches_by = dict.fromkeys(experiments, 0)
 
     def next_task() -> tuple[int, PlannedTask] | None:
         for _ in range(len(turn)):
@@ -202,6 +206,8 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
             start = max(now, coordinator_free) + cost
             coordinator_free, busy_coordinator = start, busy_coordinator + cost
             coordinator_by[run.experiment] += cost
+            tasks_by[run.experiment] += 1
+            searches_by[run.experiment] += task.phase == "search"
             duration = task.allowance / run.steps_per_s * (rng.lognormal(-sigma**2 / 2, sigma) if spread else 1.0)
             heapq.heappush(running, (start + duration, count, index, task, duration))
             free, count, task_s = free - 1, count + 1, task_s + duration
@@ -223,7 +229,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
     finished: dict[str, float] = {}
     for run in runs:
         finished[run.experiment] = max(finished.get(run.experiment, 0.0), run.finished_at)
-    return Outcome(now, task_s, busy_coordinator, count, cpus, finished, coordinator_by)
+    return Outcome(now, task_s, busy_coordinator, count, cpus, finished, coordinator_by, tasks_by, searches_by)
 
 
 # ------------------------------------------------------------------ the grid
@@ -291,7 +297,7 @@ def seeds_for(cpus: int, at_least: int) -> int:
 
 
 def hours(seconds: float) -> str:
-    return f"{seconds / 3600:,.1f} h"
+    return f"{seconds / 3600:,.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
 
 
 def main() -> None:
@@ -325,8 +331,14 @@ def main() -> None:
     work = per_seed_work * 60
     print(f"total work: {work / 3600:,.0f} CPU-hours (from one simulated seed x 60); "
           f"longest chain (unlimited CPUs, no coordinator cost): {hours(critical)}")
+    problem_of = {e.name: e.spec.problem for e in experiments}
+    coordinator_total = 0.0
     for name, at in sorted(free.finished.items(), key=lambda item: -item[1]):
-        print(f"  {name:<26} its slowest run alone: {hours(at)}")
+        coordinator = 60 * (free.tasks_by[name] * args.dispatch_ms / 1e3 + free.searches_by[name] * search_s[problem_of[name]])
+        coordinator_total += coordinator
+        print(f"  {name:<26} slowest run alone {hours(at):>7}; {free.tasks_by[name] * 60:>9,} tasks, "
+              f"coordinator CPU {hours(coordinator):>7}")
+    print(f"coordinator CPU for the grid: {hours(coordinator_total)} (one coordinator: the makespan is at least this)")
 
     print(f"\n{'CPUs':>7} {'seeds':>6} {'makespan':>10} {'work/N':>9} {'efficiency':>11} {'coordinator':>12} {'tasks/s':>9}  slowest preset")
     results = {}
@@ -355,18 +367,31 @@ def main() -> None:
                 print(f"- the work itself: {work / 3600:,.0f} CPU-hours / {GOAL_CPUS:,} CPUs = {hours(work / GOAL_CPUS)} "
                       f"even at efficiency 1; {math.ceil(work / (GOAL_HOURS * 3600 * GOAL_EFFICIENCY)):,} CPUs at "
                       f"{GOAL_EFFICIENCY}, or faster step loops")
+            if coordinator_total > GOAL_HOURS * 3600:
+                print(f"- the coordinator's own work: {hours(coordinator_total)} of CPU in one process, mostly the mcts "
+                      "search's ask/tell (RoboGrammar's grammar matching, tens of ms per design and growing with the tree) "
+                      "and the per-task dispatch; the search off the coordinator (a process or actor per run) or a "
+                      "coordinator per preset takes it off the critical path")
             if critical > GOAL_HOURS * 3600:
                 slow = [name for name, at in free.finished.items() if at > GOAL_HOURS * 3600]
                 print(f"- the longest run: {hours(critical)} with unlimited CPUs ({', '.join(sorted(slow))}): "
                       "its search asks one design at a time (mcts) or its generations wait for their slowest task, "
                       "so more CPUs do not shorten it; only faster tasks (e.g. MPPI threads per task) or a search "
                       "that asks several designs at once do")
-            if load >= 0.9:
+            if load >= 0.5:
                 shares = sorted(outcome.coordinator_by.items(), key=lambda item: -item[1])
                 top = ", ".join(f"{name} {seconds / outcome.coordinator_s:.0%}" for name, seconds in shares[:3])
-                print(f"- the coordinator: busy {load:.0%} of the time (one process, one core), so tasks wait for it; "
+                seeds = seeds_for(GOAL_CPUS, args.min_seeds)
+                free_coordinator = simulate(sim_runs(experiments, seeds, dict.fromkeys(search_s, 0.0)),
+                                            GOAL_CPUS * seeds // 60, 0.0, args.spread)
+                print(f"- the coordinator: busy {load:.0%} of the time (one process, one core), so tasks queue for it; "
                       f"{outcome.coordinator_s / 3600:,.1f} h of its CPU for the grid ({top}); "
-                      "the searches' ask/tell run on it (mcts: tens of ms per design)")
+                      "the searches' ask/tell run on it (mcts: tens of ms per design). With a free coordinator: "
+                      f"{hours(free_coordinator.makespan_s)} at efficiency {free_coordinator.efficiency:.2f}")
+                if free_coordinator.makespan_s > 1.1 * max(critical, work / GOAL_CPUS):
+                    print("- the dispatcher's fairness: round robin over experiments hands a freed CPU to the next "
+                          "experiment in turn, so a run that asks one task at a time (mcts) waits for its turn after "
+                          f"every task; priority to the runs on the longest chain would approach {hours(max(critical, work / GOAL_CPUS))}")
             if outcome.efficiency < GOAL_EFFICIENCY:
                 print(f"- efficiency {outcome.efficiency:.2f}: CPUs idle while the long runs finish "
                       "(the tail) and at generation barriers")

@@ -2,7 +2,9 @@
 
 Idle workers are filled round robin over the experiments (and, inside each,
 round robin over its runs), so no experiment starves another; messages coming
-back are routed to the engine that owns the task.
+back are routed to the engine that owns the task. The engines' writes are
+committed once per round (``engine.flush``): the results of one poll together,
+the reservations of one fill together and before any of those tasks is submitted.
 
 An engine that raises (or stalls: nothing in flight, nothing to dispatch,
 not done) is taken out, and ``on_failure`` decides what that means: by
