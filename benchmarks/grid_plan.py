@@ -36,7 +36,7 @@ coordinator serves all 60 seeds' tasks): runs are independent and the
 dispatcher shares CPUs over runs evenly, so the makespan, the efficiency and
 the coordinator's load carry over. The output says which S was used.
 
-    .venv/bin/python benchmarks/grid_plan.py [--cpus 64 1152 10000] [--dispatch-ms 2.4] [--spread 0.3]
+    .venv/bin/python benchmarks/grid_plan.py [--cpus 64 1152 10000] [--dispatch-ms 1.6] [--spread 0.3]
 """
 
 from __future__ import annotations
@@ -303,8 +303,8 @@ def hours(seconds: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cpus", type=int, nargs="+", default=[64, 1152, 10_000])
-    parser.add_argument("--dispatch-ms", type=float, default=2.4,
-                        help="coordinator CPU per task (benchmarks/dispatch_capacity.py, 2026-12-18: 2.36 ms)")
+    parser.add_argument("--dispatch-ms", type=float, default=1.6,
+                        help="coordinator CPU per task (benchmarks/dispatch_capacity.py, 2026-12-18: 1.59 ms, 2 workers)")
     parser.add_argument("--spread", type=float, default=0.3, help="coefficient of variation of task times (assumed)")
     parser.add_argument("--min-seeds", type=int, default=3, help="simulate at least this many of the 60 seeds")
     args = parser.parse_args()
