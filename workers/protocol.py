@@ -25,8 +25,9 @@ Two optional parts make budgets follow the evidence:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
 import numpy as np
@@ -124,7 +125,13 @@ class Progress:
 
 @dataclass(frozen=True)
 class Result:
-    """A finished task: what it cost, what it reached, and the controller to replay it."""
+    """A finished task: what it cost, what it reached, and the controller to replay it.
+
+    ``started_at`` / ``finished_at`` are epoch seconds on the worker's clock when
+    the worker began and ended the task (problem and learner set-up included), so
+    a worker's busy time and its idle gaps between tasks can be read from the
+    log; results stored before they existed read as NaN.
+    """
 
     task_id: str
     fitness: float
@@ -141,9 +148,13 @@ class Result:
     stopped_early: bool = False
     resume: dict[str, Any] | None = None
     curve: list[tuple[int, float]] | None = None  # (steps, best fitness so far) at each progress point
+    started_at: float = math.nan
+    finished_at: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields as a shallow dict: JSON-able as they are (``asdict``'s deep copy
+        was a third of the coordinator's time per task)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Result":
