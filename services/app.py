@@ -206,7 +206,7 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
         responses=_errors(401, 404, 409, 422, 503),
     )
     async def cancel(experiment_id: ExperimentId) -> Response:
-        """Stop dispatching; in-flight reservations are released and the log exported."""
+        """Stop dispatching and ask its running tasks to stop; in-flight reservations are released and the log exported."""
         return json_bytes(await run_in_threadpool(coordinator.cancel, experiment_id))
 
     @app.delete(
