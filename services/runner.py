@@ -7,6 +7,7 @@ the same folder resumes it (the stored results are replayed).
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +29,7 @@ def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
     stored = store.get_meta("spec")
     if stored is None:
         store.set_meta("spec", experiment.spec_json())
-    elif stored != experiment.spec_json():
+    elif json.loads(stored) != json.loads(experiment.spec_json()):  # as values: a re-saved spec's key order is no change
         store.close()
         raise SpecError(f"name: {folder} already holds experiment {experiment.name!r} with a different spec")
     return store

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from services.spec import SpecError, parse_spec_text, validate
+from tests.service_harness import TINY
 
 GOOD = {
     "name": "t",
@@ -71,3 +72,16 @@ def test_malformed_text_is_a_spec_error():
         parse_spec_text("name: [unclosed")
     with pytest.raises(SpecError, match="must be a mapping"):
         parse_spec_text("- just\n- a list\n")
+
+
+def test_a_stored_spec_is_compared_by_value_not_by_key_order(tmp_path):
+    from services.runner import open_store
+
+    first = {**TINY, "problem_params": {"quantity": 6, "length": 100}}
+    store = open_store(validate(first), tmp_path)
+    store.close()
+    reordered = {**TINY, "problem_params": {"length": 100, "quantity": 6}}  # as yaml.safe_dump re-saves it
+    open_store(validate(reordered), tmp_path).close()
+    changed = {**TINY, "problem_params": {"length": 100, "quantity": 5}}
+    with pytest.raises(SpecError, match="^name: .* with a different spec"):
+        open_store(validate(changed), tmp_path)
