@@ -99,3 +99,32 @@ def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cance
         assert failures == []
     finally:
         server.stop()
+
+
+def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(page, tmp_path):
+    token = "dashboard-token"
+    server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": token}).start()
+    try:
+        prompts: list[str] = []
+        page.on("dialog", lambda dialog: (prompts.append(dialog.message), dialog.accept(token)))
+        failures = record_failures(page)
+        page.goto(server.url + "/")
+        page.wait_for_selector("#no-experiments", state="visible")
+        assert server.submit(spec("guarded", total_steps=100_000), Authorization=f"Bearer {token}").status_code == 201
+        button = page.locator('button.cancel[data-id="guarded"]')
+        button.wait_for(timeout=60_000)
+
+        def sends_the_token(request) -> bool:
+            return request.method == "POST" and request.url.endswith("/guarded/cancel") and (
+                request.headers.get("authorization") == f"Bearer {token}"
+            )
+
+        with page.expect_request(sends_the_token, timeout=30_000):
+            button.click()
+        server.wait_status("guarded", "cancelled", 60)
+        assert len(prompts) == 1 and "COOPT_TOKEN" in prompts[0]
+        assert page.evaluate("() => sessionStorage.getItem('coopt-token')") == token  # asked once per tab
+        # the one refused request is the first, token-less cancel that led to the prompt
+        assert [f for f in failures if not f.endswith("/guarded/cancel 401")] == []
+    finally:
+        server.stop()
