@@ -34,9 +34,20 @@ RAY = str(Path(sys.executable).with_name("ray"))
 
 
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_ports(1)[0]
+
+
+def free_ports(n: int) -> list[int]:
+    """``n`` distinct free ports: held open together while the OS picks them, since ports
+    picked one after another can repeat (a node once got the same port for two components)."""
+    sockets = [socket.socket() for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
 
 
 @dataclass
@@ -94,14 +105,11 @@ class LocalCluster:
     def _start(self, role: list[str], cpus: int) -> Node:
         # Worker ports come from below the ephemeral range, where free_port() never lands.
         low = random.randrange(12000, 30000, 200)
-        node_manager_port = free_port()
+        node_manager_port, *others = free_ports(6)
+        components = ("object-manager", "dashboard-agent-listen", "dashboard-agent-grpc", "metrics-export", "runtime-env-agent")
         ports = [
             f"--node-manager-port={node_manager_port}",
-            f"--object-manager-port={free_port()}",
-            f"--dashboard-agent-listen-port={free_port()}",
-            f"--dashboard-agent-grpc-port={free_port()}",
-            f"--metrics-export-port={free_port()}",
-            f"--runtime-env-agent-port={free_port()}",
+            *(f"--{component}-port={port}" for component, port in zip(components, others)),
             f"--min-worker-port={low}",
             f"--max-worker-port={low + 199}",
         ]
