@@ -7,10 +7,10 @@ runs and one :class:`Result` at the end.
 
 ``stop(task_id)`` runs on a thread of its own (the ``control`` concurrency
 group), beside a running ``train``: it marks the task, and the training ends
-at its next progress point - a stoppable learner (CMA-ES, DE) after its
-current episode, with the outcome it reached; any other learner at the next
-progress it yields, as a failed result - and the Result carries the steps
-used. A stop that arrives before its task starts still stops it; one for a
+at its next progress point - a stoppable learner with the outcome it reached
+(CMA-ES and DE after their current episode, PPO after its next evaluation);
+any other (MPPI) at the next progress it yields, as a failed result - and the
+Result carries the steps used. A stop that arrives before its task starts still stops it; one for a
 task that already ended is harmless: the mark names a task id, which this
 actor is never given again (a stopped task is dropped, not re-sent), and a
 task clears its own mark when it ends.
