@@ -54,8 +54,9 @@ class Dispatcher:
             self.pool.stop(task_id)
 
     def fill(self) -> None:
-        """Hand tasks to idle workers until they are all busy or nobody has work. The tasks'
-        reservations are committed together (``flush``) before any of them is submitted."""
+        """Hand tasks to the workers' queues until they are full or nobody has work. The tasks'
+        reservations are committed together (``flush``) before any of them is submitted. When
+        nobody has work, a worker left with nothing takes a task queued behind a busy one."""
         asked: list[tuple[ExperimentEngine, Task]] = []
         idle = self.pool.idle
         while len(asked) < idle and self.engines:
@@ -69,10 +70,15 @@ class Dispatcher:
             else:
                 break
         self._flush()
+        tasks = []
         for engine, task in asked:
             if engine in self.engines:  # not taken out by a failed flush
                 self._owner[task.task_id] = engine
-                self.pool.submit(task)
+                tasks.append(task)
+        if tasks:
+            self.pool.submit(tasks)
+        if len(asked) < idle:
+            self.pool.balance()
 
     def route(self, timeout: float = 0.2) -> None:
         """Route whatever the workers send back within ``timeout`` to its engine, then commit."""

@@ -13,10 +13,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from services.engine import ExperimentEngine
 from services.evaluation_log import COLUMNS, TIMING_COLUMNS
 from services.runner import run_experiment
 from services.spec import validate
+from services.store import ExperimentStore
 from tests.service_harness import TINY
+from workers.actor import Trainer
 
 SPEC = TINY  # two strategies (one retraining) x two seeds, shared with the service tests
 
@@ -48,6 +51,24 @@ def one_worker(timed_one_worker):
 def test_one_and_two_workers_give_identical_rows(ray_session, one_worker, tmp_path):
     two = run_experiment(validate(SPEC), tmp_path, workers=2, progress=False)
     pd.testing.assert_frame_equal(rows(one_worker), rows(two))
+
+
+def test_queued_dispatch_writes_the_rows_of_one_task_at_a_time_in_process(one_worker, tmp_path):
+    """The pool holds two tasks or more per actor; the same experiment driven one task at a
+    time in this process, with no Ray, writes the same rows."""
+    store = ExperimentStore(tmp_path / "state.sqlite")
+    engine, trainer = ExperimentEngine(validate(SPEC), store), Trainer("in-process")
+    while True:
+        task = engine.next_task()
+        engine.flush()  # as the dispatcher does: the reservation is durable before the task runs
+        if task is None:
+            break
+        engine.on_result(list(trainer.train(task))[-1])
+        engine.flush()
+    assert engine.done
+    store.export_parquet(tmp_path / "evaluations.parquet")
+    store.close()
+    pd.testing.assert_frame_equal(rows(one_worker), rows(tmp_path))
 
 
 def test_log_has_every_column_and_matches_the_ledger(one_worker):

@@ -14,14 +14,22 @@ Result carries the steps used. A stop that arrives before its task starts still 
 task that already ended is harmless: the mark names a task id, which this
 actor is never given again (a stopped task is dropped, not re-sent), and a
 task clears its own mark when it ends.
+
+A ``train`` call carries a list of tasks, run in order, and the pool keeps a
+call queued behind the running one, so an actor goes from one task to the
+next without waiting for the coordinator. ``withdraw(task_ids)`` (also on the
+control thread) takes back those that have not begun: they are skipped when
+their call comes up, and the pool gives them to an actor that ran out of work.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import threading
 import time
-from collections.abc import Iterator
+from collections import deque
+from collections.abc import Iterator, Sequence
 
 import ray
 
@@ -31,6 +39,11 @@ from workers.learners import make_learner
 from workers.learners.base import TrainingOutcome, TrainingProgress
 from workers.protocol import Progress, Result, Task, stop_predicate
 
+# Task ids a trainer remembers having begun. The pool only withdraws tasks it has
+# queued on this actor and not heard the end of - at most its queue depth, and if
+# begun, among the latest begun here - so a short memory answers exactly.
+BEGUN_MEMORY = 256
+
 
 class Trainer:
     """Runs tasks; plain Python so it can be used (and tested) without Ray."""
@@ -38,13 +51,33 @@ class Trainer:
     def __init__(self, worker: str) -> None:
         self.worker = worker
         self._problems: dict[tuple[str, str], Problem] = {}
-        self._stop: str | None = None  # the task asked to stop (set from the control thread)
+        self._stop: set[str] = set()  # tasks asked to stop (from the control thread)
+        self._lock = threading.Lock()  # withdraw (control thread) against a task beginning
+        self._withdrawn: set[str] = set()
+        self._begun: deque[str] = deque(maxlen=BEGUN_MEMORY)
 
     def stop(self, task_id: str) -> None:
-        self._stop = task_id
+        self._stop.add(task_id)
 
     def _stopped(self, task_id: str) -> bool:
-        return self._stop == task_id
+        return task_id in self._stop
+
+    def withdraw(self, task_ids: Sequence[str]) -> list[str]:
+        """Those of ``task_ids`` that have not begun here; they will be skipped, not run."""
+        with self._lock:
+            taken = [task_id for task_id in task_ids if task_id not in self._begun]
+            self._withdrawn.update(taken)
+        return taken
+
+    def train_all(self, tasks: Sequence[Task], node_id: str = "") -> Iterator[Progress | Result]:
+        """Run ``tasks`` in order, skipping the withdrawn ones."""
+        for task in tasks:
+            with self._lock:
+                if task.task_id in self._withdrawn:
+                    self._withdrawn.discard(task.task_id)
+                    continue
+                self._begun.append(task.task_id)
+            yield from self.train(task, node_id)
 
     def problem(self, name: str, params: dict) -> Problem:
         key = (name, json.dumps(params, sort_keys=True))
@@ -84,8 +117,7 @@ class Trainer:
         except Exception as err:  # a simulator crash fails the design, not the run
             outcome = self._failed(problem, last, f"{type(err).__name__}: {err}")
         finally:
-            if self._stopped(task.task_id):
-                self._stop = None
+            self._stop.discard(task.task_id)
         if outcome is None:  # a learner that cannot stop itself, abandoned at a progress point
             outcome = self._failed(problem, last, "stopped: the coordinator asked this task to stop")
         if outcome.steps > task.allowance:
@@ -130,9 +162,13 @@ class TrainerActor:
     def describe(self) -> dict:
         return {"worker": self._trainer.worker, "node_id": self._node_id, "pid": os.getpid()}
 
-    def train(self, task: Task):
-        yield from self._trainer.train(task, self._node_id)
+    def train(self, tasks: list[Task]):
+        yield from self._trainer.train_all(tasks, self._node_id)
 
     @ray.method(concurrency_group="control")
     def stop(self, task_id: str) -> None:
         self._trainer.stop(task_id)
+
+    @ray.method(concurrency_group="control")
+    def withdraw(self, task_ids: list[str]) -> list[str]:
+        return self._trainer.withdraw(task_ids)

@@ -11,19 +11,30 @@ ends the pool with :class:`~workers.errors.RayClusterLost` (see
 
 ``stop(task_id)`` asks the actor running a task to end it at its next
 progress point (a cancelled experiment's tasks): the actor answers with the
-usual Result, carrying the steps used, and becomes idle.
+usual Result, carrying the steps used, and becomes idle; a task still queued
+is withdrawn instead, and no Result comes.
+
+Workers never wait for the coordinator: each actor holds a queue of tasks
+(its running one and calls queued behind it, several tasks per call), deep
+enough to cover about ``QUEUE_S`` of work at the tasks' measured length (see
+:func:`queue_depth`), and refilled once it is half empty, so the coordinator
+makes one call per several short tasks. An actor that runs out of work while
+another still has tasks queued takes one back from it (``balance``: the
+queued task is withdrawn and re-sent), so a generation's last tasks do not
+wait behind a long one.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import ray
-from ray.exceptions import ObjectLostError, RayActorError
+from ray.exceptions import GetTimeoutError, ObjectLostError, RayActorError
 
 from workers.actor import TrainerActor
 from workers.errors import RayClusterLost
@@ -32,20 +43,53 @@ from workers.ray_session import RaySession
 
 log = logging.getLogger(__name__)
 
+# Queued work per actor, in seconds of its tasks: enough to hide the coordinator's
+# round trip and its busy spells (SQLite commits, a search's ask), short enough
+# that a generation barrier leaves little to rebalance.
+QUEUE_S = 0.05
+MAX_DEPTH = 32
+# How long a withdraw may take before the task is left where it is.
+WITHDRAW_TIMEOUT_S = 10.0
+
+
+def queue_depth(mean_task_s: float | None) -> int:
+    """Tasks an actor holds (running one included): at least 2, so the next is always there,
+    and for short tasks as many as fill ``QUEUE_S``."""
+    if not mean_task_s or mean_task_s <= 0.0:
+        return 2
+    return max(2, min(MAX_DEPTH, 1 + math.ceil(QUEUE_S / mean_task_s)))
+
+
+def free_slots(held: int, depth: int) -> int:
+    """Tasks to send an actor holding ``held``: none until it is half empty, then up to ``depth``."""
+    return depth - held if held <= depth // 2 else 0
+
 
 @dataclass
 class WorkerInfo:
     worker: str
     node_id: str
     pid: int
-    task_id: str | None = None
+    tasks: list[str] = field(default_factory=list)  # held, in the order they run: the first is running
     busy_s: float = 0.0
     started_at: float = field(default_factory=time.monotonic)
-    task_started: float = 0.0
+    busy_since: float = 0.0
+
+    @property
+    def task_id(self) -> str | None:
+        return next(iter(self.tasks), None)
 
     def busy_fraction(self, now: float) -> float:
-        busy = self.busy_s + (now - self.task_started if self.task_id else 0.0)
+        busy = self.busy_s + (now - self.busy_since if self.tasks else 0.0)
         return busy / max(now - self.started_at, 1e-9)
+
+
+@dataclass
+class Call:
+    """One ``train`` call: the worker it went to and its tasks not yet answered or withdrawn."""
+
+    worker: str
+    tasks: list[Task]
 
 
 def _ready(refs: list, at_least: int, timeout: float) -> list:
@@ -91,9 +135,9 @@ class WorkerPool:
         self._actors: dict[str, ray.actor.ActorHandle] = {}
         self._starting: dict[ray.ObjectRef, str] = {}
         self.info: dict[str, WorkerInfo] = {}
-        self._idle: deque[str] = deque()
-        self._streams: dict[object, tuple[str, Task]] = {}
-        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died
+        self._streams: dict[object, Call] = {}
+        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died, withdrawn ones
+        self._task_s: float | None = None  # the tasks' mean length (moving average of wall_s)
         self._start_actors()
 
     @property
@@ -101,30 +145,61 @@ class WorkerPool:
         return len(self.info)
 
     @property
+    def depth(self) -> int:
+        return queue_depth(self._task_s)
+
+    @property
     def idle(self) -> int:
-        return len(self._idle) - len(self._waiting)
+        """Tasks the pool takes now: the free slots of the actors' queues, less the re-runs waiting."""
+        depth = self.depth
+        return sum(free_slots(len(i.tasks), depth) for i in self.info.values()) - len(self._waiting)
 
     @property
     def busy(self) -> bool:
         return bool(self._streams or self._waiting or (self._starting and not self.info))
 
-    def submit(self, task: Task) -> None:
-        if not self._idle:
-            raise RuntimeError("no idle worker")
-        name = self._idle.popleft()
-        info = self.info[name]
-        info.task_id, info.task_started = task.task_id, time.monotonic()
-        self._streams[self._actors[name].train.remote(task)] = (name, task)
+    def submit(self, tasks: list[Task]) -> None:
+        """Queue ``tasks`` on the actors, the emptiest first, one call per actor."""
+        depth, now = self.depth, time.monotonic()
+        slots = {name: free_slots(len(info.tasks), depth) for name, info in self.info.items()}
+        batches: dict[str, list[Task]] = {}
+        pending = deque(tasks)
+        while pending:
+            open_ = [name for name, free in slots.items() if free > 0]
+            if not open_:
+                raise RuntimeError(f"no free worker slot for {len(pending)} tasks")
+            for name in sorted(open_, key=lambda n: len(self.info[n].tasks) + len(batches.get(n, ()))):
+                if not pending:
+                    break
+                batches.setdefault(name, []).append(pending.popleft())
+                slots[name] -= 1
+        for name, batch in batches.items():
+            self._send(name, batch, now)
+
+    def balance(self) -> None:
+        """Give an actor with nothing to do a task queued behind another's running one."""
+        empty = [name for name, info in self.info.items() if not info.tasks]
+        while empty:
+            donor = max(self.info.values(), key=lambda i: len(i.tasks))
+            if len(donor.tasks) < 2:
+                return
+            taken = self._withdraw(donor.worker, [donor.tasks[-1]])
+            if not taken:  # it began meanwhile
+                return
+            self._send(empty.pop(), taken, time.monotonic())
 
     def stop(self, task_id: str) -> None:
-        """Ask the actor running ``task_id`` to end it at its next progress point.
+        """Ask the actor holding ``task_id`` to end it at its next progress point.
 
         Its Result still comes back (with the steps it used) and frees the
-        actor; a task waiting for a re-run is simply dropped. Stopping a task
-        that is not here (finished, never submitted) does nothing."""
-        for name, task in self._streams.values():
-            if task.task_id == task_id:
-                self._actors[name].stop.remote(task_id)  # fire and forget: the Result is the answer
+        actor; a task still queued is withdrawn (no Result), and one waiting
+        for a re-run is simply dropped. Stopping a task that is not here
+        (finished, never submitted) does nothing."""
+        for call in self._streams.values():
+            if any(task.task_id == task_id for task in call.tasks):
+                if not self._withdraw(call.worker, [task_id]):  # it is running: it ends with a Result
+                    self._actors[call.worker].stop.remote(task_id)  # fire and forget
+                self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
                 return
         self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
 
@@ -136,8 +211,7 @@ class WorkerPool:
         if time.monotonic() - self._scanned > self._rescan_s:
             self._scale()
         self._collect_started(0.0)
-        while self._waiting and self._idle:
-            self.submit(self._waiting.popleft())
+        self._resend_waiting()
         if not self._streams:
             if self._starting:
                 self._collect_started(timeout)
@@ -148,25 +222,26 @@ class WorkerPool:
         messages: list[Progress | Result] = []
         lost: list[tuple[str, Task, Exception]] = []
         for stream in ready:
-            name, task = self._streams[stream]
+            call = self._streams[stream]
             try:
                 message = ray.get(next(stream))
             except (RayActorError, ObjectLostError, StopIteration) as err:
                 del self._streams[stream]
-                lost.append((name, task, err))
+                lost.append((call, err))
                 continue
             messages.append(message)
             if isinstance(message, Result):
-                del self._streams[stream]
-                self._finish(name)
+                self._answered(stream, call, message)
         if lost:
-            self._waiting.extend(task for _, task, _ in lost)
+            self._waiting.extend(task for call, _ in lost for task in call.tasks)
             if not self._ray_alive():  # not one actor lost: all of Ray
                 self._restart_ray()
                 return messages
-            for name, task, err in lost:
-                log.warning("worker %s lost task %s (%s); re-running it", name, task.task_id, type(err).__name__)
-                self._retire(name)
+            for call, err in lost:
+                if call.worker in self._actors:
+                    log.warning("worker %s lost tasks %s (%s); re-running them", call.worker,
+                                ", ".join(t.task_id for t in call.tasks), type(err).__name__)
+                    self._retire(call.worker)
         return messages
 
     def actor_pid(self, worker: str) -> int:
@@ -180,7 +255,6 @@ class WorkerPool:
         self._actors.clear()
         self._starting.clear()
         self.info.clear()
-        self._idle.clear()
         self._session.close()
 
     def _ray_alive(self) -> bool:
@@ -192,13 +266,12 @@ class WorkerPool:
 
     def _restart_ray(self) -> None:
         """A new local Ray for the dead one; everything that was in flight re-runs on it."""
-        tasks = [task for _, task in self._streams.values()] + list(self._waiting)
+        tasks = [task for call in self._streams.values() for task in call.tasks] + list(self._waiting)
         log.warning("the local Ray died; starting a new one and re-running the %d tasks in flight", len(tasks))
         self._streams.clear()
         self._actors.clear()
         self._starting.clear()
         self.info.clear()
-        self._idle.clear()
         self._session.restart()
         self._waiting = deque(tasks)
         self._start_actors()
@@ -240,21 +313,64 @@ class WorkerPool:
                 self._actors.pop(name, None)
                 continue
             self.info[name] = WorkerInfo(name, described["node_id"], described["pid"])
-            self._idle.append(name)
             started.append(described["pid"])
         if started:
             self._session.note_processes(started)
 
-    def _finish(self, name: str) -> None:
+    def _send(self, name: str, tasks: list[Task], now: float) -> None:
         info = self.info[name]
-        info.busy_s += time.monotonic() - info.task_started
-        info.task_id = None
-        self._idle.append(name)
+        if not info.tasks:
+            info.busy_since = now
+        info.tasks.extend(task.task_id for task in tasks)
+        self._streams[self._actors[name].train.remote(tasks)] = Call(name, list(tasks))
+
+    def _resend_waiting(self) -> None:
+        free = sum(free_slots(len(i.tasks), self.depth) for i in self.info.values())
+        if self._waiting and free:
+            self.submit([self._waiting.popleft() for _ in range(min(free, len(self._waiting)))])
+
+    def _answered(self, stream: object, call: Call, result: Result) -> None:
+        """A Result: the task leaves its call and its actor's queue; the moving average learns its length."""
+        call.tasks = [task for task in call.tasks if task.task_id != result.task_id]
+        if not call.tasks:
+            del self._streams[stream]
+        self._release(call.worker, [result.task_id])
+        self._task_s = result.wall_s if self._task_s is None else 0.9 * self._task_s + 0.1 * result.wall_s
+
+    def _release(self, name: str, task_ids: list[str]) -> None:
+        info = self.info.get(name)
+        if info is None:
+            return
+        had = bool(info.tasks)
+        info.tasks = [t for t in info.tasks if t not in task_ids]
+        if had and not info.tasks:
+            info.busy_s += time.monotonic() - info.busy_since
+
+    def _withdraw(self, name: str, task_ids: list[str]) -> list[Task]:
+        """Take back those of ``task_ids`` queued on ``name`` that have not begun; they leave its queue."""
+        try:
+            taken = set(ray.get(self._actors[name].withdraw.remote(task_ids), timeout=WITHDRAW_TIMEOUT_S))
+        except (RayActorError, GetTimeoutError):  # a dead actor's tasks come back through poll
+            return []
+        tasks: list[Task] = []
+        for stream, call in list(self._streams.items()):
+            if call.worker == name:
+                tasks += [task for task in call.tasks if task.task_id in taken]
+                call.tasks = [task for task in call.tasks if task.task_id not in taken]
+                if not call.tasks:
+                    del self._streams[stream]
+        self._release(name, list(taken))
+        return tasks
 
     def _retire(self, name: str) -> None:
-        """Forget a lost actor for good (so it cannot come back mid-task) and replace it."""
+        """Forget a lost actor for good (so it cannot come back mid-task) and replace it;
+        every task it held re-runs."""
         handle = self._actors.pop(name, None)
         if handle is not None:
             ray.kill(handle, no_restart=True)
         self.info.pop(name, None)
+        for stream, call in list(self._streams.items()):
+            if call.worker == name:
+                del self._streams[stream]
+                self._waiting.extend(call.tasks)
         self._scale()

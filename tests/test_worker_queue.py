@@ -1,0 +1,98 @@
+"""Each actor's queue of tasks: its depth, withdrawing queued tasks, and work stealing through real Ray.
+
+That the rows do not depend on the queueing is tested in test_end_to_end.py
+(the pool's run against one task at a time in-process).
+"""
+
+from __future__ import annotations
+
+import time
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from envs.rem2d.problem import Rem2DProblem
+from tests.test_successive_halving import design_with_params
+from workers.actor import Trainer
+from workers.pool import MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
+from workers.protocol import Result, Task
+
+PROBLEM = Rem2DProblem(engine="pymunk")
+DESIGN = design_with_params(PROBLEM)
+LONG = {"quantity": 300, "length": 1000}  # a few seconds: short tasks end well before it
+
+
+def task(task_id: str, quantity: int = 1, length: int = 10) -> Task:
+    return Task(
+        task_id=task_id, run_id="r", problem="rem2d", problem_params={"engine": "pymunk"}, learner="cmaes",
+        learner_params={"popsize": 4}, phase="search", design_id=0, design=DESIGN, quantity=quantity,
+        length=length, allowance=quantity * PROBLEM.episode_charge(length), seed=3,
+    )
+
+
+def test_the_queue_holds_two_tasks_until_their_length_is_known_then_fills_queue_s():
+    assert queue_depth(None) == 2
+    assert queue_depth(10.0) == 2  # long tasks: the running one and the next
+    assert queue_depth(QUEUE_S / 4) == 5
+    assert queue_depth(1e-9) == MAX_DEPTH
+
+
+@given(st.integers(1, MAX_DEPTH), st.integers(0, MAX_DEPTH))
+def test_an_actor_is_refilled_only_once_half_empty_and_never_beyond_the_depth(depth, held):
+    free = free_slots(held, depth)
+    assert free >= 0 and (free == 0 or held + free == depth)
+    assert (free > 0) == (held <= depth // 2)
+
+
+def test_withdrawn_tasks_are_skipped_and_begun_ones_cannot_be_withdrawn():
+    trainer = Trainer("w")
+    stream = trainer.train_all([task("a"), task("b"), task("c")])
+    next(stream)  # "a" has begun
+    assert trainer.withdraw(["a", "b"]) == ["b"]
+    answered = [m.task_id for m in stream if isinstance(m, Result)]
+    assert answered == ["a", "c"]
+    # a withdrawn task given to this trainer again (another call) runs
+    assert [m.task_id for m in trainer.train_all([task("b")]) if isinstance(m, Result)] == ["b"]
+
+
+def drain(pool: WorkerPool, until, timeout_s: float = 120.0) -> list[Result]:
+    results: list[Result] = []
+    deadline = time.monotonic() + timeout_s
+    while not until(results):
+        assert time.monotonic() < deadline, f"timed out with {[r.task_id for r in results]}"
+        results += [m for m in pool.poll(0.2) if isinstance(m, Result)]
+    return results
+
+
+@pytest.fixture(scope="module")
+def pool(ray_session):
+    pool = WorkerPool(workers=2)
+    deadline = time.monotonic() + 120
+    while pool.size < 2:
+        assert time.monotonic() < deadline
+        pool.poll(0.2)
+    yield pool
+    pool.shutdown()
+
+
+def test_an_actor_out_of_work_takes_the_task_queued_behind_a_long_one(pool):
+    assert pool.idle == 4  # two actors, two tasks each
+    pool.submit([task("long", **LONG), task("s1"), task("queued"), task("s2")])
+    held = {info.worker: list(info.tasks) for info in pool.info.values()}
+    assert sorted(held.values()) == [["long", "queued"], ["s1", "s2"]]
+    drain(pool, lambda results: {"s1", "s2"} <= {r.task_id for r in results})
+    pool.balance()
+    stealer = next(name for name, tasks in held.items() if tasks == ["s1", "s2"])
+    assert pool.info[stealer].tasks == ["queued"]
+    results = drain(pool, lambda results: {"long", "queued"} <= {r.task_id for r in results})
+    by_id = {r.task_id: r for r in results}
+    assert by_id["queued"].worker == stealer and by_id["queued"].finished_at < by_id["long"].finished_at
+    assert not pool.busy and all(not info.tasks for info in pool.info.values())
+
+
+def test_stopping_a_queued_task_withdraws_it_and_no_result_comes(pool):
+    pool.submit([task("long-2", **LONG), task("other"), task("dropped")])
+    pool.stop("dropped")
+    results = drain(pool, lambda results: {"long-2", "other"} <= {r.task_id for r in results})
+    assert "dropped" not in {r.task_id for r in results}
+    assert not pool.busy
