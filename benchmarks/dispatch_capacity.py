@@ -3,8 +3,7 @@
 The coordinator is the real one of ``coopt run`` (engine, SQLite store and
 ledger, run schedulers, ``tournament_ga`` searches, dispatcher, worker pool)
 and the workers are real Ray trainer actors; only the problem is free:
-``benchmarks/null_problem.py`` (registered here and, through Ray's
-``worker_process_setup_hook``, in every actor) trains a design in one
+``benchmarks/null_problem.py`` (a plug-in named by ``module:Class``) trains a design in one
 one-step episode. So every second the run takes is per-task overhead, and the
 benchmark prints:
 
@@ -55,13 +54,13 @@ sys.path.insert(0, str(ROOT))
 
 import ray  # noqa: E402
 
-from benchmarks.null_problem import NAME, register  # noqa: E402
+from benchmarks.null_problem import NAME  # noqa: E402
 from services.engine import ExperimentEngine  # noqa: E402
 from services.runner import drive  # noqa: E402
 from services.spec import validate  # noqa: E402
 from services.store import ExperimentStore  # noqa: E402
 from workers.actor import Trainer  # noqa: E402
-from workers.pool import THREAD_ENV  # noqa: E402
+from workers.ray_session import THREAD_ENV  # noqa: E402
 from workers.protocol import Result, Task  # noqa: E402
 
 TARGET = 2_000
@@ -80,7 +79,7 @@ def spec(tasks: int, runs: int) -> dict:
 
 
 def start_ray(workers: int) -> None:
-    """A local Ray whose workers can import and register the null problem."""
+    """A local Ray whose workers can import the null problem."""
     os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     ray.init(
         address="local",
@@ -89,7 +88,6 @@ def start_ray(workers: int) -> None:
         log_to_driver=False,
         runtime_env={
             "env_vars": {**THREAD_ENV, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])},
-            "worker_process_setup_hook": "benchmarks.null_problem.register",
         },
     )
 
@@ -235,7 +233,6 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="trainer actors")
     parser.add_argument("--profile", action="store_true", help="also profile the coordinator's Python thread")
     args = parser.parse_args()
-    register()
     start_ray(args.workers)
     try:
         measure(args.tasks, args.runs, args.workers, args.profile)

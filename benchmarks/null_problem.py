@@ -1,8 +1,8 @@
 """A problem whose training costs nothing, for measuring the coordinator alone.
 
-``benchmarks/dispatch_capacity.py`` registers it under the name ``null`` in
-its own process and, through Ray's ``worker_process_setup_hook``, in every
-trainer actor's (:func:`register`); coopt itself never ships it. A design is
+``benchmarks/dispatch_capacity.py`` names it as a plug-in, ``NAME`` =
+``benchmarks.null_problem:NullProblem`` (its Ray puts the repository on every
+actor's path); coopt itself never ships it. A design is
 one number in [0, 1]; it has no controller parameters, so the real ``cmaes``
 learner runs exactly one episode without building an optimiser, and the
 episode returns at once: fitness ``-(x - 0.5)^2``, ``length`` steps. What a
@@ -16,13 +16,14 @@ from __future__ import annotations
 import numpy as np
 
 from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
-from envs.registry import PROBLEMS, ProblemEntry
-
-NAME = "null"
+NAME = f"{__name__}:NullProblem"
 
 
 class NullProblem(ParametricProblem):
-    name = NAME
+    name = "null"
+    default_learner = "cmaes"
+    default_search = "tournament_ga"
+    default_search_params = {"population": 100}
     default_quantity = 1
     default_length = 1
     quantity_unit = "episodes"
@@ -48,9 +49,3 @@ class NullProblem(ParametricProblem):
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         return EpisodeResult(-((design["x"] - 0.5) ** 2), length, length)
 
-
-def register() -> None:
-    """Make ``problem: null`` resolvable in this process (idempotent)."""
-    PROBLEMS[NAME] = ProblemEntry(
-        NAME, f"{__name__}:NullProblem", learner="cmaes", search="tournament_ga", search_params={"population": 100}
-    )
