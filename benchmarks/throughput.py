@@ -87,7 +87,7 @@ def measure_episode_throughput(
 
     def run() -> float:
         start = time.perf_counter()
-        steps = sum(problem.episode(design, x, length, seed).steps for design, x in zip(designs, params))
+        steps = sum(problem.episode(design, x, length, seed).physics_steps for design, x in zip(designs, params))
         elapsed = time.perf_counter() - start
         if steps != len(designs) * length:
             raise RuntimeError("an episode stopped early; the benchmark designs must be stable")
@@ -100,7 +100,7 @@ def print_episode_section(iterations: list[int], designs: list[Design], length: 
     print(f"rem2d episodes vs raw pymunk: {len(designs)} designs, {length} steps each, best of {repeats}")
     print(f"{'iterations':>10} {'raw space.step':>15} {'raw cpSpaceStep':>16} {'episode':>10} {'ratio':>6}")
     for n in iterations:
-        problem = Rem2DProblem(solver_iterations=n)
+        problem = Rem2DProblem(engine="pymunk", solver_iterations=n)
         raw = direct = episode = 0.0
         # Interleaved rounds, so that load from other processes hits all three alike.
         for _ in range(repeats):

@@ -13,17 +13,19 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymunk._chipmunk_cffi import lib as chipmunk
 
 from envs.base import InvalidDesign
 from envs.module_tree import count_modules
 from envs.rem2d import Rem2DProblem
+from envs.rem2d import native
 from envs.rem2d.controller import N_PARAMS, joint_targets, waves
 from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
-from envs.rem2d.episode import CHECK_INTERVAL, instability, run_episode
+from envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, instability, run_episode
 from envs.rem2d.geometry import SPAWN, layout
 from envs.rem2d.problem import ENGINES
 from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
-from envs.rem2d.world import DT, GROUND_MARGIN
+from envs.rem2d.world import DT, GROUND_MARGIN, World
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM = Rem2DProblem()  # the default engine, box2d
@@ -196,6 +198,123 @@ def test_fast_loop_matches_public_pymunk_api():
             motor.rate = PROBLEM.motor_gain * (angle - row[j])
         slow.space.step(DT)
     assert [tuple(b.position) for b in fast.bodies] == [tuple(b.position) for b in slow.bodies]
+
+
+def reference_drive(world: World, targets: np.ndarray, gain: float) -> list[float]:
+    """World.drive as a Python loop over Chipmunk's functions, as it was before drive.c: the reference."""
+    step, space = chipmunk.cpSpaceStep, world.space._space
+    get_angle, set_rate, get_position = chipmunk.cpBodyGetAngle, chipmunk.cpSimpleMotorSetRate, chipmunk.cpBodyGetPosition
+    bodies = [body._body for body in world.bodies]
+    joints = [
+        (motor._constraint, parent, j + 1, rest)
+        for j, (motor, parent, rest) in enumerate(zip(world.motors, world.parents, world.rests))
+    ]
+    xs = []
+    for row in targets.tolist():
+        angles = list(map(get_angle, bodies))
+        for (motor, parent, child, rest), target in zip(joints, row):
+            set_rate(motor, gain * (angles[child] - angles[parent] - rest - target))
+        step(space, DT)
+        xs.append(get_position(bodies[0]).x)
+        if xs[-1] < 0.0 or xs[-1] > EXIT_X:  # a NaN goes on, to the instability check
+            break
+    return xs
+
+
+class ReferenceWorld:
+    """A pymunk world whose episode steps in :func:`reference_drive`."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+
+    def drive(self, targets: np.ndarray, gain: float) -> list[float]:
+        return reference_drive(self.world, targets, gain)
+
+    def body_states(self) -> np.ndarray:
+        return self.world.body_states()
+
+    def extend_ground(self, states: np.ndarray, steps: int) -> None:
+        self.world.extend_ground(states, steps)
+
+
+def random_case(seed: int) -> tuple[dict, np.ndarray]:
+    """A random design of 2-8 modules and a random gait."""
+    rng = np.random.default_rng(seed)
+    return random_design(rng, int(rng.integers(2, 9))), rng.uniform(0.0, 1.0, N_PARAMS)
+
+
+def push(x: float, y: float, vx: float):
+    """Move every body by (x, y) and give it x velocity ``vx``: the early ends without waiting for them."""
+
+    def setup(world: World) -> None:
+        for body in world.bodies:
+            body.position = (body.position.x + x, body.position.y + y)
+            body.velocity = (vx, 0.0)
+
+    return setup
+
+
+STRONG = Rem2DProblem(engine="pymunk", motor_gain=20.0, max_motor_torque=1e3)  # flings some robots behind x = 0
+ABSURD = Rem2DProblem(engine="pymunk", motor_gain=1e30, max_motor_torque=1e30)  # blows up in 2 steps
+
+
+@pytest.mark.parametrize(
+    "problem, design, params, length, setup, end",
+    [
+        pytest.param(PYMUNK, *random_case(0), 424, None, "full", id="random-0"),
+        pytest.param(PYMUNK, *random_case(1), 424, None, "full", id="random-1"),
+        pytest.param(PYMUNK, random_design(np.random.default_rng(2), 8), gait(2), 424, None, "full", id="8-modules"),
+        pytest.param(PYMUNK, bush(2), gait(4), 300, None, "full", id="bush-13"),
+        pytest.param(PYMUNK, chain(6), gait(5), 137, None, "full", id="chain-6"),
+        pytest.param(PYMUNK, rect(), gait(6), 60, None, "full", id="no-joints"),
+        pytest.param(PYMUNK, TOWER, TOWER_GAIT, 60, push(0.0, 0.0, -100.0), "behind", id="pushed-behind"),
+        pytest.param(PYMUNK, TOWER, TOWER_GAIT, 60, push(90.0, 50.0, 100.0), "exit", id="pushed-exit"),
+        pytest.param(STRONG, *random_case(3), 1500, None, "behind", id="strong-behind"),
+        pytest.param(ABSURD, *random_case(0), 424, None, "failed", id="absurd-behind"),
+        pytest.param(ABSURD, *random_case(8), 424, None, "failed", id="absurd-exit"),
+    ],
+)
+def test_compiled_drive_is_the_python_loop_to_the_last_bit(problem, design, params, length, setup, end):
+    """drive.c against the Python loop it replaced: same rollout, same final state, bit for bit."""
+    modules = [visit.module for visit in iter_modules(design)]
+    compiled, reference = problem.build_world(design), problem.build_world(design)
+    if setup is not None:
+        setup(compiled)
+        setup(reference)
+    targets = joint_targets(waves(params, modules, compiled.joint_modules), length)
+    fast = run_episode(compiled, targets, problem.motor_gain)
+    slow = run_episode(ReferenceWorld(reference), targets, problem.motor_gain)
+
+    def state(world: World) -> bytes:
+        return np.concatenate([world.body_states().ravel(), [body.angle for body in world.bodies]]).tobytes()
+
+    assert (np.float64(fast.fitness).tobytes(), fast.steps, fast.unstable) == (
+        np.float64(slow.fitness).tobytes(), slow.steps, slow.unstable
+    )
+    assert state(compiled) == state(reference)
+    ended = {"failed": fast.unstable is not None, "full": fast.steps == length and fast.unstable is None,
+             "behind": fast.steps < length and fast.fitness < EXIT_X and fast.unstable is None,
+             "exit": fast.steps < length and fast.fitness > EXIT_X and fast.unstable is None}
+    assert ended[end], fast  # each case takes the path it is named for
+
+
+def test_compiled_drive_checks_the_targets_shape():
+    world = PYMUNK.build_world(TOWER)
+    with pytest.raises(ValueError, match=r"targets must have shape \(steps, 2\)"):
+        world.drive(np.zeros((5, 3)), PROBLEM.motor_gain)
+
+
+def test_a_missing_or_stale_compiled_loop_stops_the_import(monkeypatch, tmp_path):
+    monkeypatch.setattr(native, "MODULE", "envs.rem2d._not_built")
+    with pytest.raises(ImportError, match="is not built: run python setup.py build_ext --inplace"):
+        native.load()
+    monkeypatch.undo()
+    for name in native.SOURCES:
+        (tmp_path / name).write_bytes((native.HERE / name).read_bytes())
+    (tmp_path / "drive.c").write_text((tmp_path / "drive.c").read_text().replace("x_high", "x_high + 1.0"))
+    monkeypatch.setattr(native, "HERE", tmp_path)
+    with pytest.raises(ImportError, match="compiled from other sources.*build_ext --inplace"):
+        native.load()
 
 
 def test_ground_is_present_wherever_the_robot_goes():

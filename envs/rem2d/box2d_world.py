@@ -33,7 +33,6 @@ episode is too.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import Box2D
@@ -41,6 +40,7 @@ import numpy as np
 from Box2D.b2 import circleShape, edgeShape, fixtureDef, polygonShape, revoluteJointDef
 
 from envs.base import Design
+from envs.rem2d.episode import EXIT_X
 from envs.rem2d.geometry import Placement, Pose, layout
 from envs.rem2d.terrain import Terrain
 from envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
@@ -69,14 +69,22 @@ class Box2DWorld:
     parents: list[int]
     joint_modules: list[int]
 
-    def drive(self, rows: list[list[float]], gain: float) -> Iterator[float]:
-        """Per row of joint targets: set every motor's speed, step once, yield the root's x."""
+    def drive(self, targets: np.ndarray, gain: float) -> list[float]:
+        """Per row of ``targets``: set every motor's speed, step once; the root's x after each step.
+
+        Stops after the first step whose x is below 0 or beyond EXIT_X (the episode's early ends).
+        """
         step, root, joints = self.world.Step, self.bodies[0], self.joints
-        for row in rows:
+        xs = []
+        for row in targets.tolist():
             for joint, target in zip(joints, row):
                 joint.motorSpeed = (target - joint.angle) * gain
             step(DT, VELOCITY_ITERATIONS, POSITION_ITERATIONS)
-            yield root.position[0]
+            x = root.position[0]
+            xs.append(x)
+            if x < 0.0 or x > EXIT_X:
+                break
+        return xs
 
     def body_states(self) -> np.ndarray:
         """``(n_bodies, 5)``: x, y, vx, vy, angular velocity of every body."""

@@ -1,9 +1,10 @@
 """One rem2d episode: step a world under precomputed joint targets, score it as the study does.
 
 The loop is the same for both engines; a world (:class:`.world.World` on
-pymunk, :class:`.box2d_world.Box2DWorld` on Box2D) supplies ``drive`` (set the
-motors from one row of targets, step once at 1/50 s, yield the root's x),
-``body_states`` and ``extend_ground``. There is no substepping, so physics
+pymunk, :class:`.box2d_world.Box2DWorld` on Box2D) supplies ``drive`` (per row of
+targets: set the motors, step once at 1/50 s; the root's x after each step,
+stopping after a step that ends the episode), ``body_states`` and
+``extend_ground``. There is no substepping, so physics
 steps equal simulation steps.
 
 Every CHECK_INTERVAL steps, and at an early end, the bodies' state is checked
@@ -14,7 +15,6 @@ get before the next check.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -59,7 +59,7 @@ def instability(states: np.ndarray) -> str | None:
 class EpisodeWorld(Protocol):
     """What an engine's world gives the episode loop."""
 
-    def drive(self, rows: list[list[float]], gain: float) -> Iterator[float]: ...
+    def drive(self, targets: np.ndarray, gain: float) -> list[float]: ...
 
     def body_states(self) -> np.ndarray: ...
 
@@ -75,11 +75,10 @@ def run_episode(world: EpisodeWorld, targets: np.ndarray, gain: float) -> Rollou
     stays the last positive x, 0 if there was none) or exceeds 100 (fitness x
     plus the share of the episode left, ``(length - k) / length``).
     """
-    rows = targets.tolist()
-    length = len(rows)
+    length = len(targets)
     fitness = 0.0
     for start in range(0, length, CHECK_INTERVAL):
-        for k, x in enumerate(world.drive(rows[start : start + CHECK_INTERVAL], gain), start):
+        for k, x in enumerate(world.drive(targets[start : start + CHECK_INTERVAL], gain), start):
             if x < 0.0:
                 return _checked(world, Rollout(fitness, k + 1, None))
             if x > EXIT_X:

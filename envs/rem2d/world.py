@@ -31,16 +31,18 @@ ground is added in chunks, only where the robot can reach it (:class:`Ground`).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
 import pymunk.batch
-from pymunk._chipmunk_cffi import lib
+from pymunk._chipmunk_cffi import ffi as _chipmunk_ffi
+from pymunk._chipmunk_cffi import lib as _chipmunk
 
 from envs.base import Design
+from envs.rem2d.episode import EXIT_X
 from envs.rem2d.geometry import Placement, layout
+from envs.rem2d.native import load
 from envs.rem2d.terrain import TERRAIN_STEP, Terrain
 
 DT = 1 / 50
@@ -59,6 +61,18 @@ MODULE_FILTER = pymunk.ShapeFilter(categories=0b10, mask=0b01)
 # Terrain segments per chunk, and the ground kept beyond the modules' extent.
 CHUNK_SEGMENTS = 4
 GROUND_MARGIN = 2.0
+
+_ffi, _drive = load()
+# The Chipmunk functions drive.c calls, from pymunk's own compiled module.
+_CHIPMUNK_FUNCTIONS = {
+    field: _chipmunk_ffi.cast("void *", _chipmunk_ffi.addressof(_chipmunk, name))
+    for field, name in (
+        ("space_step", "cpSpaceStep"),
+        ("body_get_angle", "cpBodyGetAngle"),
+        ("simple_motor_set_rate", "cpSimpleMotorSetRate"),
+        ("body_get_position", "cpBodyGetPosition"),
+    )
+}
 
 _STATE_FIELDS = (
     pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY
@@ -133,33 +147,43 @@ class World:
     rests: list[float]
     joint_modules: list[int]
     _states: pymunk.batch.Buffer
+    _robot: object = field(init=False, repr=False)  # drive.c's Rem2DRobot
+    _robot_arrays: tuple = field(init=False, repr=False)  # the memory its pointers point to
 
-    def drive(self, rows: list[list[float]], gain: float) -> Iterator[float]:
-        """Per row of joint targets: set every motor, step once, yield the root's x.
+    def __post_init__(self) -> None:
+        self._robot_arrays = (
+            _ffi.new("void *[]", [_chipmunk_ffi.cast("void *", body._body) for body in self.bodies]),
+            _ffi.new("void *[]", [_chipmunk_ffi.cast("void *", motor._constraint) for motor in self.motors]),
+            _ffi.new("int[]", self.parents),
+            _ffi.new("double[]", self.rests),
+        )
+        bodies, motors, parents, rests = self._robot_arrays
+        self._robot = _ffi.new(
+            "Rem2DRobot *",
+            {**_CHIPMUNK_FUNCTIONS, "space": _chipmunk_ffi.cast("void *", self.space._space),
+             "bodies": bodies, "n_bodies": len(self.bodies), "motors": motors, "parents": parents,
+             "rests": rests, "n_joints": len(self.motors), "dt": DT, "x_low": 0.0, "x_high": EXIT_X},
+        )
+
+    def drive(self, targets: np.ndarray, gain: float) -> list[float]:
+        """Per row of ``targets`` (steps x joints): set every motor, step once; the root's x after each step.
 
         Each motor gets ``rate = gain * (joint angle - target)``, pymunk's sign
-        for upstream's ``motorSpeed = 1.9 * (target - angle)``. For speed this
-        calls the Chipmunk functions pymunk wraps (``pymunk._chipmunk_cffi.lib``)
-        instead of pymunk's properties and ``Space.step``: the values are the
-        same, the per-call cost is 2-3 times lower, and at 30 solver iterations
-        an 8-module step takes only about 8 us, so Python overhead decides the
-        throughput. ``Space.step``'s own bookkeeping (deferred adds and
-        removes, post-step callbacks) is not used by an episode.
+        for upstream's ``motorSpeed = 1.9 * (target - angle)``. Stops after the
+        first step whose x is below 0 or beyond EXIT_X (the episode's early
+        ends). The loop is compiled (``drive.c``, :mod:`.native`): at 30 solver
+        iterations an 8-module step takes only about 7.5 us, and the same loop
+        in Python, even calling Chipmunk's functions directly, added about 4 us.
+        It calls the Chipmunk functions pymunk wraps, not ``Space.step``, whose
+        own bookkeeping (deferred adds and removes, post-step callbacks) an
+        episode does not use.
         """
-        step, space = lib.cpSpaceStep, self.space._space
-        get_angle, set_rate, get_position = lib.cpBodyGetAngle, lib.cpSimpleMotorSetRate, lib.cpBodyGetPosition
-        bodies = [body._body for body in self.bodies]
-        root = bodies[0]
-        joints = [
-            (motor._constraint, parent, j + 1, rest)
-            for j, (motor, parent, rest) in enumerate(zip(self.motors, self.parents, self.rests))
-        ]
-        for row in rows:
-            angles = list(map(get_angle, bodies))
-            for (motor, parent, child, rest), target in zip(joints, row):
-                set_rate(motor, gain * (angles[child] - angles[parent] - rest - target))
-            step(space, DT)
-            yield get_position(root).x
+        targets = np.ascontiguousarray(targets, dtype=float)
+        if targets.ndim != 2 or targets.shape[1] != len(self.motors):
+            raise ValueError(f"targets must have shape (steps, {len(self.motors)}), got {targets.shape}")
+        xs = _ffi.new("double[]", len(targets))
+        taken = _drive.rem2d_drive(self._robot, _ffi.from_buffer("double[]", targets), len(targets), gain, xs)
+        return _ffi.unpack(xs, taken)
 
     def extend_ground(self, states: np.ndarray, steps: int) -> None:
         """Add the ground the bodies (``states`` as :meth:`body_states`) can reach in twice ``steps`` steps."""
