@@ -1,5 +1,6 @@
 # All set-up on a fresh machine: a venv with pinned packages (torch first, so
-# nothing pulls a CUDA build), then coopt itself in editable mode.
+# nothing pulls a CUDA build), then coopt itself in editable mode, which
+# compiles rem2d's episode loop next to its sources (setup.py, envs/rem2d/native.py).
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
@@ -15,7 +16,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
-$(STAMP): pyproject.toml requirements.lock scripts/build_evogym.py scripts/install-chromium.sh
+$(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/install-chromium.sh \
+          envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
 	$(PY) -m pip install --quiet torch==2.13.0
