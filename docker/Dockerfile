@@ -25,6 +25,21 @@ FROM base AS evogym
 COPY scripts/build_evogym.py scripts/
 RUN python scripts/build_evogym.py
 
+# coopt's own wheel, in a stage with a C compiler: pip compiles rem2d's episode
+# loop (setup.py, envs/rem2d/native.py), and the runtime stage has no compiler.
+FROM base AS coopt
+# hadolint ignore=DL3008
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends gcc libc6-dev \
+ && rm -rf /var/lib/apt/lists/*
+COPY pyproject.toml setup.py README.md ./
+COPY envs/ envs/
+COPY strategies/ strategies/
+COPY workers/ workers/
+COPY services/ services/
+COPY coopt/ coopt/
+RUN pip wheel --no-deps . -w /app/wheels
+
 FROM base AS runtime
 # Run-time libraries of evogym's simulator (it links GL/X11 even headless).
 # hadolint ignore=DL3008
@@ -32,14 +47,8 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libglu1-mesa libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 curl \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=evogym /app/.cache/wheels/ /tmp/wheels/
-RUN pip install --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels
-COPY pyproject.toml README.md ./
-COPY envs/ envs/
-COPY strategies/ strategies/
-COPY workers/ workers/
-COPY services/ services/
-COPY coopt/ coopt/
-RUN pip install --no-deps . \
+COPY --from=coopt /app/wheels/ /tmp/wheels/
+RUN pip install --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels \
  && useradd --create-home --uid 10001 coopt \
  && mkdir /data && chown coopt /data
 USER 10001
