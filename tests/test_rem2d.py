@@ -158,6 +158,27 @@ def test_targets_follow_the_reference_mapping_unclipped():
     assert targets[:, 1] == pytest.approx([math.sin(1.0) + math.pi] * 3)
 
 
+def test_targets_are_upstreams_step_by_step_loop_to_the_last_bit():
+    """m_controller.py:16-22 as a Python loop, the reference: joint_targets' running sum must equal it bitwise."""
+
+    def upstream(table: np.ndarray, length: int) -> np.ndarray:
+        columns = []
+        for amplitude, offset, frequency, phase in table.tolist():
+            state, column = 0.0, []
+            for _ in range(length):
+                state += frequency
+                column.append(amplitude * math.sin(state + phase) + offset)
+            columns.append(column)
+        return np.array(columns).reshape(len(table), length).T
+
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        n_joints, length = int(rng.integers(0, 40)), int(rng.integers(1, 3000))
+        table = rng.uniform(-1.0, 1.0, (n_joints, 4)) * rng.choice([1e-3, 1.0, math.pi, 1e3], (n_joints, 4))
+        table[rng.random((n_joints, 4)) < 0.1] = -0.0
+        assert joint_targets(table, length).tobytes() == upstream(table, length).tobytes()
+
+
 def test_cmaes_rows_go_to_the_first_eight_modules_and_the_rest_run_their_genes():
     """REM2D_main.py:485-489 zips the 8 rows onto the first 8 tree nodes (row 0 on the root);
     Modular2DEnv.py:648-660 drives joint i with node i + 1's controller."""

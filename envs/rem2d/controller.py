@@ -54,16 +54,16 @@ def joint_targets(table: np.ndarray, length: int) -> np.ndarray:
 
     As upstream's ``update`` computes it, to the last bit: the state starts at
     0 and gains ``frequency`` by one addition per step *before* the output,
-    ``amplitude * math.sin(state + phase) + offset`` (numpy's vectorised sine
-    may differ from libm's in the last bit, which the Box2D engine would
-    carry into the trajectory).
+    ``amplitude * math.sin(state + phase) + offset``. numpy's running sum adds
+    one step after the other, and its elementwise ``+`` and ``*`` round each
+    operation as Python does, so only the sine is left to ``math.sin`` (libm's;
+    numpy's vectorised sine may differ in the last bit, which the Box2D
+    engine would carry into the trajectory).
     """
-    targets = np.empty((length, len(table)))
-    for j, (amplitude, offset, frequency, phase) in enumerate(table.tolist()):
-        state = 0.0
-        column = []
-        for _ in range(length):
-            state += frequency
-            column.append(amplitude * math.sin(state + phase) + offset)
-        targets[:, j] = column
-    return targets
+    amplitude, offset, frequency, phase = np.asarray(table, dtype=float).reshape(-1, PARAMS_PER_MODULE).T
+    increments = np.zeros((length + 1, len(frequency)))
+    increments[1:] = frequency
+    state = np.cumsum(increments, axis=0)[1:]  # 0.0 + frequency + frequency ...
+    angles = (state + phase).ravel().tolist()
+    sines = np.fromiter(map(math.sin, angles), dtype=float, count=len(angles)).reshape(state.shape)
+    return amplitude * sines + offset
