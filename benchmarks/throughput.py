@@ -8,6 +8,9 @@ measures, in simulation steps per second on one core:
   building the world is not timed;
 - raw ``cpSpaceStep``: the same, calling Chipmunk's step directly (the floor
   without pymunk's per-step Python bookkeeping, which episodes skip too);
+- episode physics: the time those episodes spend in ``World.drive``, i.e.
+  Chipmunk's steps along each episode's own trajectory (the compiled loop
+  around them adds about 15 function calls a step);
 - episode: whole ``Rem2DProblem.episode`` calls - world building, controller,
   instability checks and ground bookkeeping included.
 
@@ -17,11 +20,28 @@ training of the same designs x the number of workers - the service's
 efficiency (target >= 0.9) - with each worker's busy share, and the peak
 RSS of every worker and of the coordinator (target < 500 MB each).
 
-The ratio episode / raw ``space.step`` is the headline (target >= 0.9). At
-the default 30 iterations an 8-module step costs only about 8.5 us, so the
-episode's Python work - about 3.5 us per step for the controller (15
-Chipmunk calls) and about 1 ms per episode to build and free the world -
-keeps the ratio near 0.6; at upstream's 180 iterations it is about 0.9.
+The ratio episode / raw ``space.step`` is the headline (target >= 0.9); it
+does not get there. Measured 2026-12-19 on 2 cores shared with other work
+(load average 2.3-2.7, so absolute rates are about half a quiet machine's):
+
+    iterations  raw space.step  raw cpSpaceStep  episode physics    episode  ratio
+            30          61,127           70,574           49,289     31,136   0.51
+           180          15,159           15,940           11,289     10,011   0.66
+
+(main before the compiled loop, same runs: 0.39 at 30 iterations, 23,861
+episode steps/s; 0.60-0.64 at 180). The episode physics column caps it: a
+walking robot's step costs 1.25-1.45 times a resting one's (contacts made and
+broken, more of them), so an episode with no overhead at all would stand at
+0.75-0.8. The stepping loop itself costs nothing
+measurable (``drive.c``). What is left, per 8-module episode of 424 steps at
+30 iterations (about 8.7 ms of physics in that run): building the world
+1.15 ms (pymunk's Python objects: 8 bodies and shapes, 21 constraints, about
+12 ground segments), the checks every 25 steps 1.1 ms (``body_states``,
+``instability``, ``extend_ground``: about 65 us each), the joint targets
+0.5 ms, the ground segments added as the robot walks 0.25 ms, freeing the
+world 0.17 ms. Getting closer needs those objects built (and the states
+read) in C as well.
+
 Run: ``python benchmarks/throughput.py [--iterations 30 180] [--modules 8] [--run]``.
 """
 
@@ -42,8 +62,10 @@ from pymunk._chipmunk_cffi import lib  # noqa: E402
 
 from envs.base import Design  # noqa: E402
 from envs.rem2d import Rem2DProblem  # noqa: E402
-from envs.rem2d.design import random_design  # noqa: E402
-from envs.rem2d.world import DT  # noqa: E402
+from envs.rem2d.controller import joint_targets, waves  # noqa: E402
+from envs.rem2d.design import iter_modules, random_design  # noqa: E402
+from envs.rem2d.episode import run_episode  # noqa: E402
+from envs.rem2d.world import DT, World  # noqa: E402
 
 
 def benchmark_designs(n_designs: int, n_modules: int, seed: int) -> list[Design]:
@@ -78,12 +100,17 @@ def measure_raw_throughput(
     return _best_rate(len(designs) * length, run, repeats)
 
 
+def benchmark_params(problem: Rem2DProblem, designs: list[Design], seed: int) -> list[np.ndarray]:
+    """Random controller parameters, one set per design, fixed by ``seed``."""
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(0.0, 1.0, problem.n_params(design)) for design in designs]
+
+
 def measure_episode_throughput(
     problem: Rem2DProblem, designs: list[Design], length: int, repeats: int, seed: int
 ) -> float:
     """Steps/s of full episodes with random controller parameters (fixed by ``seed``)."""
-    rng = np.random.default_rng(seed)
-    params = [rng.uniform(0.0, 1.0, problem.n_params(design)) for design in designs]
+    params = benchmark_params(problem, designs, seed)
 
     def run() -> float:
         start = time.perf_counter()
@@ -96,18 +123,63 @@ def measure_episode_throughput(
     return _best_rate(len(designs) * length, run, repeats)
 
 
+class _TimedDrive:
+    """A pymunk world whose ``drive`` calls are timed; the rest of the episode goes through untimed."""
+
+    def __init__(self, world: World) -> None:
+        self.world, self.seconds = world, 0.0
+
+    def drive(self, targets: np.ndarray, gain: float) -> list[float]:
+        start = time.perf_counter()
+        xs = self.world.drive(targets, gain)
+        self.seconds += time.perf_counter() - start
+        return xs
+
+    def body_states(self) -> np.ndarray:
+        return self.world.body_states()
+
+    def extend_ground(self, states: np.ndarray, steps: int) -> None:
+        self.world.extend_ground(states, steps)
+
+
+def measure_episode_physics(
+    problem: Rem2DProblem, designs: list[Design], length: int, repeats: int, seed: int
+) -> float:
+    """Steps/s of the same episodes' stepping alone: the time in ``World.drive``.
+
+    That is Chipmunk's steps along the episode's own trajectory (the compiled
+    loop around them adds about 15 function calls a step), so it prices the
+    physics of a moving robot, against which the raw rates price a robot at rest.
+    """
+    params = benchmark_params(problem, designs, seed)
+
+    def run() -> float:
+        seconds = 0.0
+        for design, x in zip(designs, params):
+            world = _TimedDrive(problem.build_world(design))
+            modules = [visit.module for visit in iter_modules(design)]
+            run_episode(world, joint_targets(waves(x, modules, world.world.joint_modules), length), problem.motor_gain)
+            seconds += world.seconds
+        return seconds
+
+    return _best_rate(len(designs) * length, run, repeats)
+
+
 def print_episode_section(iterations: list[int], designs: list[Design], length: int, repeats: int, seed: int) -> None:
     print(f"rem2d episodes vs raw pymunk: {len(designs)} designs, {length} steps each, best of {repeats}")
-    print(f"{'iterations':>10} {'raw space.step':>15} {'raw cpSpaceStep':>16} {'episode':>10} {'ratio':>6}")
+    print(
+        f"{'iterations':>10} {'raw space.step':>15} {'raw cpSpaceStep':>16} {'episode physics':>16} {'episode':>10} {'ratio':>6}"
+    )
     for n in iterations:
         problem = Rem2DProblem(engine="pymunk", solver_iterations=n)
-        raw = direct = episode = 0.0
-        # Interleaved rounds, so that load from other processes hits all three alike.
+        raw = direct = physics = episode = 0.0
+        # Interleaved rounds, so that load from other processes hits all four alike.
         for _ in range(repeats):
             raw = max(raw, measure_raw_throughput(problem, designs, length, 1))
             direct = max(direct, measure_raw_throughput(problem, designs, length, 1, direct=True))
+            physics = max(physics, measure_episode_physics(problem, designs, length, 1, seed))
             episode = max(episode, measure_episode_throughput(problem, designs, length, 1, seed))
-        print(f"{n:>10} {raw:>15,.0f} {direct:>16,.0f} {episode:>10,.0f} {episode / raw:>6.2f}")
+        print(f"{n:>10} {raw:>15,.0f} {direct:>16,.0f} {physics:>16,.0f} {episode:>10,.0f} {episode / raw:>6.2f}")
     print("(steps/s on one core; ratio = episode / raw space.step)")
 
 

@@ -172,11 +172,12 @@ class World:
         for upstream's ``motorSpeed = 1.9 * (target - angle)``. Stops after the
         first step whose x is below 0 or beyond EXIT_X (the episode's early
         ends). The loop is compiled (``drive.c``, :mod:`.native`): at 30 solver
-        iterations an 8-module step takes only about 7.5 us, and the same loop
-        in Python, even calling Chipmunk's functions directly, added about 4 us.
-        It calls the Chipmunk functions pymunk wraps, not ``Space.step``, whose
-        own bookkeeping (deferred adds and removes, post-step callbacks) an
-        episode does not use.
+        iterations an 8-module step takes only about 7.5 us on a quiet
+        machine, and the same loop in Python, even calling Chipmunk's
+        functions directly (15 calls a step), added about 4 us. Like that
+        loop it calls the Chipmunk functions pymunk wraps, not ``Space.step``,
+        whose own bookkeeping (deferred adds and removes, post-step
+        callbacks) an episode does not use.
         """
         targets = np.ascontiguousarray(targets, dtype=float)
         if targets.ndim != 2 or targets.shape[1] != len(self.motors):
