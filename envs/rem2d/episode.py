@@ -1,11 +1,11 @@
 """One rem2d episode: step a world under precomputed joint targets, score it as the study does.
 
 The loop is the same for both engines; a world (:class:`.world.World` on
-pymunk, :class:`.box2d_world.Box2DWorld` on Box2D) supplies ``drive`` (per row of
-targets: set the motors, step once at 1/50 s; the root's x after each step,
-stopping after a step that ends the episode), ``body_states`` and
-``extend_ground``. There is no substepping, so physics
-steps equal simulation steps.
+pymunk, :class:`.box2d_world.Box2DWorld` on Box2D) supplies ``drive`` (per
+row of targets: set the motors, step once at 1/50 s; the root's x after each
+step, stopping after a step that ends the episode), ``body_states`` and
+``extend_ground``. There is no substepping, so physics steps equal
+simulation steps.
 
 Every CHECK_INTERVAL steps, and at an early end, the bodies' state is checked
 for instability and the world may extend its ground to where the robot can

@@ -1,9 +1,8 @@
 """The compiled part of the pymunk engine: ``drive.c``, built by cffi as ``envs.rem2d._drive``.
 
 Why it exists: at the default 30 solver iterations an 8-module Chipmunk step
-takes about 7.5 us, and the Python loop around it (read the angles, set every
-motor's rate, step, read the root's x) cost about 4 us more, so an episode ran
-at 0.64 of raw stepping. ``drive.c`` runs that loop, one check interval per
+takes about 7.5 us on a quiet machine, and the Python loop around it (read the
+angles, set every motor's rate, step, read the root's x) cost about 4 us more. ``drive.c`` runs that loop, one check interval per
 call, with the same floating-point operations in the same order, so every
 fitness is unchanged (``tests/test_rem2d.py`` compares it with the Python loop
 to the last bit).
@@ -13,7 +12,8 @@ Building: ``pip install`` of coopt builds it (``setup.py`` names
 this file). In another checkout of the repository, build it in place with
 ``python setup.py build_ext --inplace``. There is no slow fallback: a missing
 module, or one compiled from other sources than those beside it, stops the
-import of the pymunk engine with the command to run (:func:`load`).
+import of :mod:`.world` (so of the rem2d problem, either engine) with the
+command to run (:func:`load`).
 
 This file is also executed on its own by cffi at build time, so it imports
 nothing from coopt.

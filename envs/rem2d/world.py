@@ -65,8 +65,8 @@ GROUND_MARGIN = 2.0
 _ffi, _drive = load()
 # The Chipmunk functions drive.c calls, from pymunk's own compiled module.
 _CHIPMUNK_FUNCTIONS = {
-    field: _chipmunk_ffi.cast("void *", _chipmunk_ffi.addressof(_chipmunk, name))
-    for field, name in (
+    member: _chipmunk_ffi.cast("void *", _chipmunk_ffi.addressof(_chipmunk, name))
+    for member, name in (
         ("space_step", "cpSpaceStep"),
         ("body_get_angle", "cpBodyGetAngle"),
         ("simple_motor_set_rate", "cpSimpleMotorSetRate"),
