@@ -11,9 +11,10 @@ search. Time is simulated: a task holds one CPU for ``allowance / rate`` seconds
 (the problem's steps per CPU second, with a lognormal spread per task), and
 the one coordinator spends its per-task cost on each task before the task can
 start (a queue of one server, so a saturated coordinator delays every task).
-Idle CPUs are filled as the dispatcher fills them: round robin over the
-experiments, inside each round robin over its runs (a run waiting at a barrier
-is skipped until one of its results arrives).
+Idle CPUs are filled as the dispatcher fills them (:mod:`services.fairness`):
+the experiment with the fewest tasks in flight first, inside it the run with
+the fewest, ties in turn (a run waiting at a barrier is skipped until one of
+its results arrives).
 
 What stands in for what:
 - the searches: a stand-in that asks batches of the sizes the preset's search
@@ -57,6 +58,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from envs.base import Design  # noqa: E402
+from services.fairness import fewest_in_flight_first  # noqa: E402
 from strategies.run import PlannedTask, RunScheduler  # noqa: E402
 from strategies.search.base import Search  # noqa: E402
 from strategies.search.evogym_ga import survivors  # noqa: E402
@@ -135,6 +137,28 @@ class SimRun:
     steps_per_s: float
     search_s: float = 0.0
     finished_at: float = 0.0  # when its last result came back
+    in_flight: int = 0
+    ready: bool = True  # False while it waits at a barrier for one of its results
+    quality: float = 0.0  # its best fitness so far
+
+
+@dataclass
+class SimExperiment:
+    """The runs of one preset, as the dispatcher sees an experiment's engine."""
+
+    name: str
+    runs: list[SimRun]
+    in_flight: int = 0
+    turn: int = 0
+
+    def next_task(self) -> tuple[SimRun, PlannedTask] | None:
+        self.turn += 1
+        for run in fewest_in_flight_first([r for r in self.runs if r.ready], self.turn):
+            task = run.scheduler.next_task()
+            if task is not None:
+                return run, task
+            run.ready = False
+        return None
 
 
 @dataclass(frozen=True)
@@ -168,31 +192,24 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
     """
     rng = np.random.default_rng(seed)
     sigma = math.sqrt(math.log(1 + spread**2))
-    experiments: dict[str, deque[int]] = {}
-    for i, run in enumerate(runs):
-        experiments.setdefault(run.experiment, deque()).append(i)
-    ready = {name: deque(indices) for name, indices in experiments.items()}  # runs that may have a task
-    turn = deque(experiments)
-    running: list[tuple[float, int, int, PlannedTask, float]] = []  # (end, order, run, task, duration)
-    free, now, coordinator_free, busy_coordinator, task_s, count = cpus, 0.0, 0.0, 0.0, 0.0, 0
-    quality = {i: 0.0 for i in range(len(runs))}
-    coordinator_by = dict.fromkeys(experiments, 0.0)
-    tasks_by = dict.fromkeys(experiments, 0)
-    searches_by = dict.fromkeys(experiments, 0)
+    grouped: dict[str, list[SimRun]] = {}
+    for run in runs:
+        grouped.setdefault(run.experiment, []).append(run)
+    experiments = [SimExperiment(name, members) for name, members in grouped.items()]
+    by_name = {e.name: e for e in experiments}
+    running: list[tuple[float, int, SimRun, PlannedTask]] = []  # (end, order, run, task)
+    free, now, coordinator_free, busy_coordinator, task_s, count, turn = cpus, 0.0, 0.0, 0.0, 0.0, 0, 0
+    coordinator_by = dict.fromkeys(grouped, 0.0)
+    tasks_by = dict.fromkeys(grouped, 0)
+    searches_by = dict.fromkeys(grouped, 0)
 
-    def next_task() -> tuple[int, PlannedTask] | None:
-        for _ in range(len(turn)):
-            name = turn[0]
-            turn.rotate(-1)
-            queue = ready[name]
-            while queue:
-                index = queue[0]
-                task = runs[index].scheduler.next_task()
-                if task is None:
-                    queue.popleft()  # waits for one of its results
-                    continue
-                queue.rotate(-1)
-                return index, task
+    def next_task() -> tuple[SimRun, PlannedTask] | None:
+        nonlocal turn
+        turn += 1
+        for experiment in fewest_in_flight_first(experiments, turn):
+            picked = experiment.next_task()
+            if picked is not None:
+                return picked
         return None
 
     while True:
@@ -200,8 +217,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
             picked = next_task()
             if picked is None:
                 break
-            index, task = picked
-            run = runs[index]
+            run, task = picked
             cost = dispatch_s + (run.search_s if task.phase == "search" else 0.0)
             start = max(now, coordinator_free) + cost
             coordinator_free, busy_coordinator = start, busy_coordinator + cost
@@ -209,20 +225,22 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
             tasks_by[run.experiment] += 1
             searches_by[run.experiment] += task.phase == "search"
             duration = task.allowance / run.steps_per_s * (rng.lognormal(-sigma**2 / 2, sigma) if spread else 1.0)
-            heapq.heappush(running, (start + duration, count, index, task, duration))
+            heapq.heappush(running, (start + duration, count, run, task))
+            run.in_flight += 1
+            by_name[run.experiment].in_flight += 1
             free, count, task_s = free - 1, count + 1, task_s + duration
         if not running:
             break
-        now, _, index, task, _ = heapq.heappop(running)
+        now, _, run, task = heapq.heappop(running)
         free += 1
-        run = runs[index]
+        run.in_flight -= 1
+        by_name[run.experiment].in_flight -= 1
         base = rng.normal() + 0.3 * math.log1p(task.design_id)
-        fitness = base if task.phase == "search" else max(base, quality[index]) + 0.05 * rng.normal()
-        quality[index] = max(quality[index], fitness)
+        fitness = base if task.phase == "search" else max(base, run.quality) + 0.05 * rng.normal()
+        run.quality = max(run.quality, fitness)
         run.scheduler.record(task.key, SimResult(fitness, task.allowance))
         run.finished_at = now  # its last result is when it finished
-        if index not in ready[run.experiment]:
-            ready[run.experiment].append(index)
+        run.ready = True
     unfinished = [r.experiment for r in runs if not r.scheduler.done]
     if unfinished:
         raise RuntimeError(f"simulation stalled with unfinished runs in {sorted(set(unfinished))}")

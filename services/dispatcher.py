@@ -1,7 +1,8 @@
 """Keeps every worker busy with tasks from every experiment, fairly.
 
-Idle workers are filled round robin over the experiments (and, inside each,
-round robin over its runs), so no experiment starves another; messages coming
+Free worker slots go to the experiment with the fewest tasks in flight (and,
+inside each, to its run with the fewest), ties in turn
+(:mod:`services.fairness`), so no experiment starves another; messages coming
 back are routed to the engine that owns the task. The engines' writes are
 committed once per round (``engine.flush``): the results of one poll together,
 the reservations of one fill together and before any of those tasks is submitted.
@@ -18,6 +19,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 from services.engine import ExperimentEngine
+from services.fairness import fewest_in_flight_first
 from workers.pool import WorkerPool
 from workers.protocol import Result, Task
 
@@ -60,9 +62,8 @@ class Dispatcher:
         asked: list[tuple[ExperimentEngine, Task]] = []
         idle = self.pool.idle
         while len(asked) < idle and self.engines:
-            for _ in range(len(self.engines)):
-                engine = self.engines[self._turn % len(self.engines)]
-                self._turn += 1
+            self._turn += 1
+            for engine in fewest_in_flight_first(self.engines, self._turn):
                 task = self._guarded(engine, self._next_task, engine)
                 if task is not None:
                     asked.append((engine, task))

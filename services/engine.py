@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from envs.registry import make_problem
+from services.fairness import fewest_in_flight_first
 from services.spec import Experiment, RunConfig
 from services.store import ExperimentStore
 from strategies.budget import counts_for_quality
@@ -52,6 +53,7 @@ class RunState:
     designs: int = 0
     best: dict[str, float] = field(default_factory=dict)
     finished: bool = False
+    in_flight: int = 0
 
 
 class ExperimentEngine:
@@ -99,10 +101,14 @@ class ExperimentEngine:
         return len(self._in_flight)
 
     def next_task(self) -> Task | None:
-        """A task from the next run in turn that has one (round robin keeps runs level)."""
-        for _ in range(len(self.runs)):
-            run = self.runs[self._turn % len(self.runs)]
-            self._turn += 1
+        """A task from the run with the fewest tasks in flight that has one, ties in turn.
+
+        Runs that ask alike stay level (round robin), and a run that asks one
+        design at a time (mcts) gets a worker as soon as its result is in,
+        rather than after every other run's turn: it is the longest chain.
+        """
+        self._turn += 1
+        for run in fewest_in_flight_first(self.runs, self._turn):
             if not run.finished:
                 task = self._next_for(run)
                 if task is not None:
@@ -116,6 +122,7 @@ class ExperimentEngine:
         self._in_flight.clear()
         self.store.release_unsettled()
         for run in self.runs:
+            run.in_flight = 0
             if not run.finished:
                 self.store.set_run_status(run.config.run_id, status)
 
@@ -126,6 +133,7 @@ class ExperimentEngine:
     def on_result(self, result: Result) -> None:
         """Store a result and commit the rows it completes (durable at the next flush)."""
         run, key = self._in_flight.pop(result.task_id)
+        run.in_flight -= 1
         with self._writing():
             self.store.save_result(run.config.run_id, result)
             self._outbox.append(
@@ -177,6 +185,7 @@ class ExperimentEngine:
                     self._accept(run, planned.key, stored)
                     continue
                 self._in_flight[task.task_id] = (run, planned.key)
+                run.in_flight += 1
                 self._outbox.append(
                     ("task_started", {"run_id": run.config.run_id, "task_id": task.task_id, "phase": task.phase})
                 )

@@ -56,3 +56,14 @@ def test_runs_share_the_cpus():
 
 def test_seeds_make_a_whole_number_of_cpus():
     assert [seeds_for(cpus, 3) for cpus in (64, 1152, 10_000)] == [15, 5, 3]
+
+
+def test_a_run_asking_one_design_at_a_time_gets_the_next_free_cpu():
+    # a GA of 3.5 s tasks beside an mcts run of 1 s tasks on 2 CPUs: each time the mcts task
+    # ends, its run (none in flight) comes before the GA (one in flight), so its three designs
+    # take 3 s end to end; round robin handed the CPU at t = 2 to the GA's turn (4.5 s)
+    ga = run("tournament_ga", designs=12, population=4)
+    ga = SimRun("ga", ga.scheduler, steps_per_s=10.0 / 3.5)
+    mcts = SimRun("mcts", run("mcts", designs=3).scheduler, steps_per_s=10.0)
+    outcome = simulate([ga, mcts], cpus=2, dispatch_s=0.0, spread=0.0)
+    assert outcome.finished["mcts"] == pytest.approx(3.0)
