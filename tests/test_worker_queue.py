@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from envs.rem2d.problem import Rem2DProblem
 from tests.test_successive_halving import design_with_params
 from workers.actor import Trainer
-from workers.pool import MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
+from workers.pool import LONG_TASK_S, MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
 from workers.protocol import Result, Task
 
 PROBLEM = Rem2DProblem(engine="pymunk")
@@ -30,9 +30,9 @@ def task(task_id: str, quantity: int = 1, length: int = 10) -> Task:
     )
 
 
-def test_the_queue_holds_two_tasks_until_their_length_is_known_then_fills_queue_s():
-    assert queue_depth(None) == 2
-    assert queue_depth(10.0) == 2  # long tasks: the running one and the next
+def test_only_short_tasks_are_queued_and_as_many_as_fill_queue_s():
+    assert queue_depth(None) == 1  # not measured yet: one task per actor, as with no queue
+    assert queue_depth(LONG_TASK_S) == queue_depth(600.0) == 1
     assert queue_depth(QUEUE_S / 4) == 5
     assert queue_depth(1e-9) == MAX_DEPTH
 
@@ -75,8 +75,20 @@ def pool(ray_session):
     pool.shutdown()
 
 
+def measure_short_tasks(pool: WorkerPool, prefix: str) -> None:
+    """Run short tasks until the pool's mean task length makes it queue (a long task raised it)."""
+    for i in range(200):
+        if pool.depth > 2:
+            return
+        pool.submit([task(f"{prefix}-{i}-{j}") for j in range(pool.idle)])
+        drain(pool, lambda results: not pool.busy)
+    raise AssertionError(f"depth {pool.depth} after 200 rounds of short tasks")
+
+
 def test_an_actor_out_of_work_takes_the_task_queued_behind_a_long_one(pool):
-    assert pool.idle == 4  # two actors, two tasks each
+    assert pool.idle == 2  # tasks not measured yet: one per actor
+    measure_short_tasks(pool, "warm")
+    assert pool.idle == 2 * pool.depth  # short tasks measured: queues
     pool.submit([task("long", **LONG), task("s1"), task("queued"), task("s2")])
     held = {info.worker: list(info.tasks) for info in pool.info.values()}
     assert sorted(held.values()) == [["long", "queued"], ["s1", "s2"]]
@@ -91,7 +103,9 @@ def test_an_actor_out_of_work_takes_the_task_queued_behind_a_long_one(pool):
 
 
 def test_stopping_a_queued_task_withdraws_it_and_no_result_comes(pool):
+    measure_short_tasks(pool, "warm-again")  # the long task raised the mean
     pool.submit([task("long-2", **LONG), task("other"), task("dropped")])
+    assert [info.tasks for info in pool.info.values()] == [["long-2", "dropped"], ["other"]]
     pool.stop("dropped")
     results = drain(pool, lambda results: {"long-2", "other"} <= {r.task_id for r in results})
     assert "dropped" not in {r.task_id for r in results}

@@ -14,11 +14,11 @@ progress point (a cancelled experiment's tasks): the actor answers with the
 usual Result, carrying the steps used, and becomes idle; a task still queued
 is withdrawn instead, and no Result comes.
 
-Workers never wait for the coordinator: each actor holds a queue of tasks
-(its running one and calls queued behind it, several tasks per call), deep
-enough to cover about ``QUEUE_S`` of work at the tasks' measured length (see
-:func:`queue_depth`), and refilled once it is half empty, so the coordinator
-makes one call per several short tasks. An actor that runs out of work while
+Workers do not wait for the coordinator between short tasks: each actor
+holds a queue (its running task and calls queued behind it, several tasks per
+call), deep enough to cover about ``QUEUE_S`` of work at the tasks' measured
+length, and refilled once it is half empty, so the coordinator makes one call
+per several short tasks; long tasks are not queued (see :func:`queue_depth`). An actor that runs out of work while
 another still has tasks queued takes one back from it (``balance``: the
 queued task is withdrawn and re-sent), so a generation's last tasks do not
 wait behind a long one.
@@ -43,21 +43,27 @@ from workers.ray_session import RaySession
 
 log = logging.getLogger(__name__)
 
-# Queued work per actor, in seconds of its tasks: enough to hide the coordinator's
-# round trip and its busy spells (SQLite commits, a search's ask), short enough
-# that a generation barrier leaves little to rebalance.
-QUEUE_S = 0.05
+# Tasks shorter than this are queued on the actors: between two calls an actor
+# waits ~2-6 ms for Ray (0.6 ms between two tasks of one call), and without a
+# queue ~10-20 ms for the coordinator, which is 5% of a 0.3 s task (gym-rem 2D
+# at full budget) but nothing next to a 14 s one (RoboGrammar). A long task is
+# not queued: a task queued behind a running one waits for that actor, where an
+# unqueued one goes to whichever actor frees first - which matters to a run
+# that asks one design at a time (MCTS), whose every task is on its critical path.
+LONG_TASK_S = 1.0
+# Queued work per actor, in seconds of its (short) tasks: several tasks per call.
+QUEUE_S = 1.0
 MAX_DEPTH = 32
 # How long a withdraw may take before the task is left where it is.
 WITHDRAW_TIMEOUT_S = 10.0
 
 
 def queue_depth(mean_task_s: float | None) -> int:
-    """Tasks an actor holds (running one included): at least 2, so the next is always there,
-    and for short tasks as many as fill ``QUEUE_S``."""
-    if not mean_task_s or mean_task_s <= 0.0:
-        return 2
-    return max(2, min(MAX_DEPTH, 1 + math.ceil(QUEUE_S / mean_task_s)))
+    """Tasks an actor holds (running one included): 1 until the tasks are measured and for
+    long ones; for short ones as many as fill ``QUEUE_S`` and one more."""
+    if mean_task_s is None or mean_task_s >= LONG_TASK_S:
+        return 1
+    return min(MAX_DEPTH, 1 + math.ceil(QUEUE_S / max(mean_task_s, 1e-9)))
 
 
 def free_slots(held: int, depth: int) -> int:
