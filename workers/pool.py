@@ -110,6 +110,20 @@ def _ready(refs: list, at_least: int, timeout: float) -> list:
     return ready
 
 
+def _fetch(refs: list) -> list:
+    """The values of ``refs``, in one call; a lost actor's or object's error in its place."""
+    try:
+        return ray.get(refs)
+    except (RayActorError, ObjectLostError):
+        values: list = []
+        for ref in refs:
+            try:
+                values.append(ray.get(ref))
+            except (RayActorError, ObjectLostError) as err:
+                values.append(err)
+        return values
+
+
 class WorkerPool:
     """Trainer actors, one per CPU of the cluster unless ``workers`` caps them.
 
@@ -226,18 +240,25 @@ class WorkerPool:
             return []
         ready = _ready(list(self._streams), at_least=1, timeout=timeout)
         messages: list[Progress | Result] = []
-        lost: list[tuple[str, Task, Exception]] = []
-        for stream in ready:
-            call = self._streams[stream]
-            try:
-                message = ray.get(next(stream))
-            except (RayActorError, ObjectLostError, StopIteration) as err:
-                del self._streams[stream]
-                lost.append((call, err))
-                continue
-            messages.append(message)
-            if isinstance(message, Result):
-                self._answered(stream, call, message)
+        lost: list[tuple[Call, Exception]] = []
+        while ready:  # every message already there, one ray.get per round over the streams
+            fetched = []
+            for stream in ready:
+                try:
+                    fetched.append((stream, next(stream)))
+                except StopIteration as err:  # the actor ended the call with tasks unanswered
+                    lost.append((self._streams.pop(stream), err))
+            for (stream, _), message in zip(fetched, _fetch([ref for _, ref in fetched])):
+                call = self._streams[stream]
+                if isinstance(message, Exception):
+                    del self._streams[stream]
+                    lost.append((call, message))
+                    continue
+                messages.append(message)
+                if isinstance(message, Result):
+                    self._answered(stream, call, message)
+            again = [stream for stream, _ in fetched if stream in self._streams]
+            ready = ray.wait(again, num_returns=len(again), timeout=0)[0] if again else []
         if lost:
             self._waiting.extend(task for call, _ in lost for task in call.tasks)
             if not self._ray_alive():  # not one actor lost: all of Ray
