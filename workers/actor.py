@@ -39,6 +39,11 @@ from workers.learners import make_learner
 from workers.learners.base import TrainingOutcome, TrainingProgress
 from workers.protocol import Progress, Result, Task, stop_predicate
 
+# An actor forwards a task's progress at most this often: it is for watching (the
+# dashboard, the event stream), and each message costs the coordinator a Ray get -
+# as much as the task itself when tasks are short. Stops do not depend on it.
+PROGRESS_INTERVAL_S = 0.1
+
 # Task ids a trainer remembers having begun. The pool only withdraws tasks it has
 # queued on this actor and not heard the end of - at most its queue depth, and if
 # begun, among the latest begun here - so a short memory answers exactly.
@@ -163,7 +168,14 @@ class TrainerActor:
         return {"worker": self._trainer.worker, "node_id": self._node_id, "pid": os.getpid()}
 
     def train(self, tasks: list[Task]):
-        yield from self._trainer.train_all(tasks, self._node_id)
+        forwarded = -PROGRESS_INTERVAL_S
+        for message in self._trainer.train_all(tasks, self._node_id):
+            if isinstance(message, Progress):
+                now = time.monotonic()
+                if now - forwarded < PROGRESS_INTERVAL_S:
+                    continue
+                forwarded = now
+            yield message
 
     @ray.method(concurrency_group="control")
     def stop(self, task_id: str) -> None:
