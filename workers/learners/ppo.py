@@ -76,9 +76,13 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.nn.functional as F
 from stable_baselines3 import PPO as SB3PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from envs.base import Design, EpisodeResult
@@ -273,7 +277,7 @@ class PPO(Learner):
 
     def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
         batch_size = max(1, length // self.minibatches)
-        model = SB3PPO(
+        model = _DirectRolloutPPO(
             "MlpPolicy",
             venv,
             learning_rate=self.learning_rate,
@@ -324,6 +328,135 @@ class PPO(Learner):
             "evaluation_return": evaluation.episode_return,
             "evaluation_steps": evaluation.steps,
         }
+
+
+# torch's Normal.log_prob subtracts this constant, computed the same way (torch/distributions/normal.py)
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+
+
+class _DirectRolloutPPO(SB3PPO):
+    """SB3's PPO whose rollout is computed directly for the one environment the learner trains in.
+
+    A Walker-v0 step costs a few milliseconds; SB3's generic rollout added
+    about half as much again per step: a ``torch.distributions`` object and a
+    dozen module calls for a 1-row forward pass, the vectorised env's dispatch
+    and deep copies of ``info``, ``np.mean`` and ``np.var`` over a single row
+    in VecNormalize, and tensor clones into the buffer. :meth:`collect_rollouts`
+    is SB3's ``OnPolicyAlgorithm.collect_rollouts`` over ``VecNormalize(DummyVecEnv([env]))``
+    with the same operations on tensors of the same shapes: the same floats,
+    the same draws from torch's generator, the same buffer, so the same
+    training (``test_the_direct_rollout_is_sb3s_rollout``). The update
+    (``train``) is SB3's own.
+    """
+
+    def collect_rollouts(
+        self, env: VecNormalize, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        _check_one_env(env)
+        policy = self.policy
+        policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        actor = _layers(policy.mlp_extractor.policy_net, policy.action_net)
+        critic = _layers(policy.mlp_extractor.value_net, policy.value_net)
+        low, high = self.action_space.low, self.action_space.high
+        with torch.inference_mode():
+            # DiagGaussianDistribution's scale, ones_like(mean) x exp(log_std), and the terms of
+            # Normal.log_prob that depend on it only: log_std is fixed within a rollout
+            std = torch.ones((1, self.action_space.shape[0])) * policy.log_std.exp()
+            two_var, log_scale = 2 * std**2, std.log()
+            for step in range(n_rollout_steps):
+                obs = torch.from_numpy(self._last_obs)  # preprocess_obs and Flatten leave a float32 row as it is
+                value = _forward(obs, critic)
+                mean = _forward(obs, actor)
+                action = mean + torch.empty_like(mean).normal_() * std  # Normal.rsample
+                log_prob = (-((action - mean) ** 2) / two_var - log_scale - _LOG_SQRT_2PI).sum(dim=1)
+                actions = action.numpy()
+                new_obs, rewards, dones, info = _step(env, np.clip(actions, low, high))
+                self.num_timesteps += 1
+                if not callback.on_step():
+                    return False
+                self._update_info_buffer([info], dones)
+                # RolloutBuffer.add, without its copies
+                rollout_buffer.observations[step] = self._last_obs
+                rollout_buffer.actions[step] = actions
+                rollout_buffer.rewards[step] = rewards
+                rollout_buffer.episode_starts[step] = self._last_episode_starts
+                rollout_buffer.values[step] = value.numpy().flatten()
+                rollout_buffer.log_probs[step] = log_prob.numpy()
+                rollout_buffer.pos = step + 1
+                self._last_obs, self._last_episode_starts = new_obs, dones
+            rollout_buffer.full = rollout_buffer.pos == rollout_buffer.buffer_size
+            last_values = _forward(torch.from_numpy(self._last_obs), critic)
+            rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
+        callback.on_rollout_end()
+        return True
+
+
+def _check_one_env(venv: VecNormalize) -> None:
+    """The rollout computes VecNormalize(DummyVecEnv) of one flat-observation env, training, directly: nothing else."""
+    if not (
+        isinstance(venv, VecNormalize)
+        and isinstance(venv.venv, DummyVecEnv)
+        and venv.num_envs == 1
+        and venv.training
+        and venv.norm_obs
+        and len(venv.observation_space.shape) == 1
+    ):
+        raise TypeError(f"PPO's rollout needs a training VecNormalize(DummyVecEnv) of one flat env, got {venv}")
+
+
+def _step(venv: VecNormalize, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """``venv.step(actions)`` for its one env: DummyVecEnv's auto-reset and dtypes, then VecNormalize's updates.
+
+    Returns the normalised observation and reward, the done flags and the
+    env's own ``info`` (DummyVecEnv's extra keys serve only SB3's bootstrap of
+    truncated episodes, which never happen here).
+    """
+    (env,) = venv.venv.envs
+    obs, reward, terminated, truncated, info = env.step(actions[0])
+    if truncated:  # SB3 would bootstrap this step from the value of the cut-off state
+        raise RuntimeError("PPO's training env must end time limits as terminal (_TimeLimitIsTerminal)")
+    if terminated:
+        obs, _ = env.reset()
+    obs = np.array([obs], dtype=venv.observation_space.dtype)
+    rewards = np.array([reward], dtype=np.float32)
+    dones = np.array([terminated], dtype=bool)
+    venv.old_obs, venv.old_reward = obs, rewards
+    _update_with_row(venv.obs_rms, obs)
+    venv.returns = venv.returns * venv.gamma + rewards
+    _update_with_row(venv.ret_rms, venv.returns)
+    normalised = venv._normalize_obs(obs, venv.obs_rms).astype(np.float32)
+    rewards = venv.normalize_reward(rewards)
+    venv.returns[dones] = 0
+    return normalised, rewards, dones, info
+
+
+def _update_with_row(stats: RunningMeanStd, batch: np.ndarray) -> None:
+    """``stats.update(batch)`` for a batch of one row, without np.mean and np.var.
+
+    Over one row they are exact: the mean is the row and the variance
+    (row - row)**2 (zero, or NaN where the row is not finite); computed so.
+    """
+    row = batch[0]
+    deviation = row - row
+    stats.update_from_moments(row, deviation * deviation, 1)
+
+
+def _layers(net: torch.nn.Sequential, head: torch.nn.Linear) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The (weight, bias) of SB3's Linear-Tanh MLP (MlpPolicy's default network) and of its head."""
+    modules = list(net)
+    if [type(module) for module in modules] != [torch.nn.Linear, torch.nn.Tanh] * (len(modules) // 2):
+        raise TypeError(f"expected SB3's MLP of Linear and Tanh layers, got {net}")
+    return [(linear.weight, linear.bias) for linear in [*modules[::2], head]]
+
+
+def _forward(x: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+    """The MLP and its head on ``x``: the ops the modules' forward calls, without the module calls."""
+    *hidden, (weight, bias) = layers
+    for hidden_weight, hidden_bias in hidden:
+        x = torch.tanh(F.linear(x, hidden_weight, hidden_bias))
+    return F.linear(x, weight, bias)
 
 
 def _continuation_seed(seed: int, updates: int) -> int:
@@ -411,23 +544,21 @@ class _Normaliser:
 class _Actor:
     """The policy's deterministic action, as ``policy.predict(obs, deterministic=True)`` gives it.
 
-    That is the Gaussian's mean clipped to the action space; computed directly,
-    it skips ``predict``'s per-call mode switching and checks, which cost more
-    than the network itself.
+    That is the Gaussian's mean clipped to the action space; computed directly
+    (:func:`_forward`), it skips ``predict``'s per-call mode switching, checks
+    and module calls, which cost more than the network itself.
     """
 
     def __init__(self, policy: ActorCriticPolicy, normalise: _Normaliser) -> None:
         policy.set_training_mode(False)
-        self.policy = policy
+        self.layers = _layers(policy.mlp_extractor.policy_net, policy.action_net)
         self.normalise = normalise
         self.low = policy.action_space.low
         self.high = policy.action_space.high
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        policy = self.policy
-        with torch.no_grad():
-            features = policy.extract_features(torch.as_tensor(self.normalise(obs))[None], policy.pi_features_extractor)
-            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        with torch.inference_mode():
+            mean = _forward(torch.from_numpy(self.normalise(obs))[None], self.layers)
         return np.clip(mean.numpy()[0], self.low, self.high)
 
 
