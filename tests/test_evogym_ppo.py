@@ -13,20 +13,24 @@ arguments.py) and its externals/pytorch_a2c_ppo_acktr_gail/a2c_ppo_acktr/.
 from __future__ import annotations
 
 import base64
+import functools
 import io
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from stable_baselines3 import PPO as SB3PPO
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from envs.base import InvalidDesign
 from envs.evogym.problem import EvogymProblem
 from workers.actor import Trainer
 from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, replay
+from workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, _update_with_row, replay
 from workers.protocol import Task
 
 PROBLEM = EvogymProblem()
@@ -289,3 +293,58 @@ def test_a_bad_body_is_an_error_naming_the_rule_before_any_step():
 def test_learner_params_are_checked_by_name(params, message):
     with pytest.raises(ValueError, match=f"learner_params.{message}"):
         PPO(**params)
+
+
+class SB3Reference(PPO):
+    """The learner on SB3's own rollout and update, the reference its direct ones reproduce."""
+
+    def _model(self, venv, length, seed):
+        model = super()._model(venv, length, seed)
+        model.collect_rollouts = functools.partial(OnPolicyAlgorithm.collect_rollouts, model)
+        model.train = functools.partial(SB3PPO.train, model)
+        return model
+
+
+@pytest.mark.parametrize(
+    "problem, design, params",
+    [(SHORT, WALKER, {}), (SHORT, WALKER, {"normalize_reward": False}), (SunkenWalker(), BLOCK, {})],
+    ids=["episodes-end-in-rollouts", "observations-only", "unstable-at-once"],
+)
+def test_the_direct_ppo_is_sb3s_ppo(problem, design, params):
+    # _DirectPPO computes SB3's collect_rollouts and PPO.train op for op: the same training bit for bit (weights,
+    # Adam's moments, normaliser, finished episodes, evaluations) from the same draws of torch's and numpy's
+    # generators, through 20-step episodes that end and reset inside 16-step rollouts, and through a simulator
+    # that goes unstable on every step
+    runs = []
+    for learner in (PPO(eval_interval=2, **params), SB3Reference(eval_interval=2, **params)):
+        items = train(learner, problem, design, 6, 16, seed=5)
+        numpy_state = np.random.get_state(legacy=False)["state"]
+        runs.append((items, torch.get_rng_state(), numpy_state["key"], numpy_state["pos"]))
+    (direct, torch_rng, numpy_key, numpy_pos), (reference, *reference_rngs) = runs
+    assert direct == reference and direct[-1].resume is not None
+    assert torch.equal(torch_rng, reference_rngs[0])
+    assert np.array_equal(numpy_key, reference_rngs[1]) and numpy_pos == reference_rngs[2]
+
+
+def test_the_one_row_statistics_update_is_running_mean_stds():
+    # VecNormalize's statistics see one row per step; _update_with_row skips np.mean and np.var but not their values,
+    # including rows that are not finite (the mean and variance become inf or NaN exactly as SB3's)
+    rows = np.array([[0.5, -2.0, 0.0], [1e300, -0.0, np.inf], [3.0, np.nan, -np.inf], [-1.5, 2.0, 4.0]])
+    for shape, batches in (((3,), rows[:, None, :]), ((), rows[:, :1])):
+        direct, reference = RunningMeanStd(shape=shape), RunningMeanStd(shape=shape)
+        for batch in batches:
+            with np.errstate(invalid="ignore", over="ignore"):
+                _update_with_row(direct, batch)
+                reference.update(batch)
+            np.testing.assert_array_equal(direct.mean, reference.mean)
+            np.testing.assert_array_equal(direct.var, reference.var)
+            assert direct.count == reference.count
+
+
+def test_a_training_env_that_truncates_is_refused():
+    # the direct rollout has no bootstrap of truncated episodes: the learner ends time limits as terminal
+    venv = VecNormalize(DummyVecEnv([lambda: SHORT.make_env(WALKER)]))
+    model = PPO()._model(venv, 16, seed=0)
+    with pytest.raises(RuntimeError, match="_TimeLimitIsTerminal"):
+        model.learn(32, log_interval=None)
+    venv.close()

@@ -277,7 +277,7 @@ class PPO(Learner):
 
     def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
         batch_size = max(1, length // self.minibatches)
-        model = _DirectRolloutPPO(
+        model = _DirectPPO(
             "MlpPolicy",
             venv,
             learning_rate=self.learning_rate,
@@ -330,23 +330,26 @@ class PPO(Learner):
         }
 
 
-# torch's Normal.log_prob subtracts this constant, computed the same way (torch/distributions/normal.py)
+# the constants of torch's Normal.log_prob and Normal.entropy, computed as they compute them (torch/distributions/normal.py)
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+_HALF_LOG_2PI_E = 0.5 + 0.5 * math.log(2 * math.pi)
 
 
-class _DirectRolloutPPO(SB3PPO):
-    """SB3's PPO whose rollout is computed directly for the one environment the learner trains in.
+class _DirectPPO(SB3PPO):
+    """SB3's PPO computed directly for the one environment and the one network the learner uses.
 
-    A Walker-v0 step costs a few milliseconds; SB3's generic rollout added
-    about half as much again per step: a ``torch.distributions`` object and a
-    dozen module calls for a 1-row forward pass, the vectorised env's dispatch
-    and deep copies of ``info``, ``np.mean`` and ``np.var`` over a single row
-    in VecNormalize, and tensor clones into the buffer. :meth:`collect_rollouts`
-    is SB3's ``OnPolicyAlgorithm.collect_rollouts`` over ``VecNormalize(DummyVecEnv([env]))``
-    with the same operations on tensors of the same shapes: the same floats,
-    the same draws from torch's generator, the same buffer, so the same
-    training (``test_the_direct_rollout_is_sb3s_rollout``). The update
-    (``train``) is SB3's own.
+    A Walker-v0 step costs a few milliseconds; SB3's generic code added about
+    half as much again per step: a ``torch.distributions`` object and a dozen
+    module calls for each forward pass, the vectorised env's dispatch and deep
+    copies of ``info``, ``np.mean`` and ``np.var`` over a single row in
+    VecNormalize, tensor clones into the buffer, and in the update the
+    statistics it computes only to log them. :meth:`collect_rollouts` is
+    SB3's ``OnPolicyAlgorithm.collect_rollouts`` over ``VecNormalize(DummyVecEnv([env]))``
+    and :meth:`train` SB3's ``PPO.train`` (without value clipping or a KL
+    target, which the learner does not use), each with the same operations on
+    tensors of the same shapes in the same order: the same floats, the same
+    draws from torch's and numpy's generators, the same gradients, so the same
+    training (``test_the_direct_ppo_is_sb3s_ppo``).
     """
 
     def collect_rollouts(
@@ -391,6 +394,40 @@ class _DirectRolloutPPO(SB3PPO):
             rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
         callback.on_rollout_end()
         return True
+
+    def train(self) -> None:
+        """SB3's ``PPO.train``, without the losses, KL and clip fraction it computes only to log them."""
+        policy = self.policy
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)
+        actor = _layers(policy.mlp_extractor.policy_net, policy.action_net)
+        critic = _layers(policy.mlp_extractor.value_net, policy.value_net)
+        parameters = list(policy.parameters())
+        for _ in range(self.n_epochs):
+            for batch in self.rollout_buffer.get(self.batch_size):
+                # ActorCriticPolicy.evaluate_actions: the Gaussian's log-probability and entropy as torch's Normal
+                obs = batch.observations.float()
+                mean = _forward(obs, actor)
+                std = torch.ones_like(mean) * policy.log_std.exp()
+                log_prob = (-((batch.actions - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI).sum(dim=1)
+                values = _forward(obs, critic).flatten()
+                entropy = (_HALF_LOG_2PI_E + torch.log(std)).sum(dim=1)
+                advantages = batch.advantages
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                ratio = torch.exp(log_prob - batch.old_log_prob)
+                policy_loss = -torch.min(
+                    advantages * ratio, advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
+                ).mean()
+                value_loss = F.mse_loss(batch.returns, values)
+                entropy_loss = -torch.mean(entropy)
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                policy.optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
+                policy.optimizer.step()
+        self._n_updates += self.n_epochs
 
 
 def _check_one_env(venv: VecNormalize) -> None:
