@@ -8,12 +8,14 @@ and other load only ever slows a run down:
 - raw:   upstream ``gymnasium.make("Walker-v0")`` stepped with random actions;
 - sb3:   plain stable-baselines3 PPO ``learn()`` with the study's settings
          (VecNormalize, 128-step rollouts, batch 32, 4 epochs), no evaluations;
-- coopt: the ``ppo`` learner's ``train()``: the same PPO plus its chunked
+- coopt: the ``ppo`` learner's ``train()``: the same PPO, its rollout and
+         update computed directly (bit for bit SB3's), plus its chunked
          training, deterministic evaluations and controller snapshots; its
          steps/s counts every charged step (training and evaluation).
 
-Target: coopt / raw >= 0.75 (plain SB3 was measured at about 0.77). Also prints
-each process's peak RSS (a worker's is about the coopt one).
+Target: coopt / raw >= 0.8 (issue 15; plain SB3 measures 0.6-0.78 here, as
+load varies). Also prints each process's peak RSS (a worker's is about the
+coopt one).
 
     .venv/bin/python benchmarks/evogym_learner.py [--updates 25] [--raw-steps 2000] [--repeats 2] [--design-seed 0]
 """
@@ -153,7 +155,7 @@ def main() -> None:
             f"{rate / raw_rate:>8.2f}{result['peak_rss_mb']:>13.0f}"
         )
     ratio = results["coopt"]["steps"] / results["coopt"]["seconds"] / raw_rate
-    print(f"learner overhead ratio (coopt / raw): {ratio:.2f}  (target >= 0.75)")
+    print(f"learner overhead ratio (coopt / raw): {ratio:.2f}  (target >= 0.8)")
 
 
 if __name__ == "__main__":

@@ -58,6 +58,11 @@ A training that breaks (NaN in the network, a simulator error) ends there,
 flagged, with the steps it used and its best evaluation so far (or the
 problem's failure fitness), so the run goes on.
 
+SB3's rollout and update run as :class:`_DirectPPO` computes them for the one
+environment and network used here: SB3's operations, without its generic
+per-step machinery, so bit for bit SB3's training at about half its
+overhead per step (``benchmarks/evogym_learner.py``).
+
 Remaining differences from the study's PPO (a2c_ppo_acktr): it normalises
 advantages once over the whole rollout, SB3 per minibatch; it clips the value
 loss (the larger of the clipped and unclipped squared errors), SB3 does not.
@@ -330,7 +335,7 @@ class PPO(Learner):
         }
 
 
-# the constants of torch's Normal.log_prob and Normal.entropy, computed as they compute them (torch/distributions/normal.py)
+# the constants of torch's Normal.log_prob and Normal.entropy, computed as torch does (torch/distributions/normal.py)
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 _HALF_LOG_2PI_E = 0.5 + 0.5 * math.log(2 * math.pi)
 
@@ -640,17 +645,11 @@ def replay(problem: RLProblem, design: Design, controller: dict[str, Any]) -> Ep
 
 
 def _configure_torch() -> None:
-    """One thread (the study's budgets are per CPU), and no argument checks in torch.distributions.
-
-    The checks run on every action sampled and every minibatch, about a tenth
-    of PPO's overhead per step; what they would catch (NaN in the network) is
-    checked once per evaluation instead, by :func:`_check_finite`. Both
-    settings are process-wide: a worker process runs nothing else with torch.
-    """
+    """One thread: the study's budgets are per CPU (process-wide; a worker process runs nothing else with torch)."""
     torch.set_num_threads(1)
-    torch.distributions.Distribution.set_default_validate_args(False)
 
 
 def _check_finite(policy: ActorCriticPolicy) -> None:
+    """NaN in the network, which no step checks, ends the training at the next evaluation point."""
     if not all(torch.isfinite(p).all() for p in policy.parameters()):
         raise FloatingPointError("the policy's weights are no longer finite (NaN or inf)")
