@@ -14,8 +14,10 @@ and other load only ever slows a run down:
          steps/s counts every charged step (training and evaluation).
 
 Target: coopt / raw >= 0.8 (issue 15; plain SB3 measures 0.6-0.78 here, as
-load varies). Also prints each process's peak RSS (a worker's is about the
-coopt one).
+load varies). Also prints the share of coopt's time spent inside the env's
+steps, the learner's overhead without the ratio's other term (the policy's
+actions need not cost the simulator what uniform random ones do), and each
+process's peak RSS (a worker's is about the coopt one).
 
     .venv/bin/python benchmarks/evogym_learner.py [--updates 25] [--raw-steps 2000] [--repeats 2] [--design-seed 0]
 """
@@ -92,17 +94,35 @@ def measure_sb3(body: list, updates: int) -> dict:
 
 
 def measure_coopt(body: list, updates: int) -> dict:
+    import gymnasium as gym
     import torch
 
     from envs.evogym.problem import EvogymProblem
     from workers.learners.ppo import PPO
 
+    env_seconds = [0.0]
+
+    class TimedSteps(gym.Wrapper):
+        def step(self, action):
+            start = time.process_time()
+            result = self.env.step(action)
+            env_seconds[0] += time.process_time() - start
+            return result
+
+    class TimedWalker(EvogymProblem):
+        """Walker-v0 with its steps timed: their share of coopt's time is the simulation's, the rest the learner's."""
+
+        def make_env(self, design, length=None):
+            return TimedSteps(super().make_env(design))
+
     # The first Adam in a process imports torch._dynamo (about 2 s): a worker pays
     # it once, not per design, and the sb3 measurement builds its model untimed.
     torch.optim.Adam([torch.zeros(1, requires_grad=True)])
     start = time.process_time()
-    *_, outcome = PPO().train(EvogymProblem(), {"body": body}, updates, LENGTH, seed=0)
-    return {"steps": outcome.steps, "seconds": time.process_time() - start, "fitness": outcome.fitness}
+    *_, outcome = PPO().train(TimedWalker(), {"body": body}, updates, LENGTH, seed=0)
+    seconds = time.process_time() - start
+    share = env_seconds[0] / seconds
+    return {"steps": outcome.steps, "seconds": seconds, "fitness": outcome.fitness, "env_share": share}
 
 
 MEASURES = {"raw": measure_raw, "sb3": measure_sb3, "coopt": measure_coopt}
@@ -156,6 +176,9 @@ def main() -> None:
         )
     ratio = results["coopt"]["steps"] / results["coopt"]["seconds"] / raw_rate
     print(f"learner overhead ratio (coopt / raw): {ratio:.2f}  (target >= 0.8)")
+    # The ratio also counts what the actions cost the simulator: the policy's (clipped Gaussian, often at the
+    # bounds) are not the raw run's uniform ones. The share of coopt's time inside env.step does not.
+    print(f"share of coopt's CPU time in env.step: {results['coopt']['env_share']:.2f}  (the rest is the learner's)")
 
 
 if __name__ == "__main__":
