@@ -13,7 +13,7 @@ and other load only ever slows a run down:
          training, deterministic evaluations and controller snapshots; its
          steps/s counts every charged step (training and evaluation).
 
-Target: coopt / raw >= 0.8 (issue 15; plain SB3 measures 0.6-0.78 here, as
+Target: coopt / raw >= 0.8 (issue 15; plain SB3 measures 0.5-0.8 here, as
 load varies). Also prints the share of coopt's time spent inside the env's
 steps, the learner's overhead without the ratio's other term (the policy's
 actions need not cost the simulator what uniform random ones do), and each
