@@ -24,7 +24,9 @@ Then the two halves of that cost apart, to say where the limit is:
   k = 1, 8, 32, with this process's CPU per task;
 
 and what one coordinator core could dispatch if each actor call carried k
-tasks: 1 / (bookkeeping + round trip at k).
+tasks: 1 / (bookkeeping + round trip at k). (The pool itself sends short tasks
+up to 32 per call, :func:`workers.pool.queue_depth`; its results still come
+back one message each.)
 
 Scale check (issue #15): gym-rem 2D at full budget is about 0.3 s per task, so
 1,152 CPUs need about 3,800 tasks/s, ten times that at budget 0.1. Target:

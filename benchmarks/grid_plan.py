@@ -407,9 +407,10 @@ def main() -> None:
                       "the searches' ask/tell run on it (mcts: tens of ms per design). With a free coordinator: "
                       f"{hours(free_coordinator.makespan_s)} at efficiency {free_coordinator.efficiency:.2f}")
                 if free_coordinator.makespan_s > 1.1 * max(critical, work / GOAL_CPUS):
-                    print("- the dispatcher's fairness: round robin over experiments hands a freed CPU to the next "
-                          "experiment in turn, so a run that asks one task at a time (mcts) waits for its turn after "
-                          f"every task; priority to the runs on the longest chain would approach {hours(max(critical, work / GOAL_CPUS))}")
+                    print("- the dispatcher's fairness: a freed CPU goes to the experiment with the fewest tasks in "
+                          "flight, which is often another preset's (one at a generation barrier), so a run that asks "
+                          "one task at a time (mcts) can still wait for a CPU; priority to the runs on the longest "
+                          f"chain across experiments would approach {hours(max(critical, work / GOAL_CPUS))}")
             if outcome.efficiency < GOAL_EFFICIENCY:
                 print(f"- efficiency {outcome.efficiency:.2f}: CPUs idle while the long runs finish "
                       "(the tail) and at generation barriers")

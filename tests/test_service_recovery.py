@@ -80,7 +80,7 @@ def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninter
     pd.testing.assert_frame_equal(log, uninterrupted["slow"])
     check_ledger(status, log)
     assert busy[0]["worker"] not in {w["worker"] for w in workers} and len(workers) == 2
-    assert "lost task slow/" in server.log.read_text()  # noticed, and re-run on the replacement
+    assert "lost tasks slow/" in server.log.read_text()  # noticed, and re-run on the replacement
 
 
 def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_finishes(uninterrupted, tmp_path):
