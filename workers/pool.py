@@ -18,10 +18,10 @@ Workers do not wait for the coordinator between short tasks: each actor
 holds a queue (its running task and calls queued behind it, several tasks per
 call), deep enough to cover about ``QUEUE_S`` of work at the tasks' measured
 length, and refilled once it is half empty, so the coordinator makes one call
-per several short tasks; long tasks are not queued (see :func:`queue_depth`). An actor that runs out of work while
-another still has tasks queued takes one back from it (``balance``: the
-queued task is withdrawn and re-sent), so a generation's last tasks do not
-wait behind a long one.
+per several short tasks; long tasks are not queued (see :func:`queue_depth`).
+An actor that runs out of work while another still has tasks queued takes one
+back from it (``balance``: the queued task is withdrawn and re-sent), so a
+generation's last tasks do not wait behind a long one.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ class WorkerPool:
         self._starting: dict[ray.ObjectRef, str] = {}
         self.info: dict[str, WorkerInfo] = {}
         self._streams: dict[object, Call] = {}
-        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died, withdrawn ones
+        self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died
         self._task_s: float | None = None  # the tasks' mean length (moving average of wall_s)
         self._start_actors()
 
