@@ -40,7 +40,7 @@ import numpy as np
 from Box2D.b2 import circleShape, edgeShape, fixtureDef, polygonShape, revoluteJointDef
 
 from envs.base import Design
-from envs.rem2d.episode import EXIT_X
+from envs.rem2d.episode import ends_episode
 from envs.rem2d.geometry import Placement, Pose, layout
 from envs.rem2d.terrain import Terrain
 from envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
@@ -82,7 +82,7 @@ class Box2DWorld:
             step(DT, VELOCITY_ITERATIONS, POSITION_ITERATIONS)
             x = root.position[0]
             xs.append(x)
-            if x < 0.0 or x > EXIT_X:
+            if ends_episode(x):
                 break
         return xs
 

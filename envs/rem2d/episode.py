@@ -31,6 +31,11 @@ RUNAWAY_ANGULAR_SPEED = 1e4
 _LIMITS = np.array([RUNAWAY_POSITION, RUNAWAY_POSITION, RUNAWAY_SPEED, RUNAWAY_SPEED, RUNAWAY_ANGULAR_SPEED])
 
 
+def ends_episode(x: float) -> bool:
+    """Upstream's early ends: the root's x below 0 or beyond EXIT_X."""
+    return x < 0.0 or x > EXIT_X
+
+
 @dataclass(frozen=True)
 class Rollout:
     """What happened: the study's fitness, steps taken, and why the simulation was unusable (if it was)."""

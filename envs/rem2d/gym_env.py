@@ -29,7 +29,7 @@ import numpy as np
 
 from envs.base import Design
 from envs.gym_view import Advance, DesignEnv
-from envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, instability
+from envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, ends_episode, instability
 
 TARGET_BOUND = math.pi + 1.0
 
@@ -50,7 +50,7 @@ class Rem2DEnv(DesignEnv):
     def _advance(self, action: np.ndarray, t: int) -> Advance:
         world = self._world
         (x,) = world.drive(action[np.newaxis], self.problem.motor_gain)
-        ended = x < 0.0 or x > EXIT_X
+        ended = ends_episode(x)
         if x > EXIT_X:
             fitness = x + (self.length - t) / self.length
         else:
