@@ -62,9 +62,7 @@ from pymunk._chipmunk_cffi import lib  # noqa: E402
 
 from envs.base import Design  # noqa: E402
 from envs.rem2d import Rem2DProblem  # noqa: E402
-from envs.rem2d.controller import joint_targets, waves  # noqa: E402
-from envs.rem2d.design import iter_modules, random_design  # noqa: E402
-from envs.rem2d.episode import run_episode  # noqa: E402
+from envs.rem2d.design import random_design  # noqa: E402
 from envs.rem2d.world import DT, World  # noqa: E402
 
 
@@ -124,15 +122,15 @@ def measure_episode_throughput(
 
 
 class _TimedDrive:
-    """A pymunk world whose ``drive`` calls are timed; the rest of the episode goes through untimed."""
+    """A pymunk world whose ``drive`` calls add their time to ``problem.drive_seconds``."""
 
-    def __init__(self, world: World) -> None:
-        self.world, self.seconds = world, 0.0
+    def __init__(self, world: World, problem: _TimedRem2D) -> None:
+        self.world, self.problem, self.joint_modules = world, problem, world.joint_modules
 
     def drive(self, targets: np.ndarray, gain: float) -> list[float]:
         start = time.perf_counter()
         xs = self.world.drive(targets, gain)
-        self.seconds += time.perf_counter() - start
+        self.problem.drive_seconds += time.perf_counter() - start
         return xs
 
     def body_states(self) -> np.ndarray:
@@ -140,6 +138,15 @@ class _TimedDrive:
 
     def extend_ground(self, states: np.ndarray, steps: int) -> None:
         self.world.extend_ground(states, steps)
+
+
+class _TimedRem2D(Rem2DProblem):
+    """The problem, its episodes unchanged, with the time of every world's ``drive`` summed."""
+
+    drive_seconds = 0.0
+
+    def build_world(self, design: Design) -> _TimedDrive:  # type: ignore[override]
+        return _TimedDrive(super().build_world(design), self)
 
 
 def measure_episode_physics(
@@ -152,15 +159,13 @@ def measure_episode_physics(
     physics of a moving robot, against which the raw rates price a robot at rest.
     """
     params = benchmark_params(problem, designs, seed)
+    timed = _TimedRem2D(engine="pymunk", solver_iterations=problem.solver_iterations)
 
     def run() -> float:
-        seconds = 0.0
+        timed.drive_seconds = 0.0
         for design, x in zip(designs, params):
-            world = _TimedDrive(problem.build_world(design))
-            modules = [visit.module for visit in iter_modules(design)]
-            run_episode(world, joint_targets(waves(x, modules, world.world.joint_modules), length), problem.motor_gain)
-            seconds += world.seconds
-        return seconds
+            timed.episode(design, x, length, seed)
+        return timed.drive_seconds
 
     return _best_rate(len(designs) * length, run, repeats)
 
