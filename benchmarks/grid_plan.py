@@ -47,7 +47,6 @@ import heapq
 import math
 import sys
 import time
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
