@@ -171,8 +171,7 @@ class WorkerPool:
     @property
     def idle(self) -> int:
         """Tasks the pool takes now: the free slots of the actors' queues, less the re-runs waiting."""
-        depth = self.depth
-        return sum(free_slots(len(i.tasks), depth) for i in self.info.values()) - len(self._waiting)
+        return sum(self._free_slots().values()) - len(self._waiting)
 
     @property
     def busy(self) -> bool:
@@ -180,8 +179,7 @@ class WorkerPool:
 
     def submit(self, tasks: list[Task]) -> None:
         """Queue ``tasks`` on the actors, the emptiest first, one call per actor."""
-        depth, now = self.depth, time.monotonic()
-        slots = {name: free_slots(len(info.tasks), depth) for name, info in self.info.items()}
+        now, slots = time.monotonic(), self._free_slots()
         batches: dict[str, list[Task]] = {}
         pending = deque(tasks)
         while pending:
@@ -215,13 +213,12 @@ class WorkerPool:
         actor; a task still queued is withdrawn (no Result), and one waiting
         for a re-run is simply dropped. Stopping a task that is not here
         (finished, never submitted) does nothing."""
+        self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
         for call in self._streams.values():
             if any(task.task_id == task_id for task in call.tasks):
                 if not self._withdraw(call.worker, [task_id]):  # it is running: it ends with a Result
                     self._actors[call.worker].stop.remote(task_id)  # fire and forget
-                self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
                 return
-        self._waiting = deque(t for t in self._waiting if t.task_id != task_id)
 
     def poll(self, timeout: float) -> list[Progress | Result]:
         """Messages that arrived within ``timeout`` seconds (possibly none)."""
@@ -351,8 +348,13 @@ class WorkerPool:
         info.tasks.extend(task.task_id for task in tasks)
         self._streams[self._actors[name].train.remote(tasks)] = Call(name, list(tasks))
 
+    def _free_slots(self) -> dict[str, int]:
+        """Per actor, the tasks it takes now (see :func:`free_slots`)."""
+        depth = self.depth
+        return {name: free_slots(len(info.tasks), depth) for name, info in self.info.items()}
+
     def _resend_waiting(self) -> None:
-        free = sum(free_slots(len(i.tasks), self.depth) for i in self.info.values())
+        free = sum(self._free_slots().values())
         if self._waiting and free:
             self.submit([self._waiting.popleft() for _ in range(min(free, len(self._waiting)))])
 
