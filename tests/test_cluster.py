@@ -1,7 +1,10 @@
 """coopt on a real multi-node Ray cluster on this machine (``ray start`` head + a second node).
 
 The coordinator runs as its own process (``coopt run --ray-address``), as on a
-real cluster; the second node's processes are killed by PID mid-run.
+real cluster; the second node's processes are killed by PID mid-run. The run's
+episodes pass a gate (tests/gate.py), so each moment the test needs (the head
+working alone, the new node holding a task) is one the run waits at, whatever
+the machine's speed.
 """
 
 from __future__ import annotations
@@ -18,11 +21,12 @@ import pytest
 import yaml
 
 from services.evaluation_log import TIMING_COLUMNS
+from tests.gate import Gate
 from workers.local_cluster import LocalCluster
 
 SPEC = {
     "name": "cluster",
-    "problem": "rem2d",
+    "problem": "tests.gate:GatedRem2D",
     "total_steps": 120_000,
     "seeds": [1, 2],
     "strategies": [
@@ -35,10 +39,15 @@ SPEC = {
 }
 
 
-def start_run(address: str, tmp_path, env: dict[str, str]):
-    """``coopt run --ray-address`` as its own process, with ``env`` (the cluster's token)."""
+# The runs' episodes (gym-rem 2D charges length + 1 steps per episode): a gate that lets fewer through holds them.
+EPISODES = len(SPEC["seeds"]) * len(SPEC["strategies"]) * SPEC["total_steps"] // (SPEC["problem_params"]["length"] + 1)
+
+
+def start_run(address: str, tmp_path, env: dict[str, str], gate: Gate):
+    """``coopt run --ray-address`` as its own process, with ``env`` (the cluster's token), its episodes
+    passing ``gate``."""
     spec = tmp_path / "spec.yaml"
-    spec.write_text(yaml.safe_dump(SPEC))
+    spec.write_text(yaml.safe_dump({**SPEC, "problem_params": {**SPEC["problem_params"], "gate": str(gate.folder)}}))
     return subprocess.Popen(
         [sys.executable, "-m", "services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -60,14 +69,6 @@ def node_ids(state) -> set[str]:
             return set()
 
 
-def wait_until(condition, proc, timeout: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert proc.poll() is None, "the run ended first"
-        assert time.monotonic() < deadline, "timed out"
-        time.sleep(0.2)
-
-
 def log_rows(folder):
     return pq.read_table(folder / "evaluations.parquet").to_pandas()
 
@@ -76,10 +77,12 @@ def log_rows(folder):
 def two_node_run(tmp_path_factory):
     """The spec on a head and a second node, uninterrupted."""
     tmp = tmp_path_factory.mktemp("two-nodes")
+    gate = Gate(tmp / "gate")
+    gate.open()
     with LocalCluster() as cluster:
         cluster.add_node()
         cluster.wait_for_cpus(2)
-        finish(start_run(cluster.address, tmp, cluster.env))
+        finish(start_run(cluster.address, tmp, cluster.env, gate))
     return log_rows(tmp / "cluster")
 
 
@@ -89,12 +92,21 @@ def test_rows_come_from_both_nodes(two_node_run):
 
 def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_node_run, tmp_path):
     state = tmp_path / "cluster" / "state.sqlite"
+    gate = Gate(tmp_path / "gate")
     with LocalCluster() as cluster:
-        proc = start_run(cluster.address, tmp_path, cluster.env)
-        wait_until(lambda: len(node_ids(state)) == 1, proc)  # the head node works alone
-        second = cluster.add_node()
-        wait_until(lambda: len(node_ids(state)) == 2, proc)  # the new node took work
-        second.kill()
+        proc = start_run(cluster.address, tmp_path, cluster.env, gate)
+        try:
+            def hold_until(reached):
+                return gate.hold_until(reached, step=12, limit=EPISODES // 2, alive=lambda: proc.poll() is None)
+
+            (head,) = hold_until(lambda: node_ids(state))  # the head node works alone
+            second = cluster.add_node()
+            new = hold_until(lambda: node_ids(state) - {head})  # the new node took work ...
+            (joined,) = new
+            hold_until(lambda: any(t.node_id == joined for t in gate.waiting()))  # ... and holds a task
+            second.kill()
+        finally:
+            gate.open()
         finish(proc)
     frame = log_rows(tmp_path / "cluster")
     assert frame.task_id.is_unique
