@@ -16,7 +16,8 @@ The gate is a folder (shared by the test and the workers, on one machine):
 many were taken, and ``holders`` one line per ticket: number, Ray node id and
 pid of the worker that took it. ``lock`` serialises the lot (``flock``).
 
-Problems: ``tests.gate:GatedRem2D`` (gym-rem 2D, ``problem_params: {gate: DIR}``).
+Problems: ``tests.gate:GatedRem2D`` (gym-rem 2D, ``problem_params: {gate: DIR}``);
+:func:`gated` turns a gym-rem 2D spec into one whose episodes pass a gate.
 """
 
 from __future__ import annotations
@@ -150,6 +151,20 @@ def _node_id() -> str:
     import ray
 
     return ray.get_runtime_context().get_node_id() if ray.is_initialized() else ""
+
+
+def gated(spec: dict[str, Any], gate: Gate) -> dict[str, Any]:
+    """A gym-rem 2D ``spec`` whose episodes pass ``gate`` (everything else, and so every row, the same)."""
+    assert spec["problem"] == "rem2d", spec["problem"]
+    return {**spec, "problem": "tests.gate:GatedRem2D",
+            "problem_params": {**spec.get("problem_params", {}), "gate": str(gate.folder)}}
+
+
+def episodes(spec: dict[str, Any]) -> int:
+    """About how many episodes a gym-rem 2D spec's runs take (the problem charges length + 1 steps
+    per episode): a gate that lets through half as many holds the runs before they can end."""
+    runs = len(spec["strategies"]) * (spec["seeds"] if isinstance(spec["seeds"], int) else len(spec["seeds"]))
+    return runs * spec["total_steps"] // (spec["problem_params"]["length"] + 1)
 
 
 class GatedRem2D(Rem2DProblem):

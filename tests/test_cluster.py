@@ -21,12 +21,12 @@ import pytest
 import yaml
 
 from services.evaluation_log import TIMING_COLUMNS
-from tests.gate import Gate
+from tests.gate import Gate, episodes, gated
 from workers.local_cluster import LocalCluster
 
 SPEC = {
     "name": "cluster",
-    "problem": "tests.gate:GatedRem2D",
+    "problem": "rem2d",
     "total_steps": 120_000,
     "seeds": [1, 2],
     "strategies": [
@@ -39,15 +39,11 @@ SPEC = {
 }
 
 
-# The runs' episodes (gym-rem 2D charges length + 1 steps per episode): a gate that lets fewer through holds them.
-EPISODES = len(SPEC["seeds"]) * len(SPEC["strategies"]) * SPEC["total_steps"] // (SPEC["problem_params"]["length"] + 1)
-
-
 def start_run(address: str, tmp_path, env: dict[str, str], gate: Gate):
     """``coopt run --ray-address`` as its own process, with ``env`` (the cluster's token), its episodes
     passing ``gate``."""
     spec = tmp_path / "spec.yaml"
-    spec.write_text(yaml.safe_dump({**SPEC, "problem_params": {**SPEC["problem_params"], "gate": str(gate.folder)}}))
+    spec.write_text(yaml.safe_dump(gated(SPEC, gate)))
     return subprocess.Popen(
         [sys.executable, "-m", "services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -97,7 +93,7 @@ def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_nod
         proc = start_run(cluster.address, tmp_path, cluster.env, gate)
         try:
             def hold_until(reached):
-                return gate.hold_until(reached, step=12, limit=EPISODES // 2, alive=lambda: proc.poll() is None)
+                return gate.hold_until(reached, step=12, limit=episodes(SPEC) // 2, alive=lambda: proc.poll() is None)
 
             (head,) = hold_until(lambda: node_ids(state))  # the head node works alone
             second = cluster.add_node()

@@ -4,7 +4,9 @@
 are killed by PID (as the OOM killer would), never with ``ray stop``. The
 finished run's rows must equal an uninterrupted run's (timing columns aside),
 and Ray's ``[state-dump]`` tables (the tail of ``raylet.out`` Ray's driver
-prints when a raylet dies) must not reach the run's output.
+prints when a raylet dies) must not reach the run's output. The run's episodes
+pass a gate (tests/gate.py): each kill lands while the gate holds the run, a
+third of the way in, with tasks in flight, whatever the machine's speed.
 """
 
 from __future__ import annotations
@@ -23,28 +25,32 @@ import yaml
 
 from services.runner import run_experiment
 from services.spec import validate
-from tests.service_harness import ROOT, rows, spec, wait_for
+from tests.gate import Gate, episodes, gated
+from tests.service_harness import ROOT, rows, spec
 from workers.local_cluster import LocalCluster
 
-SPEC = spec("raydeath", seeds=[1], total_steps=12_000)  # 2 runs, ~22 rows: a kill lands mid-run
+SPEC = spec("raydeath", seeds=[1], total_steps=12_000)  # 2 runs, ~22 rows
 
 
 @pytest.fixture(scope="module")
 def uninterrupted(ray_session, tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")
-    return rows(run_experiment(validate(SPEC), out, workers=1, progress=False) / "evaluations.parquet")
+    gate = Gate(out / "gate")
+    gate.open()
+    return rows(run_experiment(validate(gated(SPEC, gate)), out, workers=1, progress=False) / "evaluations.parquet")
 
 
-def start_run(out, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
-    """``coopt run`` in a session of its own, its output in ``out/run.log``."""
+def start_run(out, *args: str, env: dict[str, str] | None = None) -> tuple[subprocess.Popen, Gate]:
+    """``coopt run`` in a session of its own, its output in ``out/run.log``, its episodes passing the gate."""
+    gate = Gate(out / "gate")
     path = out / "spec.yaml"
-    path.write_text(yaml.safe_dump(SPEC))
+    path.write_text(yaml.safe_dump(gated(SPEC, gate)))
     log = open(out / "run.log", "ab")
     return subprocess.Popen(
         [sys.executable, "-m", "services.cli", "run", str(path), "--out", str(out), "--quiet", *args],
         cwd=ROOT, env=env or {**os.environ, "RAY_AUTH_MODE": "disabled"}, stdout=log, stderr=subprocess.STDOUT,
         start_new_session=True,
-    )
+    ), gate
 
 
 def committed(out) -> int:
@@ -55,12 +61,10 @@ def committed(out) -> int:
         return 0
 
 
-def wait_for_rows(out, proc, count: int) -> None:
-    def enough() -> bool:
-        assert proc.poll() is None, (out / "run.log").read_text()[-3000:]
-        return committed(out) >= count
-
-    wait_for(enough, 120, f"{count} committed rows", every_s=0.1)
+def hold_at_rows(out, proc, gate: Gate, count: int) -> None:
+    """Let the run go until ``count`` rows are committed, then hold it there (tasks in flight, waiting)."""
+    gate.hold_until(lambda: committed(out) >= count, step=6, limit=episodes(SPEC) // 2,
+                    alive=lambda: proc.poll() is None)
 
 
 def end(proc) -> None:
@@ -77,15 +81,16 @@ def end(proc) -> None:
 def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrupted_run(
     uninterrupted, tmp_path, victims
 ):
-    proc = start_run(tmp_path, "--workers", "2")
+    proc, gate = start_run(tmp_path, "--workers", "2")
     try:
-        wait_for_rows(tmp_path, proc, len(uninterrupted) // 3)
+        hold_at_rows(tmp_path, proc, gate, len(uninterrupted) // 3)
         ray_processes = psutil.Process(proc.pid).children(recursive=True)
         raylet = [p for p in ray_processes if p.name() == "raylet"]
         assert len(raylet) == 1
         for victim in raylet if victims == "raylet" else ray_processes:
             victim.send_signal(signal.SIGKILL)
         assert committed(tmp_path) < len(uninterrupted)
+        gate.open()
         assert proc.wait(timeout=150) == 0, (tmp_path / "run.log").read_text()[-3000:]
     finally:
         end(proc)
@@ -99,9 +104,9 @@ def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrup
 
 def test_a_lost_cluster_ends_the_run_in_one_line_and_the_same_command_resumes_it(uninterrupted, tmp_path):
     with LocalCluster(head_cpus=2) as cluster:
-        proc = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
+        proc, gate = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
         try:
-            wait_for_rows(tmp_path, proc, len(uninterrupted) // 3)
+            hold_at_rows(tmp_path, proc, gate, len(uninterrupted) // 3)
             cluster.stop()
             lost = time.monotonic()
             code = proc.wait(timeout=90)
@@ -115,8 +120,9 @@ def test_a_lost_cluster_ends_the_run_in_one_line_and_the_same_command_resumes_it
     assert "run the same command again" in last and "Traceback" not in output
     assert committed(tmp_path) < len(uninterrupted)
 
+    gate.open()
     with LocalCluster(head_cpus=2) as cluster:  # the cluster is back (at a new address here)
-        proc = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
+        proc, _ = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
         try:
             assert proc.wait(timeout=120) == 0, (tmp_path / "run.log").read_text()[-3000:]
         finally:
