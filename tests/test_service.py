@@ -1,14 +1,19 @@
-"""The REST API against a real ``coopt serve`` (uvicorn on loopback, real Ray, 2 workers)."""
+"""The REST API against a real ``coopt serve`` (uvicorn on loopback, real Ray, 2 workers).
+
+Where a test needs an experiment still running (cancel, delete, sharing the
+workers), its episodes pass a gate (tests/gate.py) the test opens, so the
+experiment cannot end first on a fast machine.
+"""
 
 from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
 
+from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, wait_for
 
 
@@ -72,17 +77,23 @@ def test_figures_and_summary_of_a_finished_experiment(server, finished):
     assert unknown.status_code == 422 and unknown.json()["detail"].startswith("figure: unknown figure 'nope'")
 
 
-def test_experiments_share_the_workers_and_cancel_leaves_nothing_half_written(server):
-    long = spec("long", total_steps=1_000_000)  # cancelled long before it could finish
+def test_experiments_share_the_workers_and_cancel_leaves_nothing_half_written(server, tmp_path):
+    gate = Gate(tmp_path / "gate")
+    long = gated(spec("long", total_steps=1_000_000), gate)  # held by the gate: it cannot finish first
     assert server.submit(long).status_code == 201
-    wait_for(lambda: server.status("long")["evaluations"] >= 4, 90, "the long experiment to commit rows")
+
+    def hold_until(reached):
+        return gate.hold_until(reached, step=6, limit=episodes(long) // 2, alive=lambda: True)
+
+    hold_until(lambda: server.status("long")["evaluations"] >= 4)
     assert server.submit(spec("short", seeds=[3], strategies=[TINY["strategies"][0]], total_steps=3_000)).status_code == 201
 
     third = server.submit(spec("third"))
     assert third.status_code == 429 and third.json()["detail"].startswith("max_experiments:")
 
-    server.wait_status("short", "finished", timeout_s=90)
-    assert server.status("long")["status"] == "running", "the short experiment waited for the long one"
+    # the long experiment goes on a little at a time: the short one must get workers meanwhile
+    hold_until(lambda: server.status("short")["status"] == "finished")
+    assert server.status("long")["status"] == "running"
 
     so_far = rows(server.parquet("long"))  # while running: the rows committed so far
     assert len(so_far) >= 4 and so_far.task_id.is_unique
@@ -98,19 +109,22 @@ def test_experiments_share_the_workers_and_cancel_leaves_nothing_half_written(se
     assert len(log) == status["evaluations"] > 0
     assert {run["status"] for run in status["runs"]} <= {"cancelled", "finished"}
     assert list(server.events("long"))[-1][2]["status"] == "cancelled"
-    time.sleep(1.0)  # tasks that were in flight come back, and are dropped
+    gate.open()  # the tasks that were in flight come back, and are dropped
+    wait_for(lambda: not any(w["task_id"] for w in server.http.get("/workers").json()), 60, "the workers to come free")
     assert len(rows(server.parquet("long"))) == len(log) and server.status("long") == status
     assert server.http.post("/experiments/long/cancel").json()["status"] == "cancelled"  # idempotent
     refused = server.http.post("/experiments/short/cancel")
     assert refused.status_code == 409 and refused.json()["detail"].startswith("status:")
 
 
-def test_delete_refuses_a_running_experiment_and_frees_the_name_of_a_stopped_one(server):
-    again = spec("again", seeds=[3], strategies=[TINY["strategies"][0]], total_steps=3_000)
+def test_delete_refuses_a_running_experiment_and_frees_the_name_of_a_stopped_one(server, tmp_path):
+    gate = Gate(tmp_path / "gate")  # shut: the experiment is running when deleted
+    again = gated(spec("again", seeds=[3], strategies=[TINY["strategies"][0]], total_steps=3_000), gate)
     assert server.submit(again).status_code == 201
     running = server.http.delete("/experiments/again")
     assert running.status_code == 409, running.text
     assert running.json()["detail"] == "status: experiment 'again' is running; cancel it first, only a stopped one can be deleted"
+    gate.open()
     server.wait_status("again", "finished", timeout_s=90)
 
     deleted = server.http.delete("/experiments/again")
