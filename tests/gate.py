@@ -112,6 +112,7 @@ class Gate:
     ) -> Any:
         """Let ``step`` tickets through at a time, each time the gate holds an episode again, until
         ``reached()`` is true; then the gate holds the run there (at least one episode waits).
+        With ``step=0`` the run stays held while the test waits for ``reached()``.
 
         ``limit`` caps the tickets let through: keep it below the run's episodes,
         so the run cannot end. ``alive()`` is false once the run ended (a failure:

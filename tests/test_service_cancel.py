@@ -1,19 +1,19 @@
 """Cancel stops the trainings that are running: the worker comes free at once, not when the task ends.
 
-A real ``coopt serve`` with one worker runs one long task (CMA-ES, about
-255,000 steps); its speed is measured from the task's own progress events
-while it runs, so "at once" is judged against what the task still had to do
-on this machine now, with a wide margin, not against a fixed time.
+A real ``coopt serve`` with one worker runs one long task (CMA-ES, 600
+episodes). Its episodes pass a gate (tests/gate.py), so the test cancels it
+while it is held a few episodes in, then lets its episodes through one at a
+time: "at once" is counted in episodes run after the cancel, not in seconds.
 """
 
 from __future__ import annotations
 
-import threading
 import time
 
 import pytest
 
-from tests.service_harness import Server, check_ledger, rows, spec, wait_for
+from tests.gate import Gate, gated
+from tests.service_harness import Server, check_ledger, rows, spec
 
 QUANTITY, LENGTH = 600, 424
 ALLOWANCE = QUANTITY * (LENGTH + 1)  # gym-rem 2D charges length + 1 per episode
@@ -34,26 +34,26 @@ def server(tmp_path):
     running.stop()
 
 
-def test_cancel_frees_the_worker_of_a_long_task_at_its_next_progress_point(server):
-    progress: list[tuple[float, int]] = []
+def busy(server: Server) -> bool:
+    return bool(server.http.get("/workers").json()[0]["task_id"])
 
-    def follow() -> None:
-        for kind, _, data in server.events("long"):
-            if kind == "progress":
-                progress.append((time.monotonic(), data["steps"]))
 
-    assert server.submit(LONG).status_code == 201
-    follower = threading.Thread(target=follow, daemon=True)
-    follower.start()
-    wait_for(lambda: len(progress) >= 4, 120, "the long task's progress")
-    (t0, s0), (t1, s1) = progress[0], progress[-1]
-    left_s = (ALLOWANCE - s1) / ((s1 - s0) / (t1 - t0))  # what the task would still take, at its own pace
+def test_cancel_frees_the_worker_of_a_long_task_at_its_next_progress_point(server, tmp_path):
+    gate = Gate(tmp_path / "gate")
+    assert server.submit(gated(LONG, gate)).status_code == 201
+    gate.hold_until(lambda: gate.issued() >= 10, step=5, limit=QUANTITY // 2, alive=lambda: True)
+    at_cancel = gate.issued()
 
-    cancelled_at = time.monotonic()
     assert server.http.post("/experiments/long/cancel").json()["status"] == "cancelled"
-    wait_for(lambda: not server.http.get("/workers").json()[0]["task_id"], 120, "the worker to come free")
-    freed_s = time.monotonic() - cancelled_at
-    assert freed_s < left_s / 4, f"freed after {freed_s:.1f} s; the task had {left_s:.0f} s left"
+    deadline = time.monotonic() + 120  # bounds a broken stop only; the count below is the test
+    while busy(server):
+        assert time.monotonic() < deadline, f"still busy after {gate.issued() - at_cancel} episodes"
+        if gate.waiting():
+            gate.let_through(1)  # one more episode; the stop (sent without waiting) ends the task after it
+        time.sleep(0.05)
+    after = gate.issued() - at_cancel
+    gate.open()
+    assert after <= QUANTITY // 4, f"the task ran {after} more episodes after cancel, of {QUANTITY - at_cancel} left"
 
     assert server.submit(NEXT).status_code == 201  # the freed worker takes the next experiment's work
     server.wait_status("next", "finished", timeout_s=90)
@@ -61,4 +61,3 @@ def test_cancel_frees_the_worker_of_a_long_task_at_its_next_progress_point(serve
     log = rows(server.parquet("long"))
     check_ledger(status, log)  # the stopped task's result was dropped: nothing charged, no row
     assert status["status"] == "cancelled" and len(log) == 0 and status["steps_used"] == 0
-    follower.join(10)

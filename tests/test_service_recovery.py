@@ -2,6 +2,8 @@
 
 Either way the experiment finishes by itself with an exact ledger and the very
 rows of an uninterrupted ``coopt run`` of the same spec (timing columns aside).
+The experiments' episodes pass a gate (tests/gate.py): each kill lands while
+the gate holds the run, with tasks in flight, whatever the machine's speed.
 """
 
 from __future__ import annotations
@@ -16,39 +18,46 @@ import pytest
 
 from services.runner import run_experiment
 from services.spec import validate
-from tests.service_harness import Server, check_ledger, rows, spec, wait_for
+from tests.gate import Gate, episodes, gated
+from tests.service_harness import Server, check_ledger, rows, spec
 
 CRASH = spec("crash", total_steps=12_000)
-# Tasks long enough (20,000 steps each) that a kill lands while one runs.
-SLOW = spec(
-    "slow",
-    seeds=[1],
-    strategies=[{"name": "single_phase", "budget_per_design": 1.0}],
-    total_steps=100_000,
-    problem_params={"quantity": 50, "length": 400},
-)
+ONE_RUN = spec("slow", seeds=[1], strategies=[{"name": "single_phase", "budget_per_design": 1.0}], total_steps=6_000)
 
 
 @pytest.fixture(scope="module")
 def uninterrupted(ray_session, tmp_path_factory):
-    """Reference logs: each spec run straight through by ``coopt run``'s code, on one worker."""
+    """Reference logs: each spec run straight through by ``coopt run``'s code, on one worker, its gate open."""
     out = tmp_path_factory.mktemp("reference")
-    return {s["name"]: rows(run_experiment(validate(s), out, workers=1, progress=False) / "evaluations.parquet")
-            for s in (CRASH, SLOW)}
+    gate = Gate(out / "gate")
+    gate.open()
+    return {s["name"]: rows(run_experiment(validate(gated(s, gate)), out, workers=1, progress=False)
+                            / "evaluations.parquet")
+            for s in (CRASH, ONE_RUN)}
+
+
+def hold_at_a_third(server: Server, gate: Gate, name: str, expected: int) -> dict:
+    """Let experiment ``name`` go until a third of its ``expected`` rows are in, then hold it there."""
+    def reached() -> dict | None:
+        status = server.status(name)
+        return status if status["evaluations"] >= expected // 3 else None
+
+    spec_ = CRASH if name == "crash" else ONE_RUN
+    return gate.hold_until(reached, step=6, limit=episodes(spec_) // 2, alive=lambda: True)
 
 
 def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(uninterrupted, tmp_path):
     data = tmp_path / "data"
+    gate = Gate(tmp_path / "gate")
     first = Server(data, "--workers", "2").start()
     try:
-        assert first.submit(CRASH).status_code == 201
+        assert first.submit(gated(CRASH, gate)).status_code == 201
         expected = len(uninterrupted["crash"])
-        at_kill = wait_for(
-            lambda: (s := first.status("crash"))["evaluations"] >= expected // 3 and s, 120, "a third of the rows"
-        )
+        at_kill = hold_at_a_third(first, gate, "crash", expected)
         first.kill()
     finally:
         first.stop()
+        gate.open()
     assert at_kill["status"] == "running" and at_kill["evaluations"] < expected
     with sqlite3.connect(data / "crash" / "state.sqlite") as conn:
         assert conn.execute("SELECT value FROM meta WHERE key = 'status'").fetchone() == ("running",)
@@ -65,32 +74,42 @@ def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(un
 
 
 def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninterrupted, tmp_path):
+    gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
-        assert server.submit(SLOW).status_code == 201
-        busy = wait_for(
-            lambda: [w for w in server.http.get("/workers").json() if w["task_id"]], 120, "a worker with a task"
-        )
+        assert server.submit(gated(ONE_RUN, gate)).status_code == 201
+
+        def a_held_task() -> list[dict]:
+            held = {t.pid for t in gate.waiting()}
+            return [w for w in server.http.get("/workers").json() if w["task_id"] and w["pid"] in held]
+
+        busy = gate.hold_until(a_held_task, step=3, limit=episodes(ONE_RUN) // 2, alive=lambda: True)
         os.kill(busy[0]["pid"], signal.SIGKILL)
+
+        def replaced() -> list[dict]:
+            workers = server.http.get("/workers").json()
+            return workers if len(workers) == 2 and busy[0]["worker"] not in {w["worker"] for w in workers} else []
+
+        gate.hold_until(replaced, step=0, limit=episodes(ONE_RUN) // 2, alive=lambda: True)  # the run still held
+        gate.open()
         status = server.wait_status("slow", "finished", timeout_s=120)
         log = rows(server.parquet("slow"))
-        workers = server.http.get("/workers").json()
     finally:
         server.stop()
     pd.testing.assert_frame_equal(log, uninterrupted["slow"])
     check_ledger(status, log)
-    assert busy[0]["worker"] not in {w["worker"] for w in workers} and len(workers) == 2
     assert "lost tasks slow/" in server.log.read_text()  # noticed, and re-run on the replacement
 
 
 def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_finishes(uninterrupted, tmp_path):
+    gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
-        assert server.submit(CRASH).status_code == 201
-        expected = len(uninterrupted["crash"])
-        wait_for(lambda: server.status("crash")["evaluations"] >= expected // 3, 120, "a third of the rows")
+        assert server.submit(gated(CRASH, gate)).status_code == 201
+        hold_at_a_third(server, gate, "crash", len(uninterrupted["crash"]))
         (raylet,) = [p for p in psutil.Process(server.process.pid).children(recursive=True) if p.name() == "raylet"]
         raylet.kill()  # by PID, as the OOM killer would
+        gate.open()
         status = server.wait_status("crash", "finished", timeout_s=150)
         log = rows(server.parquet("crash"))
     finally:
