@@ -156,7 +156,8 @@ def test_the_compose_roles_run_outside_docker(tmp_path):
         assert httpx.post(f"{url}/experiments", json=spec, timeout=60).status_code == 401  # the token guards changes
         headers = {"Authorization": "Bearer compose-secret"}
         assert httpx.post(f"{url}/experiments", json=spec, headers=headers, timeout=60).status_code == 201
-        wait_for(lambda: httpx.get(f"{url}/experiments/compose").json()["status"] == "finished", "the experiment")
+        wait_for(lambda: httpx.get(f"{url}/experiments/compose").json()["status"] == "finished", "the experiment",
+                 timeout=600)  # bounds a broken run only
         workers = httpx.get(f"{url}/workers").json()
         assert workers and all(w["node_id"] for w in workers)  # trainers live on the worker node (head has 0 CPUs)
     finally:

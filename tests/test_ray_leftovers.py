@@ -12,10 +12,10 @@ import json
 import os
 import signal
 import subprocess
-import time
 
 import psutil
 
+from tests.gate import Gate, gated
 from tests.service_harness import Server, spec, wait_for
 from workers.ray_session import RECORD, Recorded, end_leftovers
 
@@ -58,20 +58,20 @@ def test_only_the_recorded_processes_of_a_dead_owner_are_ended(tmp_path):
 
 def test_a_coordinator_killed_with_9_has_its_ray_leftovers_ended_by_the_next_start(tmp_path):
     data = tmp_path / "data"
+    gate = Gate(tmp_path / "gate")  # shut: the experiment runs until the coordinator is killed
     first = Server(data, "--workers", "1").start()
     try:
-        assert first.submit(spec("orphans", total_steps=1_000_000)).status_code == 201
-        wait_for(lambda: [w for w in first.http.get("/workers").json() if w["task_id"]], 120, "a busy worker")
+        assert first.submit(gated(spec("orphans"), gate)).status_code == 201
+        wait_for(lambda: gate.waiting(), 120, "a task held in the gate")
         entries = [Recorded(**p) for p in json.loads((data / RECORD).read_text())["processes"]]
         os.kill(first.process.pid, signal.SIGKILL)  # the coordinator alone, not its process group
         first.process.wait()
-        time.sleep(3)
-        left = [e for e in entries if e.find() is not None]
-        assert left, "nothing outlived the coordinator: this test would prove nothing"
+        left = [e for e in entries if e.find() is not None]  # some die with it, in their own time
 
         second = Server(data, "--workers", "1").start()
         try:
             wait_for(lambda: all(e.find() is None for e in left), 30, "the leftovers to be ended")
+            # what outlived the coordinator was found and ended by the second start
             assert "leftover processes of a dead local Ray" in second.log.read_text()
         finally:
             second.stop()

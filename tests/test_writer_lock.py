@@ -2,7 +2,8 @@
 
 A ``coopt run`` holds its experiment's lock from before it writes anything;
 it is frozen (SIGSTOP) while the lock is held, so that the test can tell what
-a second process writes from what the first does. A second ``coopt run`` or
+a second process writes from what the first does. Its episodes wait at a gate
+that stays shut (tests/gate.py), so it cannot finish before it is frozen. A second ``coopt run`` or
 a ``coopt serve`` meets the lock; ``kill -9`` of the holder frees it.
 """
 
@@ -20,6 +21,7 @@ import yaml
 from services.runner import open_store
 from services.spec import validate
 from services.store import writer_lock
+from tests.gate import Gate, gated
 from tests.service_harness import ROOT, TINY, Server, free_port, spec, wait_for
 
 QUICK = spec("busy", seeds=[1], strategies=[TINY["strategies"][0]], total_steps=3_000)
@@ -60,7 +62,7 @@ def snapshot(folder: Path) -> dict[str, str]:
 
 def test_a_second_coopt_run_is_refused_at_once_writes_nothing_and_kill_9_frees_the_lock(tmp_path):
     out = tmp_path / "runs"
-    first = frozen_writer(QUICK, out, tmp_path)
+    first = frozen_writer(gated(QUICK, Gate(tmp_path / "gate")), out, tmp_path)
     try:
         before = snapshot(out / "busy")
         second = coopt("run", str(tmp_path / "busy.yaml"), "--out", str(out), "--workers", "1", "--quiet")
@@ -77,8 +79,9 @@ def test_a_second_coopt_run_is_refused_at_once_writes_nothing_and_kill_9_frees_t
 
 def test_coopt_serve_skips_a_folder_being_written_refuses_a_second_coordinator_and_its_deletion(tmp_path):
     data = tmp_path / "data"
-    busy = frozen_writer(QUICK, data, tmp_path)
-    later = spec("later", **{k: QUICK[k] for k in ("seeds", "strategies", "total_steps")})
+    shut = Gate(tmp_path / "gate")
+    busy = frozen_writer(gated(QUICK, shut), data, tmp_path)
+    later = gated(spec("later", **{k: QUICK[k] for k in ("seeds", "strategies", "total_steps")}), shut)
     open_store(validate(later), data).close()  # left incomplete, as by a stopped `coopt run`
     server = Server(data).start()
     resumed = None
