@@ -1,17 +1,22 @@
 """Each actor's queue of tasks: its depth, withdrawing queued tasks, and work stealing through real Ray.
 
 That the rows do not depend on the queueing is tested in test_end_to_end.py
-(the pool's run against one task at a time in-process).
+(the pool's run against one task at a time in-process). The long task's
+episodes wait at a gate (tests/gate.py) until the test opens it, so what is
+queued behind it is still queued when the test looks, whatever the machine's speed.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from envs.rem2d.problem import Rem2DProblem
+from tests.gate import Gate
 from tests.test_successive_halving import design_with_params
 from workers.actor import Trainer
 from workers.pool import LONG_TASK_S, MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
@@ -19,7 +24,6 @@ from workers.protocol import Result, Task
 
 PROBLEM = Rem2DProblem(engine="pymunk")
 DESIGN = design_with_params(PROBLEM)
-LONG = {"quantity": 300, "length": 1000}  # a few seconds: short tasks end well before it
 
 
 def task(task_id: str, quantity: int = 1, length: int = 10) -> Task:
@@ -55,6 +59,12 @@ def test_withdrawn_tasks_are_skipped_and_begun_ones_cannot_be_withdrawn():
     assert [m.task_id for m in trainer.train_all([task("b")]) if isinstance(m, Result)] == ["b"]
 
 
+def long_task(task_id: str, gate: Gate) -> Task:
+    """A task that lasts until ``gate`` opens: short tasks end before it, whatever the machine."""
+    short = task(task_id, quantity=4)
+    return replace(short, problem="tests.gate:GatedRem2D", problem_params={**short.problem_params, "gate": str(gate.folder)})
+
+
 def drain(pool: WorkerPool, until, timeout_s: float = 120.0) -> list[Result]:
     results: list[Result] = []
     deadline = time.monotonic() + timeout_s
@@ -85,28 +95,32 @@ def measure_short_tasks(pool: WorkerPool, prefix: str) -> None:
     raise AssertionError(f"depth {pool.depth} after 200 rounds of short tasks")
 
 
-def test_an_actor_out_of_work_takes_the_task_queued_behind_a_long_one(pool):
+def test_an_actor_out_of_work_takes_the_task_queued_behind_a_long_one(pool, tmp_path):
     assert pool.idle == 2  # tasks not measured yet: one per actor
     measure_short_tasks(pool, "warm")
     assert pool.idle == 2 * pool.depth  # short tasks measured: queues
-    pool.submit([task("long", **LONG), task("s1"), task("queued"), task("s2")])
+    gate = Gate(tmp_path / "gate")
+    pool.submit([long_task("long", gate), task("s1"), task("queued"), task("s2")])
     held = {info.worker: list(info.tasks) for info in pool.info.values()}
     assert sorted(held.values()) == [["long", "queued"], ["s1", "s2"]]
     drain(pool, lambda results: {"s1", "s2"} <= {r.task_id for r in results})
     pool.balance()
     stealer = next(name for name, tasks in held.items() if tasks == ["s1", "s2"])
     assert pool.info[stealer].tasks == ["queued"]
-    results = drain(pool, lambda results: {"long", "queued"} <= {r.task_id for r in results})
-    by_id = {r.task_id: r for r in results}
-    assert by_id["queued"].worker == stealer and by_id["queued"].finished_at < by_id["long"].finished_at
+    (queued,) = drain(pool, lambda results: "queued" in {r.task_id for r in results})
+    assert queued.worker == stealer  # ... while the long one still waits
+    gate.open()
+    drain(pool, lambda results: "long" in {r.task_id for r in results})
     assert not pool.busy and all(not info.tasks for info in pool.info.values())
 
 
-def test_stopping_a_queued_task_withdraws_it_and_no_result_comes(pool):
+def test_stopping_a_queued_task_withdraws_it_and_no_result_comes(pool, tmp_path):
     measure_short_tasks(pool, "warm-again")  # the long task raised the mean
-    pool.submit([task("long-2", **LONG), task("other"), task("dropped")])
+    gate = Gate(tmp_path / "gate")
+    pool.submit([long_task("long-2", gate), task("other"), task("dropped")])
     assert [info.tasks for info in pool.info.values()] == [["long-2", "dropped"], ["other"]]
     pool.stop("dropped")
+    gate.open()
     results = drain(pool, lambda results: {"long-2", "other"} <= {r.task_id for r in results})
     assert "dropped" not in {r.task_id for r in results}
     assert not pool.busy
