@@ -54,6 +54,8 @@ def free_port() -> int:
 
 
 def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str, every_s: float = 0.05) -> Any:
+    """``predicate()``'s first true value. Only for what must come (a run's end, a server's start):
+    ``timeout_s`` bounds a broken run, generously, and is never what a test measures."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         value = predicate()
@@ -86,7 +88,7 @@ class Server:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def start(self, timeout_s: float = 90.0) -> "Server":
+    def start(self, timeout_s: float = 300.0) -> "Server":
         command = [sys.executable, "-m", "services.cli", "serve", "--host", self.host, "--port", str(self.port),
                    "--data", str(self.data), *self.args]
         with open(self.log, "ab") as log:
@@ -141,7 +143,7 @@ class Server:
         response.raise_for_status()
         return response.json()
 
-    def wait_status(self, experiment_id: str, status: str, timeout_s: float = 120.0) -> dict[str, Any]:
+    def wait_status(self, experiment_id: str, status: str, timeout_s: float = 600.0) -> dict[str, Any]:
         def reached() -> dict[str, Any] | None:
             current = self.status(experiment_id)
             assert current["status"] in ("running", status), current

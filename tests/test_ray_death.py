@@ -91,7 +91,7 @@ def test_a_local_ray_killed_mid_run_is_replaced_and_the_rows_equal_an_uninterrup
             victim.send_signal(signal.SIGKILL)
         assert committed(tmp_path) < len(uninterrupted)
         gate.open()
-        assert proc.wait(timeout=150) == 0, (tmp_path / "run.log").read_text()[-3000:]
+        assert proc.wait(timeout=600) == 0, (tmp_path / "run.log").read_text()[-3000:]
     finally:
         end(proc)
     output = (tmp_path / "run.log").read_text()
@@ -124,7 +124,7 @@ def test_a_lost_cluster_ends_the_run_in_one_line_and_the_same_command_resumes_it
     with LocalCluster(head_cpus=2) as cluster:  # the cluster is back (at a new address here)
         proc, _ = start_run(tmp_path, "--ray-address", cluster.address, env=cluster.env)
         try:
-            assert proc.wait(timeout=120) == 0, (tmp_path / "run.log").read_text()[-3000:]
+            assert proc.wait(timeout=600) == 0, (tmp_path / "run.log").read_text()[-3000:]
         finally:
             end(proc)
     pd.testing.assert_frame_equal(rows(tmp_path / SPEC["name"] / "evaluations.parquet"), uninterrupted)

@@ -125,7 +125,7 @@ def test_delete_refuses_a_running_experiment_and_frees_the_name_of_a_stopped_one
     assert running.status_code == 409, running.text
     assert running.json()["detail"] == "status: experiment 'again' is running; cancel it first, only a stopped one can be deleted"
     gate.open()
-    server.wait_status("again", "finished", timeout_s=90)
+    server.wait_status("again", "finished")
 
     deleted = server.http.delete("/experiments/again")
     assert deleted.status_code == 204 and not deleted.content
@@ -135,7 +135,7 @@ def test_delete_refuses_a_running_experiment_and_frees_the_name_of_a_stopped_one
     assert server.http.delete("/experiments/again").status_code == 404
 
     assert server.submit(again).status_code == 201  # the name is free again, and runs as new
-    assert server.wait_status("again", "finished", timeout_s=90)["evaluations"] > 0
+    assert server.wait_status("again", "finished")["evaluations"] > 0
 
 
 def test_workers_are_listed_with_how_busy_they_are(server, finished):

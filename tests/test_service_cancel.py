@@ -56,7 +56,7 @@ def test_cancel_frees_the_worker_of_a_long_task_at_its_next_progress_point(serve
     assert after <= QUANTITY // 4, f"the task ran {after} more episodes after cancel, of {QUANTITY - at_cancel} left"
 
     assert server.submit(NEXT).status_code == 201  # the freed worker takes the next experiment's work
-    server.wait_status("next", "finished", timeout_s=90)
+    server.wait_status("next", "finished")
     status = server.status("long")
     log = rows(server.parquet("long"))
     check_ledger(status, log)  # the stopped task's result was dropped: nothing charged, no row

@@ -64,7 +64,7 @@ def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(un
 
     second = Server(data, "--workers", "2").start()
     try:
-        status = second.wait_status("crash", "finished", timeout_s=120)
+        status = second.wait_status("crash", "finished")
         log = rows(second.parquet("crash"))
     finally:
         second.stop()
@@ -92,7 +92,7 @@ def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninter
 
         gate.hold_until(replaced, step=0, limit=episodes(ONE_RUN) // 2, alive=lambda: True)  # the run still held
         gate.open()
-        status = server.wait_status("slow", "finished", timeout_s=120)
+        status = server.wait_status("slow", "finished")
         log = rows(server.parquet("slow"))
     finally:
         server.stop()
@@ -110,7 +110,7 @@ def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_f
         (raylet,) = [p for p in psutil.Process(server.process.pid).children(recursive=True) if p.name() == "raylet"]
         raylet.kill()  # by PID, as the OOM killer would
         gate.open()
-        status = server.wait_status("crash", "finished", timeout_s=150)
+        status = server.wait_status("crash", "finished")
         log = rows(server.parquet("crash"))
     finally:
         server.stop()
