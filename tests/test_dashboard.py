@@ -4,19 +4,32 @@ from __future__ import annotations
 
 import pytest
 
-from tests.service_harness import Server, spec, wait_for
+from tests.gate import Gate
+from tests.service_harness import TINY, Server, spec, wait_for
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
-# Long enough to watch (the server is stopped before it ends): two strategies x two seeds.
-WATCHED = spec("watched", total_steps=100_000)
+# The watched runs' episodes pass a gate (tests/gate.py): the test holds the run at each
+# moment it looks at, so the run is still running then, whatever the machine's speed.
+TOTAL_STEPS = 20_000
+# Episodes of the whole run (gym-rem 2D charges length + 1 steps per episode): the gate lets
+# through fewer than half of them, so a held run cannot end.
+EPISODES = len(TINY["strategies"]) * len(TINY["seeds"]) * TOTAL_STEPS // (TINY["problem_params"]["length"] + 1)
+
+
+def gated(name: str, gate: Gate, **changes) -> dict:
+    """``spec(name, **changes)`` whose episodes pass ``gate``."""
+    body = spec(name, problem="tests.gate:GatedRem2D", **changes)
+    return {**body, "problem_params": {**body["problem_params"], "gate": str(gate.folder)}}
+
 
 # How many pixels of the chart's canvas carry the first configuration's colour.
 CURVE_PIXELS = """() => {
   const canvas = document.querySelector('#chart canvas');
+  if (!canvas) return 0;
   const { data } = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height);
   let n = 0;
   for (let i = 0; i < data.length; i += 4) {
@@ -64,6 +77,7 @@ def figures_loaded(page) -> int:
 
 
 def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cancels(page, tmp_path):
+    gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
         failures = record_failures(page)
@@ -71,38 +85,43 @@ def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cance
         page.wait_for_selector("#no-experiments", state="visible")
         page.wait_for_load_state("networkidle")
         assert failures == []  # nothing on the page 404s (the icon included)
-        assert server.submit(WATCHED).status_code == 201
+        assert server.submit(gated("watched", gate, total_steps=TOTAL_STEPS)).status_code == 201
 
+        def hold_until(reached) -> None:
+            gate.hold_until(reached, step=2, limit=EPISODES // 2, alive=lambda: server.status("watched")["status"] == "running")
+
+        hold_until(lambda: page.evaluate(CURVE_PIXELS) > 50)  # held once the first curve is drawn
         progress = page.locator('progress[data-id="watched"]')
-        progress.wait_for(timeout=60_000)
 
         def used() -> int:
             return int(progress.get_attribute("value") or 0)
 
-        first = wait_for(used, 90, "the progress bar to move")
-        wait_for(lambda: used() > first, 90, "the progress bar to advance")
-        assert used() <= int(progress.get_attribute("max"))
-
-        page.wait_for_function("Number(document.getElementById('chart').dataset.points) > 0", timeout=60_000)
-        wait_for(lambda: page.evaluate(CURVE_PIXELS) > 50, 30, "the first curve to be drawn")
+        first = wait_for(used, 30, "the progress bar to move")
+        assert first <= int(progress.get_attribute("max"))
+        hold_until(lambda: used() > first)  # the bar advances as the run does
         assert page.locator("#workers tbody tr.worker").count() == 2
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
         # one legend entry per configuration (and the x axis'), the bands' min and max unlabelled
-        assert page.locator(".u-legend .u-series:visible").count() == 1 + len(WATCHED["strategies"])
+        assert page.locator(".u-legend .u-series:visible").count() == 1 + len(TINY["strategies"])
         wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000
-        page.locator('button.cancel[data-id="watched"]').click()
+        with page.expect_response(lambda r: r.url.endswith("/watched/cancel")) as cancelled:
+            page.locator('button.cancel[data-id="watched"]').click()  # the run is held: still running
+        assert cancelled.value.ok
+        gate.open()
         server.wait_status("watched", "cancelled", 60)
         assert failures == []
     finally:
+        gate.open()
         server.stop()
 
 
 def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(page, tmp_path):
     token = "dashboard-token"
+    gate = Gate(tmp_path / "gate")  # shut: the run waits at its first episodes until the test has cancelled it
     server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": token}).start()
     try:
         prompts: list[str] = []
@@ -110,7 +129,7 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
         failures = record_failures(page)
         page.goto(server.url + "/")
         page.wait_for_selector("#no-experiments", state="visible")
-        assert server.submit(spec("guarded", total_steps=100_000), Authorization=f"Bearer {token}").status_code == 201
+        assert server.submit(gated("guarded", gate), Authorization=f"Bearer {token}").status_code == 201
         button = page.locator('button.cancel[data-id="guarded"]')
         button.wait_for(timeout=60_000)
 
@@ -119,12 +138,14 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
                 request.headers.get("authorization") == f"Bearer {token}"
             )
 
-        with page.expect_request(sends_the_token, timeout=30_000):
+        with page.expect_response(lambda response: sends_the_token(response.request), timeout=30_000):
             button.click()
+        gate.open()  # the cancel has been answered: the run cannot finish first
         server.wait_status("guarded", "cancelled", 60)
         assert len(prompts) == 1 and "COOPT_TOKEN" in prompts[0]
         assert page.evaluate("() => sessionStorage.getItem('coopt-token')") == token  # asked once per tab
         # the one refused request is the first, token-less cancel that led to the prompt
         assert [f for f in failures if not f.endswith("/guarded/cancel 401")] == []
     finally:
+        gate.open()
         server.stop()
