@@ -12,12 +12,20 @@ CHROMIUM_FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
-# The watched runs' episodes pass a gate (tests/gate.py): the test holds the run at each
-# moment it looks at, so the run is still running then, whatever the machine's speed.
+# Several configurations x two seeds, whose episodes pass a gate (tests/gate.py): the test
+# holds the run at each moment it looks at, so the run is still running then, whatever
+# the machine's speed. retrain_end has no curve until its retraining at the end.
+CONFIGURATIONS = [
+    {"name": "single_phase", "budget_per_design": 1.0},
+    {"name": "single_phase", "budget_per_design": 0.5},
+    {"name": "retrain_end", "budget_per_design": 0.5},
+    {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+]
+LABELS = sorted(f"{c['name']} @ {c['budget_per_design']:g}" for c in CONFIGURATIONS)
 TOTAL_STEPS = 20_000
 # Episodes of the whole run (gym-rem 2D charges length + 1 steps per episode): the gate lets
 # through fewer than half of them, so a held run cannot end.
-EPISODES = len(TINY["strategies"]) * len(TINY["seeds"]) * TOTAL_STEPS // (TINY["problem_params"]["length"] + 1)
+EPISODES = len(CONFIGURATIONS) * len(TINY["seeds"]) * TOTAL_STEPS // (TINY["problem_params"]["length"] + 1)
 
 
 def gated(name: str, gate: Gate, **changes) -> dict:
@@ -26,14 +34,20 @@ def gated(name: str, gate: Gate, **changes) -> dict:
     return {**body, "problem_params": {**body["problem_params"], "gate": str(gate.folder)}}
 
 
-# How many pixels of the chart's canvas carry the first configuration's colour.
-CURVE_PIXELS = """() => {
+# The legend's entries: text, swatch colour (r, g, b) and how many points its curve has.
+LEGEND = """() => [...document.querySelectorAll('#legend button')].map((entry) => [
+  entry.textContent,
+  getComputedStyle(entry.querySelector('.swatch')).backgroundColor.match(/\\d+/g).map(Number),
+  Number(entry.dataset.points),
+])"""
+
+# How many pixels of the chart's canvas carry a colour (r, g, b), opaque.
+PIXELS = """([r, g, b]) => {
   const canvas = document.querySelector('#chart canvas');
-  if (!canvas) return 0;
   const { data } = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height);
   let n = 0;
   for (let i = 0; i < data.length; i += 4) {
-    if (Math.abs(data[i] - 0x2f) < 24 && Math.abs(data[i + 1] - 0x6f) < 24 && Math.abs(data[i + 2] - 0xdf) < 24 && data[i + 3] > 200) n++;
+    if (Math.abs(data[i] - r) < 24 && Math.abs(data[i + 1] - g) < 24 && Math.abs(data[i + 2] - b) < 24 && data[i + 3] > 200) n++;
   }
   return n;
 }"""
@@ -76,7 +90,7 @@ def figures_loaded(page) -> int:
     return page.evaluate("() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length")
 
 
-def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cancels(page, tmp_path):
+def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_and_cancels(page, tmp_path):
     gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
@@ -85,12 +99,21 @@ def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cance
         page.wait_for_selector("#no-experiments", state="visible")
         page.wait_for_load_state("networkidle")
         assert failures == []  # nothing on the page 404s (the icon included)
-        assert server.submit(gated("watched", gate, total_steps=TOTAL_STEPS)).status_code == 201
+        assert server.submit(gated("watched", gate, total_steps=TOTAL_STEPS, strategies=CONFIGURATIONS)).status_code == 201
 
         def hold_until(reached) -> None:
             gate.hold_until(reached, step=2, limit=EPISODES // 2, alive=lambda: server.status("watched")["status"] == "running")
 
-        hold_until(lambda: page.evaluate(CURVE_PIXELS) > 50)  # held once the first curve is drawn
+        def legend() -> list:
+            return page.evaluate(LEGEND)
+
+        def curves_drawn() -> bool:
+            """Every configuration is in the legend, and those with a curve while running have a few points of it."""
+            entries = legend()
+            return [text for text, _, _ in entries] == LABELS and all(
+                points >= 3 for text, _, points in entries if not text.startswith("retrain_end"))
+
+        hold_until(curves_drawn)
         progress = page.locator('progress[data-id="watched"]')
 
         def used() -> int:
@@ -99,12 +122,35 @@ def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cance
         first = wait_for(used, 30, "the progress bar to move")
         assert first <= int(progress.get_attribute("max"))
         hold_until(lambda: used() > first)  # the bar advances as the run does
+
+        # One legend entry per configuration, each in its own colour, and nothing else of the
+        # chart's series in the page: uPlot's legend (which listed each band's min and max) is
+        # off, and a point follows the pointer on the mean lines only.
+        entries = legend()
+        assert [text for text, _, _ in entries] == LABELS
+        assert len({tuple(colour) for _, colour, _ in entries}) == len(LABELS)
+        assert page.locator(".u-legend, .u-series").count() == 0
+        assert page.locator("#chart .u-cursor-pt").count() == len(LABELS)
+        # Each entry's colour is its line's: with the other configurations hidden (a click on
+        # their entries), the chart holds that colour and none of the others'.
+        buttons = page.locator("#legend button")
+        for k, (text, colour, points) in enumerate(entries):
+            others = [i for i in range(len(entries)) if i != k]
+            for i in others:
+                buttons.nth(i).click()
+            if text.startswith("retrain_end"):
+                assert points == 0  # listed, with no curve yet
+            else:
+                wait_for(lambda: page.evaluate(PIXELS, colour) > 10, 10, f"{text}'s line drawn in its legend entry's colour")
+            assert [page.evaluate(PIXELS, entries[i][1]) for i in others] == [0] * len(others), text
+            for i in others:
+                buttons.nth(i).click()
+        assert buttons.evaluate_all("(all) => all.map((b) => b.getAttribute('aria-pressed'))") == ["true"] * len(LABELS)
+
         assert page.locator("#workers tbody tr.worker").count() == 2
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
-        # one legend entry per configuration (and the x axis'), the bands' min and max unlabelled
-        assert page.locator(".u-legend .u-series:visible").count() == 1 + len(TINY["strategies"])
         wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000

@@ -21,6 +21,7 @@ const state = {
   totalSteps: 0,
   plot: null,
   plotConfigurations: "",
+  hidden: new Set(),     // configurations the user hid from the chart (by their legend entry), in any experiment
   redrawPending: false,
   figuresAt: 0,          // when the figures were last requested (0: not yet for this experiment)
   figuresPending: 0,     // drawings asked for and not loaded yet
@@ -293,43 +294,72 @@ function curves() {
   return { xs, series };
 }
 
+// Each configuration is three uPlot series: its mean (1 + 3k), and the min and max its band
+// spans. uPlot's legend would list all three, so the page draws its own: one entry per
+// configuration, in its mean line's colour.
+const SERIES_PER_CONFIGURATION = 3;
+
+function colour(k) {
+  return COLOURS[k % COLOURS.length];
+}
+
 function drawCurves() {
   const container = document.getElementById("chart");
   const { xs, series } = curves();
   const key = series.map((s) => s.configuration).join("|");
   const data = [xs];
   for (const s of series) data.push(s.mean, s.lo, s.hi);
-  container.dataset.points = String(series.reduce((n, s) => n + s.mean.filter((v) => v !== null).length, 0));
   if (!state.plot || state.plotConfigurations !== key) {
     if (state.plot) state.plot.destroy();
     container.replaceChildren();
-    const options = {
-      width: Math.max(container.clientWidth - 16, 300),
-      height: 320,
-      scales: { x: { time: false } },
-      axes: [{ label: "steps (search + retraining)" }, { label: "best fitness so far" }],
-      series: [{ label: "steps" }],
-      bands: [],
-      legend: { live: false },
-    };
-    series.forEach((s, k) => {
-      const colour = COLOURS[k % COLOURS.length];
-      const base = 1 + 3 * k;
-      options.series.push(
-        { label: s.configuration, stroke: colour, width: 2, points: { show: false } },
-        { label: `${s.configuration} min`, stroke: colour + "55", width: 1, points: { show: false } },
-        { label: `${s.configuration} max`, stroke: colour + "55", width: 1, points: { show: false } });
-      options.bands.push({ series: [base + 2, base + 1], fill: colour + "22" });
-    });
-    state.plot = new uPlot(options, data, container);
+    state.plot = new uPlot(chartOptions(series, container), data, container);
     state.plotConfigurations = key;
-    // One legend entry per configuration: its band's min and max series stay unlabelled.
-    state.plot.root.querySelectorAll(".u-legend .u-series").forEach((row, i) => {
-      if (i > 0 && (i - 1) % 3 !== 0) row.style.display = "none";
-    });
+    renderLegend(series);
   } else {
     state.plot.setData(data);
   }
+  const entries = document.getElementById("legend").children;
+  series.forEach((s, k) => { entries[k].dataset.points = String(s.mean.filter((v) => v !== null).length); });
+}
+
+function chartOptions(series, container) {
+  const options = {
+    width: Math.max(container.clientWidth - 16, 300),
+    height: 320,
+    scales: { x: { time: false } },
+    axes: [{ label: "steps (search + retraining)" }, { label: "best fitness so far" }],
+    series: [{ label: "steps" }],
+    bands: [],
+    legend: { show: false },
+    // on hover, a point on each mean line; none on the bands' edges
+    cursor: { points: { show: (u, i) => ((i - 1) % SERIES_PER_CONFIGURATION === 0 ? document.createElement("div") : null) } },
+  };
+  series.forEach((s, k) => {
+    const show = !state.hidden.has(s.configuration);
+    const base = 1 + SERIES_PER_CONFIGURATION * k;
+    options.series.push(
+      { label: s.configuration, stroke: colour(k), width: 2, points: { show: false }, show },
+      { label: `${s.configuration} min`, stroke: colour(k) + "55", width: 1, points: { show: false }, show },
+      { label: `${s.configuration} max`, stroke: colour(k) + "55", width: 1, points: { show: false }, show });
+    options.bands.push({ series: [base + 2, base + 1], fill: colour(k) + "22" });
+  });
+  return options;
+}
+
+// A click on an entry hides its configuration (line and band), another shows it again.
+function renderLegend(series) {
+  document.getElementById("legend").replaceChildren(...series.map((s, k) => {
+    const entry = el("button", { type: "button", title: "show or hide this configuration", "aria-pressed": String(!state.hidden.has(s.configuration)) },
+      el("span", { class: "swatch", style: `background: ${colour(k)}` }), s.configuration);
+    entry.addEventListener("click", () => {
+      const show = state.hidden.has(s.configuration);
+      if (show) state.hidden.delete(s.configuration);
+      else state.hidden.add(s.configuration);
+      entry.setAttribute("aria-pressed", String(show));
+      for (let i = 1; i <= SERIES_PER_CONFIGURATION; i++) state.plot.setSeries(SERIES_PER_CONFIGURATION * k + i, { show });
+    });
+    return entry;
+  }));
 }
 
 window.addEventListener("resize", () => {
