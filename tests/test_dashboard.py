@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+import time
+
 import pytest
 
 from tests.gate import Gate
@@ -90,11 +93,42 @@ def figures_loaded(page) -> int:
     return page.evaluate("() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length")
 
 
+class HeldFigures:
+    """The page's requests for the report's drawings, left unanswered until ``release()``: the
+    test looks at the figures while they are being drawn."""
+
+    def __init__(self, page) -> None:
+        self.page = page
+        self.held: list = []
+        self.released = False
+        page.route(re.compile(r"/figures/\w+\.png\?"), self._hold)
+
+    def wait(self, count: int, timeout_s: float = 30) -> None:
+        """Until the page has asked for ``count`` drawings (playwright hands a request to
+        ``_hold`` while the test is in one of its calls, so this waits in one)."""
+        deadline = time.monotonic() + timeout_s
+        while len(self.held) < count:
+            assert time.monotonic() < deadline, f"the page asked for {len(self.held)} drawings, not {count}"
+            self.page.wait_for_timeout(50)
+
+    def _hold(self, route) -> None:
+        if self.released:
+            route.continue_()
+        else:
+            self.held.append(route)
+
+    def release(self) -> None:
+        self.released = True
+        for route in self.held:
+            route.continue_()
+
+
 def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_and_cancels(page, tmp_path):
     gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
         failures = record_failures(page)
+        figures = HeldFigures(page)
         page.goto(server.url + "/")
         page.wait_for_selector("#no-experiments", state="visible")
         page.wait_for_load_state("networkidle")
@@ -147,11 +181,18 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
                 buttons.nth(i).click()
         assert buttons.evaluate_all("(all) => all.map((b) => b.getAttribute('aria-pressed'))") == ["true"] * len(LABELS)
 
+        # While the figures are being drawn each shows a placeholder, never a broken image.
+        figures.wait(4)
+        assert page.locator("#figures .placeholder:visible").count() == 4
+        assert page.locator("#figures img").count() == 0
+        figures.release()
+        wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
+        assert page.locator("#figures .placeholder").count() == 0
+
         assert page.locator("#workers tbody tr.worker").count() == 2
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
-        wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000
         with page.expect_response(lambda r: r.url.endswith("/watched/cancel")) as cancelled:

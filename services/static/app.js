@@ -226,9 +226,10 @@ function redraw() {
 }
 
 // The report's figures exist once the experiment has rows; while it runs they are asked
-// for again now and then (the coordinator redraws them from the rows so far). A new
-// drawing replaces the shown one only once it has loaded, and is not asked for while
-// the last one is still being drawn.
+// for again now and then (the coordinator redraws them from the rows so far). A figure
+// shows a placeholder until its first drawing has loaded; a new drawing replaces the
+// shown one only once it has loaded, and is not asked for while the last one is still
+// being drawn.
 function refreshFigures() {
   if (!state.selected || !state.latest.length || state.figuresPending) return;
   const now = Date.now();
@@ -240,15 +241,16 @@ function refreshFigures() {
   const container = document.getElementById("figures");
   if (!container.children.length) {
     container.replaceChildren(...FIGURES.map((name) => el("figure", { "data-name": name },
-      el("a", { href: `/experiments/${id}/figures/${name}.png`, target: "_blank" }, el("img", { alt: name })),
+      el("a", { href: `/experiments/${id}/figures/${name}.png`, target: "_blank" }, el("div", { class: "placeholder" }, "drawing…")),
       el("figcaption", {}, name))));
   }
   state.figuresPending = FIGURES.length;
   for (const name of FIGURES) {
     const drawing = new Image();
+    drawing.alt = name;
     const done = () => { if (state.selected === selected) state.figuresPending -= 1; };
     drawing.onload = () => {
-      if (state.selected === selected) container.querySelector(`figure[data-name="${name}"] img`).src = drawing.src;
+      if (state.selected === selected) container.querySelector(`figure[data-name="${name}"] a`).replaceChildren(drawing);
       done();
     };
     drawing.onerror = done;
