@@ -189,7 +189,7 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
         wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         assert page.locator("#figures .placeholder").count() == 0
 
-        assert page.locator("#workers tbody tr.worker").count() == 2
+        wait_for(lambda: page.locator("#workers tbody tr.worker").count() == 2, 30, "the two workers to be listed")  # polled
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
