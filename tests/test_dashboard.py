@@ -2,25 +2,55 @@
 
 from __future__ import annotations
 
+import re
+import time
+
 import pytest
 
-from tests.service_harness import Server, spec, wait_for
+from tests.gate import Gate
+from tests.service_harness import TINY, Server, spec, wait_for
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
-# Long enough to watch (the server is stopped before it ends): two strategies x two seeds.
-WATCHED = spec("watched", total_steps=100_000)
+# Several configurations x two seeds, whose episodes pass a gate (tests/gate.py): the test
+# holds the run at each moment it looks at, so the run is still running then, whatever
+# the machine's speed. retrain_end has no curve until its retraining at the end.
+CONFIGURATIONS = [
+    {"name": "single_phase", "budget_per_design": 1.0},
+    {"name": "single_phase", "budget_per_design": 0.5},
+    {"name": "retrain_end", "budget_per_design": 0.5},
+    {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+]
+LABELS = sorted(f"{c['name']} @ {c['budget_per_design']:g}" for c in CONFIGURATIONS)
+TOTAL_STEPS = 20_000
+# Episodes of the whole run (gym-rem 2D charges length + 1 steps per episode): the gate lets
+# through fewer than half of them, so a held run cannot end.
+EPISODES = len(CONFIGURATIONS) * len(TINY["seeds"]) * TOTAL_STEPS // (TINY["problem_params"]["length"] + 1)
 
-# How many pixels of the chart's canvas carry the first configuration's colour.
-CURVE_PIXELS = """() => {
+
+def gated(name: str, gate: Gate, **changes) -> dict:
+    """``spec(name, **changes)`` whose episodes pass ``gate``."""
+    body = spec(name, problem="tests.gate:GatedRem2D", **changes)
+    return {**body, "problem_params": {**body["problem_params"], "gate": str(gate.folder)}}
+
+
+# The legend's entries: text, swatch colour (r, g, b) and how many points its curve has.
+LEGEND = """() => [...document.querySelectorAll('#legend button')].map((entry) => [
+  entry.textContent,
+  getComputedStyle(entry.querySelector('.swatch')).backgroundColor.match(/\\d+/g).map(Number),
+  Number(entry.dataset.points),
+])"""
+
+# How many pixels of the chart's canvas carry a colour (r, g, b), opaque.
+PIXELS = """([r, g, b]) => {
   const canvas = document.querySelector('#chart canvas');
   const { data } = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height);
   let n = 0;
   for (let i = 0; i < data.length; i += 4) {
-    if (Math.abs(data[i] - 0x2f) < 24 && Math.abs(data[i + 1] - 0x6f) < 24 && Math.abs(data[i + 2] - 0xdf) < 24 && data[i + 3] > 200) n++;
+    if (Math.abs(data[i] - r) < 24 && Math.abs(data[i + 1] - g) < 24 && Math.abs(data[i + 2] - b) < 24 && data[i + 3] > 200) n++;
   }
   return n;
 }"""
@@ -63,46 +93,122 @@ def figures_loaded(page) -> int:
     return page.evaluate("() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length")
 
 
-def test_dashboard_shows_progress_curves_figures_workers_and_rows_live_and_cancels(page, tmp_path):
+class HeldFigures:
+    """The page's requests for the report's drawings, left unanswered until ``release()``: the
+    test looks at the figures while they are being drawn."""
+
+    def __init__(self, page) -> None:
+        self.page = page
+        self.held: list = []
+        self.released = False
+        page.route(re.compile(r"/figures/\w+\.png\?"), self._hold)
+
+    def wait(self, count: int, timeout_s: float = 30) -> None:
+        """Until the page has asked for ``count`` drawings (playwright hands a request to
+        ``_hold`` while the test is in one of its calls, so this waits in one)."""
+        deadline = time.monotonic() + timeout_s
+        while len(self.held) < count:
+            assert time.monotonic() < deadline, f"the page asked for {len(self.held)} drawings, not {count}"
+            self.page.wait_for_timeout(50)
+
+    def _hold(self, route) -> None:
+        if self.released:
+            route.continue_()
+        else:
+            self.held.append(route)
+
+    def release(self) -> None:
+        self.released = True
+        for route in self.held:
+            route.continue_()
+
+
+def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_and_cancels(page, tmp_path):
+    gate = Gate(tmp_path / "gate")
     server = Server(tmp_path / "data", "--workers", "2").start()
     try:
         failures = record_failures(page)
+        figures = HeldFigures(page)
         page.goto(server.url + "/")
         page.wait_for_selector("#no-experiments", state="visible")
         page.wait_for_load_state("networkidle")
         assert failures == []  # nothing on the page 404s (the icon included)
-        assert server.submit(WATCHED).status_code == 201
+        assert server.submit(gated("watched", gate, total_steps=TOTAL_STEPS, strategies=CONFIGURATIONS)).status_code == 201
 
+        def hold_until(reached) -> None:
+            gate.hold_until(reached, step=2, limit=EPISODES // 2, alive=lambda: server.status("watched")["status"] == "running")
+
+        def legend() -> list:
+            return page.evaluate(LEGEND)
+
+        def curves_drawn() -> bool:
+            """Every configuration is in the legend, and those with a curve while running have a few points of it."""
+            entries = legend()
+            return [text for text, _, _ in entries] == LABELS and all(
+                points >= 3 for text, _, points in entries if not text.startswith("retrain_end"))
+
+        hold_until(curves_drawn)
         progress = page.locator('progress[data-id="watched"]')
-        progress.wait_for(timeout=60_000)
 
         def used() -> int:
             return int(progress.get_attribute("value") or 0)
 
-        first = wait_for(used, 90, "the progress bar to move")
-        wait_for(lambda: used() > first, 90, "the progress bar to advance")
-        assert used() <= int(progress.get_attribute("max"))
+        first = wait_for(used, 30, "the progress bar to move")
+        assert first <= int(progress.get_attribute("max"))
+        hold_until(lambda: used() > first)  # the bar advances as the run does
 
-        page.wait_for_function("Number(document.getElementById('chart').dataset.points) > 0", timeout=60_000)
-        wait_for(lambda: page.evaluate(CURVE_PIXELS) > 50, 30, "the first curve to be drawn")
-        assert page.locator("#workers tbody tr.worker").count() == 2
+        # One legend entry per configuration, each in its own colour, and nothing else of the
+        # chart's series in the page: uPlot's legend (which listed each band's min and max) is
+        # off, and a point follows the pointer on the mean lines only.
+        entries = legend()
+        assert [text for text, _, _ in entries] == LABELS
+        assert len({tuple(colour) for _, colour, _ in entries}) == len(LABELS)
+        assert page.locator(".u-legend, .u-series").count() == 0
+        assert page.locator("#chart .u-cursor-pt").count() == len(LABELS)
+        # Each entry's colour is its line's: with the other configurations hidden (a click on
+        # their entries), the chart holds that colour and none of the others'.
+        buttons = page.locator("#legend button")
+        for k, (text, colour, points) in enumerate(entries):
+            others = [i for i in range(len(entries)) if i != k]
+            for i in others:
+                buttons.nth(i).click()
+            if text.startswith("retrain_end"):
+                assert points == 0  # listed, with no curve yet
+            else:
+                wait_for(lambda: page.evaluate(PIXELS, colour) > 10, 10, f"{text}'s line drawn in its legend entry's colour")
+            assert [page.evaluate(PIXELS, entries[i][1]) for i in others] == [0] * len(others), text
+            for i in others:
+                buttons.nth(i).click()
+        assert buttons.evaluate_all("(all) => all.map((b) => b.getAttribute('aria-pressed'))") == ["true"] * len(LABELS)
+
+        # While the figures are being drawn each shows a placeholder, never a broken image.
+        figures.wait(4)
+        assert page.locator("#figures .placeholder:visible").count() == 4
+        assert page.locator("#figures img").count() == 0
+        figures.release()
+        wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
+        assert page.locator("#figures .placeholder").count() == 0
+
+        wait_for(lambda: page.locator("#workers tbody tr.worker").count() == 2, 30, "the two workers to be listed")  # polled
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
         assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
-        # one legend entry per configuration (and the x axis'), the bands' min and max unlabelled
-        assert page.locator(".u-legend .u-series:visible").count() == 1 + len(WATCHED["strategies"])
-        wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000
-        page.locator('button.cancel[data-id="watched"]').click()
+        with page.expect_response(lambda r: r.url.endswith("/watched/cancel")) as cancelled:
+            page.locator('button.cancel[data-id="watched"]').click()  # the run is held: still running
+        assert cancelled.value.ok
+        gate.open()
         server.wait_status("watched", "cancelled", 60)
         assert failures == []
     finally:
+        gate.open()
         server.stop()
 
 
 def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(page, tmp_path):
     token = "dashboard-token"
+    gate = Gate(tmp_path / "gate")  # shut: the run waits at its first episodes until the test has cancelled it
     server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": token}).start()
     try:
         prompts: list[str] = []
@@ -110,7 +216,7 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
         failures = record_failures(page)
         page.goto(server.url + "/")
         page.wait_for_selector("#no-experiments", state="visible")
-        assert server.submit(spec("guarded", total_steps=100_000), Authorization=f"Bearer {token}").status_code == 201
+        assert server.submit(gated("guarded", gate), Authorization=f"Bearer {token}").status_code == 201
         button = page.locator('button.cancel[data-id="guarded"]')
         button.wait_for(timeout=60_000)
 
@@ -119,12 +225,14 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
                 request.headers.get("authorization") == f"Bearer {token}"
             )
 
-        with page.expect_request(sends_the_token, timeout=30_000):
+        with page.expect_response(lambda response: sends_the_token(response.request), timeout=30_000):
             button.click()
+        gate.open()  # the cancel has been answered: the run cannot finish first
         server.wait_status("guarded", "cancelled", 60)
         assert len(prompts) == 1 and "COOPT_TOKEN" in prompts[0]
         assert page.evaluate("() => sessionStorage.getItem('coopt-token')") == token  # asked once per tab
         # the one refused request is the first, token-less cancel that led to the prompt
         assert [f for f in failures if not f.endswith("/guarded/cancel 401")] == []
     finally:
+        gate.open()
         server.stop()
