@@ -15,15 +15,31 @@ uniform random controllers; of them the last ``2 * trained`` get controllers
 trained by coopt's CMA-ES (28 episodes), half on each engine, so a trained
 gait carries any engine-specific exploit into the comparison.
 
-Not run in CI. The reference venv (git-ignored), once:
+Not run in CI. The study's code (EtorArza/co-optimization-two-phase; the
+comparison is against its commit 0c4a823fa59f0f0eef09649863119088573c09fb,
+whose other_repos/gymrem2d/ModularER_2D last changed in 2af9736) is imported
+from ``--study`` at run time, under a reference venv with the study's
+pybox2d and gym (git-ignored, .cache/rem2d-ref-venv); nothing of the study is
+copied into coopt. Set-up once, pasted into a shell at the repository root
+(GNU sed; instead of the clone, the GitHub tarball of that commit unpacked
+into "$STUDY" does as well):
 
-    python3.11 -m venv .cache/rem2d-ref-venv
-    .cache/rem2d-ref-venv/bin/pip install box2d==2.3.10 numpy cloudpickle "setuptools<60" wheel
-    pip download --no-deps --no-binary :all: gym==0.21.0   # then in the unpacked sdist:
-    sed -i 's/opencv-python>=3\\./opencv-python>=3/' setup.py
-    .cache/rem2d-ref-venv/bin/pip install --no-build-isolation --no-deps .
+    STUDY="$PWD/.cache/study"
+    git clone https://github.com/EtorArza/co-optimization-two-phase "$STUDY"
+    git -C "$STUDY" checkout 0c4a823fa59f0f0eef09649863119088573c09fb
+    REF="$PWD/.cache/rem2d-ref-venv"
+    python3.11 -m venv "$REF"
+    "$REF/bin/pip" install box2d==2.3.10 numpy cloudpickle "setuptools<60" wheel
+    "$REF/bin/pip" download --no-deps --no-binary :all: gym==0.21.0 -d "$REF/src"
+    tar -xzf "$REF/src/gym-0.21.0.tar.gz" -C "$REF/src"
+    sed -i 's/opencv-python>=3[.]/opencv-python>=3/' "$REF/src/gym-0.21.0/setup.py"
+    "$REF/bin/pip" install --no-build-isolation --no-deps "$REF/src/gym-0.21.0"
+    .venv/bin/python benchmarks/rem2d_reference.py --study "$STUDY" --pairs 4 --trained 1
 
-Usage: .venv/bin/python benchmarks/rem2d_reference.py [--pairs 120] [--trained 20] [--length 424]
+(the sed: gym 0.21's setup.py asks for "opencv-python>=3.", which today's
+packaging rejects). The full comparison:
+
+    .venv/bin/python benchmarks/rem2d_reference.py --study "$STUDY" [--pairs 120] [--trained 20] [--length 424]
 """
 
 from __future__ import annotations
@@ -47,7 +63,8 @@ from envs.rem2d.problem import ENGINES  # noqa: E402
 from workers.learners.cmaes import CMAES  # noqa: E402
 
 REFERENCE_PYTHON = ROOT / ".cache" / "rem2d-ref-venv" / "bin" / "python"
-STUDY = Path("/work/study/other_repos/gymrem2d/ModularER_2D")
+STUDY_COMMIT = "0c4a823fa59f0f0eef09649863119088573c09fb"
+FRAMEWORK = Path("other_repos/gymrem2d/ModularER_2D")  # gym_rem2D, in the study's repository
 HARNESS = ROOT / "benchmarks" / "rem2d_reference" / "study_env.py"
 
 
@@ -69,11 +86,23 @@ def make_pairs(n_pairs: int, n_trained: int, length: int, seed: int) -> list[dic
     return pairs
 
 
-def reference(pairs: list[dict]) -> tuple[list[dict], float]:
+def study_folder(parser: argparse.ArgumentParser, study: Path) -> Path:
+    """gym_rem2D's folder in the study's repository unpacked at ``study``; else a usage error naming --study."""
+    if not study.is_dir():
+        parser.error(f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)")
+    if not (study / FRAMEWORK / "gym_rem2D").is_dir():
+        parser.error(f"--study {study}: no {FRAMEWORK}/gym_rem2D in it (--study is the root of the study's "
+                     f"repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})")
+    if not REFERENCE_PYTHON.is_file():
+        parser.error(f"no reference venv at {REFERENCE_PYTHON.parent.parent} (set up as this module's docstring says)")
+    return (study / FRAMEWORK).resolve()
+
+
+def reference(framework: Path, pairs: list[dict]) -> tuple[list[dict], float]:
     """The study's env's results and the seconds its episodes took."""
-    request = {"study": str(STUDY), "cases": [{k: p[k] for k in ("design", "params", "length")} for p in pairs]}
-    out = subprocess.run(
-        [str(REFERENCE_PYTHON), str(HARNESS)], input=json.dumps(request), capture_output=True, text=True, check=True
+    request = {"study": str(framework), "cases": [{k: p[k] for k in ("design", "params", "length")} for p in pairs]}
+    out = subprocess.run(  # the harness's stderr is the terminal's: a failure shows its traceback
+        [str(REFERENCE_PYTHON), str(HARNESS)], input=json.dumps(request), stdout=subprocess.PIPE, text=True, check=True
     )
     answer = json.loads(out.stdout)
     return answer["results"], answer["seconds"]
@@ -86,10 +115,13 @@ def main() -> None:
     parser.add_argument("--length", type=int, default=424)
     parser.add_argument("--iterations", type=int, nargs="+", default=[10, 30, 180], help="pymunk solver_iterations")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--study", type=Path, required=True,
+                        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})")
     args = parser.parse_args()
+    framework = study_folder(parser, args.study)
 
     pairs = make_pairs(args.pairs, args.trained, args.length, args.seed)
-    ref, ref_seconds = reference(pairs)
+    ref, ref_seconds = reference(framework, pairs)
     ref_fitness = np.array([np.nan if r["fitness"] is None else r["fitness"] for r in ref], dtype=float)
     ref_steps = sum(r["steps"] for r in ref)
     kinds = np.array([p["kind"] for p in pairs])
