@@ -15,10 +15,23 @@ and the study's ``modular_er.eval._evaluate_individual``; it prints
 Spearman's rank correlation, how many fitnesses are bit-identical and the
 largest |difference|.
 
-Not run in CI. The study's code is imported from --study at run time (no
-licence: nothing of it is copied into coopt). Runs under coopt's venv:
+Not run in CI. The study's code (EtorArza/co-optimization-two-phase; the
+comparison is against its commit 0c4a823fa59f0f0eef09649863119088573c09fb,
+whose other_repos/jorgenrem last changed in 0bb4088) is imported from
+``--study`` at run time, under coopt's venv (no licence: nothing of it is
+copied into coopt). Set-up once, pasted into a shell at the repository root
+(instead of the clone, the GitHub tarball of that commit unpacked into
+"$STUDY" does as well; the checkout benchmarks/rem2d_reference.py uses
+serves here too):
 
-    .venv/bin/python benchmarks/rem3d_reference.py [--bodies 120] [--pairs 50] [--length 480] [--full 4]
+    STUDY="$PWD/.cache/study"
+    git clone https://github.com/EtorArza/co-optimization-two-phase "$STUDY"
+    git -C "$STUDY" checkout 0c4a823fa59f0f0eef09649863119088573c09fb
+    .venv/bin/python benchmarks/rem3d_reference.py --study "$STUDY" --bodies 4 --pairs 4 --full 0
+
+The full comparison:
+
+    .venv/bin/python benchmarks/rem3d_reference.py --study "$STUDY" [--bodies 120] [--pairs 50] [--length 480] [--full 4]
 """
 
 from __future__ import annotations
@@ -42,7 +55,8 @@ from envs.rem3d.design import ROTATIONS, sample_design  # noqa: E402
 from envs.rem3d.problem import Rem3DProblem  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-STUDY = Path("/work/study/other_repos/jorgenrem")
+STUDY_COMMIT = "0c4a823fa59f0f0eef09649863119088573c09fb"
+FRAMEWORK = Path("other_repos/jorgenrem")  # gym_rem and modular_er, in the study's repository
 TOLERANCE = 0.01  # m
 
 
@@ -84,13 +98,23 @@ def same_body(a: dict, b: dict) -> tuple[bool, float]:
     return gap <= TOLERANCE and axes, gap
 
 
-def reference(study: Path, bodies: list[Design], episodes: list[dict]) -> dict:
+def study_folder(parser: argparse.ArgumentParser, study: Path) -> Path:
+    """gym-rem 3D's folder in the study's repository unpacked at ``study``; else a usage error naming --study."""
+    if not study.is_dir():
+        parser.error(f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)")
+    if not all((study / FRAMEWORK / name).is_dir() for name in ("gym_rem", "modular_er")):
+        parser.error(f"--study {study}: no {FRAMEWORK}/gym_rem and modular_er in it (--study is the root of the "
+                     f"study's repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})")
+    return (study / FRAMEWORK).resolve()
+
+
+def reference(framework: Path, bodies: list[Design], episodes: list[dict]) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "reference.json"
-        request = {"study": str(study), "out": str(out), "bodies": bodies, "episodes": episodes}
+        request = {"study": str(framework), "out": str(out), "bodies": bodies, "episodes": episodes}
         subprocess.run(
             [sys.executable, str(HERE / "rem3d_reference" / "study_env.py")],
-            input=json.dumps(request), text=True, check=True, capture_output=True,
+            input=json.dumps(request), text=True, check=True, stdout=subprocess.DEVNULL,  # its stderr: the terminal's
         )
         return json.loads(out.read_text())
 
@@ -103,8 +127,10 @@ def main() -> None:
     parser.add_argument("--full", type=int, default=4)
     parser.add_argument("--full-length", type=int, default=Rem3DProblem.default_length)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--study", type=Path, default=STUDY)
+    parser.add_argument("--study", type=Path, required=True,
+                        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})")
     args = parser.parse_args()
+    framework = study_folder(parser, args.study)
     problem = Rem3DProblem()
     rng = np.random.default_rng(args.seed)
     bodies = [sample_design(rng) for _ in range(args.bodies)]
@@ -118,7 +144,7 @@ def main() -> None:
         if n:
             length = args.length if len(episodes) < args.pairs else args.full_length
             episodes.append({"design": design, "params": rng.uniform(0.0, 1.0, n).tolist(), "length": length})
-    ref = reference(args.study, bodies, episodes)
+    ref = reference(framework, bodies, episodes)
 
     half = args.bodies // 2
     for label, chunk in (("rotation 0", slice(0, half)), ("random rotations", slice(half, None))):
