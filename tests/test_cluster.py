@@ -122,7 +122,7 @@ def test_a_wrong_or_missing_token_is_one_line_naming_ray_auth_token_within_30_s(
         if token is not None:
             env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=token)
         started = time.monotonic()
-        proc = start_run(cluster.address, tmp_path, env)
+        proc = start_run(cluster.address, tmp_path, env, Gate(tmp_path / "gate"))
         out, err = proc.communicate(timeout=60)
     assert time.monotonic() - started < 30
     assert proc.returncode == 2
