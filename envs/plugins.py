@@ -10,6 +10,10 @@ and pytest (entry points) do it. A name resolves, in this order:
    ``coopt.searches``) registered by an installed package: what it points to.
    Built-in names win over entry points of the same name.
 
+``coopt run`` and the Python API accept all three; ``coopt serve`` takes the
+first from a client only when its operator allows it (``--allow-module-plugins``,
+``services/spec.py`` :class:`PluginPolicy`), since importing a module runs its code.
+
 The class must subclass the kind's base (``envs.base.Problem``,
 ``workers.learners.base.Learner``, ``strategies.search.base.Search``) and
 implement every abstract method; anything else is refused here with a
@@ -37,6 +41,13 @@ class PluginError(ValueError):
     """A name that does not resolve to a usable class; the message says why (the caller adds the field)."""
 
 
+def names_a_class(name: str) -> bool:
+    """Whether ``name`` is ``package.module:Class``, which resolving imports, rather than a registered name.
+
+    The service asks before anything is imported: it accepts such names only when its operator allows it."""
+    return ":" in name
+
+
 @dataclass(frozen=True)
 class Registry(Generic[T]):
     """The names of one kind of plug-in: ``kind`` as the spec's field calls it, its entry-point
@@ -55,7 +66,7 @@ class Registry(Generic[T]):
         """The class ``name`` stands for, checked against the kind's base; PluginError otherwise."""
         if not isinstance(name, str) or not name.strip():
             raise PluginError(f"must be a {self.kind} name or package.module:Class, got {name!r}")
-        if ":" in name:
+        if names_a_class(name):
             cls = _import(name)
         elif name in self.builtins:
             cls = _import(self.builtins[name])
@@ -69,14 +80,20 @@ class Registry(Generic[T]):
             raise PluginError(f"{name} does not implement {', '.join(missing)} (the {self.kind} contract, {base})")
         return cls
 
+    def unknown(self, name: str, known: list[str], classes: bool = True) -> PluginError:
+        """The error for a name that is neither built in nor registered: the names there are, and the
+        other ways to name one (``classes``: whether a ``package.module:Class`` name would be accepted)."""
+        ways = "or name a class as package.module:Class, or " if classes else "or "
+        return PluginError(
+            f"unknown {self.kind} {name!r}; known: {', '.join(known)} "
+            f"({ways}install a package with a {self.group!r} entry point)"
+        )
+
     def _entry_point(self, name: str) -> object:
         found = entry_points(group=self.group, name=name)
         targets = sorted({ep.value for ep in found})
         if not targets:
-            raise PluginError(
-                f"unknown {self.kind} {name!r}; known: {', '.join(self.names())} "
-                f"(or name a class as package.module:Class, or install a package with a {self.group!r} entry point)"
-            )
+            raise self.unknown(name, self.names())
         if len(targets) > 1:
             raise PluginError(f"{self.kind} {name!r} is registered in {self.group!r} by several packages: {targets}")
         return _import(targets[0], via=f"entry point {name!r} of {self.group!r}")

@@ -11,10 +11,12 @@ the server listens beyond loopback), every state-changing call needs
 
 The OpenAPI document is the contract, and says what this server does: the
 spec's schema is its model's, with this server's limits on seeds and
-total_steps; auth is a bearer scheme, optional when the server has no token;
-every error is a JSON :class:`~services.schemas.Problem`; ``OPTIONS`` and every
-405 list in ``Allow`` the methods the path has. ``tests/test_openapi_contract.py``
-holds the server to it with schemathesis.
+total_steps and the plug-in names it takes (``package.module:Class`` only
+when started with ``--allow-module-plugins``); auth is a bearer scheme,
+optional when the server has no token; every error is a JSON
+:class:`~services.schemas.Problem`; ``OPTIONS`` and every 405 list in
+``Allow`` the methods the path has. ``tests/test_openapi_contract.py`` holds
+the server to it with schemathesis.
 """
 
 # No `from __future__ import annotations`: FastAPI reads the routes' annotations, which
@@ -44,7 +46,17 @@ from starlette.routing import Match
 
 from services.coordinator import Coordinator, ServiceError
 from services.schemas import ExperimentStatus, Health, Limits, Problem, Submitted, Summary, WorkerStatus
-from services.spec import NAME_PATTERN, Experiment, ExperimentSpec, SpecError, describe, parse_spec_text, validate
+from services.spec import (
+    NAME_PATTERN,
+    PLUGIN_FIELDS,
+    Experiment,
+    ExperimentSpec,
+    PluginPolicy,
+    SpecError,
+    describe,
+    parse_spec_text,
+    validate,
+)
 from services.status import FIGURES
 
 STATIC = Path(__file__).parent / "static"
@@ -60,9 +72,11 @@ def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     return {code: {"model": Problem} for code in codes}
 
 
-def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
-    """The API over ``coordinator``, which it starts and stops with the server."""
+def create_app(coordinator: Coordinator, token: str | None = None, *, allow_module_plugins: bool = False) -> FastAPI:
+    """The API over ``coordinator``, which it starts and stops with the server. Specs may name the
+    plug-ins installed now, and ``package.module:Class`` ones only with ``allow_module_plugins``."""
     limits = coordinator.limits
+    plugins = PluginPolicy.installed(allow_module_plugins)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -177,7 +191,7 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
     async def submit(request: Request) -> Response:
         """Submit a spec; the experiment starts at once. The id is the spec's ``name``."""
         body = await _read_body(request, limits.max_body_bytes)
-        experiment = await run_in_threadpool(admit, body, request.headers.get("content-type", ""), limits)
+        experiment = await run_in_threadpool(admit, body, request.headers.get("content-type", ""), limits, plugins)
         snapshot = await run_in_threadpool(coordinator.submit, experiment)
         status = json.loads(snapshot)
         submitted = Submitted(id=status["id"], status=status["status"], links=status["links"])
@@ -305,7 +319,7 @@ def create_app(coordinator: Coordinator, token: str | None = None) -> FastAPI:
             spec = ExperimentSpec.model_json_schema(ref_template="#/components/schemas/{model}")
             components = schema.setdefault("components", {}).setdefault("schemas", {})
             components.update(spec.pop("$defs", {}))
-            components["ExperimentSpec"] = _with_limits(spec, limits)
+            components["ExperimentSpec"] = _with_plugins(_with_limits(spec, limits), plugins)
             for operation in (op for path in schema["paths"].values() for op in path.values()):
                 if token is None and "security" in operation:
                     operation["security"].append({})  # no token: a change needs no Authorization
@@ -328,6 +342,14 @@ def _with_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
     return spec
 
 
+def _with_plugins(spec: dict[str, Any], plugins: PluginPolicy) -> dict[str, Any]:
+    """The spec's schema naming exactly the plug-ins this server takes, which :func:`admit` enforces."""
+    properties = spec["properties"]
+    for field in PLUGIN_FIELDS:
+        properties[field] = plugins.schema(field, properties[field])
+    return spec
+
+
 async def _read_body(request: Request, limit: int) -> bytes:
     too_big = ServiceError(413, f"body: larger than this server's limit of {limit} bytes")
     declared = request.headers.get("content-length")
@@ -342,8 +364,9 @@ async def _read_body(request: Request, limit: int) -> bytes:
     return b"".join(chunks)
 
 
-def admit(body: bytes, content_type: str, limits: Limits) -> Experiment:
-    """Parse and check a submitted spec completely, before anything is written."""
+def admit(body: bytes, content_type: str, limits: Limits, plugins: PluginPolicy) -> Experiment:
+    """Parse and check a submitted spec completely, before anything is written, and its plug-in
+    names against this server's before any is resolved (resolving may import a module)."""
     try:
         text = body.decode("utf-8")
     except UnicodeDecodeError:
@@ -358,6 +381,7 @@ def admit(body: bytes, content_type: str, limits: Limits) -> Experiment:
             raise ServiceError(
                 422, f"total_steps: {spec.total_steps}, over this server's limit of {limits.max_total_steps}"
             )
+        plugins.check(spec)
         return validate(spec)
     except SpecError as err:
         raise ServiceError(422, str(err)) from None

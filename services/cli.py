@@ -15,7 +15,7 @@ from typing import Any
 
 from services.client import DEFAULT_URL, ClientError, CooptClient
 from services.schemas import Limits
-from services.spec import SpecError, load_spec_file
+from services.spec import ALLOW_MODULE_PLUGINS, SpecError, load_spec_file
 from services.writer_lock import FolderLocked
 from workers.errors import RayClusterError, RayClusterLost
 
@@ -93,6 +93,12 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--max-seeds", type=_positive, default=limits.max_seeds)
     serve.add_argument("--max-total-steps", type=_positive, default=limits.max_total_steps)
     serve.add_argument("--max-experiments", type=_positive, default=limits.max_experiments, help="running at once")
+    serve.add_argument(
+        ALLOW_MODULE_PLUGINS,
+        action="store_true",
+        help="accept specs naming package.module:Class, which makes the server import that module"
+        " (default: built-in and installed plug-ins only)",
+    )
     serve.set_defaults(command=_serve)
 
     submit = sub.add_parser("submit", help="submit a spec to a coordinator")
@@ -179,7 +185,8 @@ def _serve(args: argparse.Namespace) -> int:
     logging.getLogger("services").setLevel(logging.INFO)
     print(f"coopt: serving {args.data}/ on http://{args.host}:{args.port}/ (API docs at /docs)", flush=True)
     uvicorn.run(
-        create_app(coordinator, token), host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3
+        create_app(coordinator, token, allow_module_plugins=args.allow_module_plugins),
+        host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3,
     )
     return 0
 

@@ -7,6 +7,8 @@ each error names the field, so a bad spec writes nothing anywhere.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -17,6 +19,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field
 
 from envs.base import Problem
 from envs.contract import ContractError, check_problem, check_view
+from envs.plugins import Registry, names_a_class
 from envs.registry import PROBLEMS, make_problem, problem_class
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
@@ -27,7 +30,12 @@ from workers.learners.base import Learner
 KNOB_PARAMS = ("quantity", "length")
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"  # a folder name: no path, no hidden file
 # a plug-in name: a built-in or entry-point name, or package.module:Class (envs/plugins.py resolves it)
-PLUGIN_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.-]*(:[A-Za-z_][A-Za-z0-9_.]*)?$"
+_REGISTERED, _CLASS = r"[A-Za-z_][A-Za-z0-9_.-]*", r"[A-Za-z_][A-Za-z0-9_.]*"
+PLUGIN_PATTERN = rf"^{_REGISTERED}(:{_CLASS})?$"
+CLASS_PATTERN = rf"^{_REGISTERED}:{_CLASS}$"  # package.module:Class alone
+# the spec's fields that name a plug-in, each with the registry that resolves it
+PLUGIN_FIELDS: Mapping[str, Registry[Any]] = {"problem": PROBLEMS, "learner": LEARNERS, "search": SEARCHES}
+ALLOW_MODULE_PLUGINS = "--allow-module-plugins"  # coopt serve's flag; its refusals name it
 
 
 class SpecError(ValueError):
@@ -106,6 +114,55 @@ class ExperimentSpec(BaseModel):
     @property
     def seed_list(self) -> list[int]:
         return list(range(1, self.seeds + 1)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+@dataclass(frozen=True)
+class PluginPolicy:
+    """The plug-in names a service takes from its clients, fixed when it starts: each kind's built-in
+    and installed names, and ``package.module:Class`` only when its operator allows it, because
+    resolving such a name imports a module the client chose and runs its code in the coordinator.
+    The service's OpenAPI document says exactly this (:meth:`schema`); ``coopt run`` has no policy."""
+
+    known: Mapping[str, tuple[str, ...]]  # field -> the names a spec may use there
+    classes: bool  # package.module:Class accepted
+
+    @classmethod
+    def installed(cls, classes: bool) -> PluginPolicy:
+        """The names registered now. A registered name that the spec's pattern refuses, or that reads
+        as package.module:Class, cannot be named in a spec, so the schema does not offer it."""
+        known = {
+            field: tuple(n for n in registry.names() if re.fullmatch(PLUGIN_PATTERN, n) and not names_a_class(n))
+            for field, registry in PLUGIN_FIELDS.items()
+        }
+        return cls(known, classes)
+
+    def check(self, spec: ExperimentSpec) -> None:
+        """A SpecError naming the field for a name this service does not take, before anything is imported."""
+        for field, known in self.known.items():
+            name = getattr(spec, field)
+            if name is None or name in known or (self.classes and names_a_class(name)):
+                continue
+            if names_a_class(name):
+                raise SpecError(
+                    f"{field}: {name} names a module to import, which this server accepts only when started with"
+                    f" {ALLOW_MODULE_PLUGINS}; known: {', '.join(known)}"
+                )
+            raise SpecError(f"{field}: {PLUGIN_FIELDS[field].unknown(name, list(known), self.classes)}")
+
+    def schema(self, field: str, model: dict[str, Any]) -> dict[str, Any]:
+        """The JSON Schema of ``field`` as this service takes it: one of its names, or (when allowed)
+        package.module:Class; null too where the model allows it (the problem's default)."""
+        branches: list[dict[str, Any]] = [{"type": "string", "enum": list(self.known[field])}]
+        if self.classes:
+            branches.append({"type": "string", "pattern": CLASS_PATTERN})
+        nullable = "default" in model
+        if nullable:
+            branches.append({"type": "null"})
+        default = "default: the problem's; " if nullable else ""
+        classes = ", or package.module:Class" if self.classes else f" (package.module:Class only with {ALLOW_MODULE_PLUGINS})"
+        description = f"{default}a {field} name this server knows, built in or installed{classes}"
+        kept = {key: model[key] for key in ("title", "default") if key in model}
+        return {**kept, "description": description, **({"anyOf": branches} if len(branches) > 1 else branches[0])}
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,6 @@
 """`coopt.Client` against a real `coopt serve`: submit a spec as a dict, follow it, read its log;
-a plug-in that breaks the contract is a 422 naming the field, before anything runs."""
+a plug-in that breaks the contract is a 422 naming the field, before anything runs (the server
+imports the plug-in's module: it is started with --allow-module-plugins)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import pytest
 
 import coopt
 from services.evaluation_log import TIMING_COLUMNS
+from services.spec import ALLOW_MODULE_PLUGINS
 from tests.service_harness import TINY, Server
 
 SPEC = {**TINY, "name": "client", "seeds": [1]}
@@ -15,7 +17,7 @@ SPEC = {**TINY, "name": "client", "seeds": [1]}
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    running = Server(tmp_path_factory.mktemp("client") / "data", "--workers", "1").start()
+    running = Server(tmp_path_factory.mktemp("client") / "data", "--workers", "1", ALLOW_MODULE_PLUGINS).start()
     yield running
     running.stop()
 

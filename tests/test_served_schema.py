@@ -1,0 +1,89 @@
+"""The served OpenAPI document says what this server takes, and the server takes what it says: the
+plug-in names it knows (``package.module:Class`` only with ``--allow-module-plugins``).
+In-process: the app is built, not served (tests/test_module_plugins.py serves it)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import jsonschema
+import pytest
+
+from services.app import admit, create_app
+from services.coordinator import Coordinator, ServiceError
+from services.schemas import Limits
+from services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy
+from tests.test_plugins import installed  # noqa: F401 - a fixture
+from tests.test_spec import with_
+
+FIELDS = ("problem", "learner", "search")
+BUILT_IN = {"problem": "rem2d", "learner": "cmaes", "search": "tournament_ga"}
+
+
+def document(tmp_path, allow_module_plugins: bool = False) -> dict:
+    return create_app(Coordinator(tmp_path / "data"), allow_module_plugins=allow_module_plugins).openapi()
+
+
+def spec_validator(served: dict) -> jsonschema.Validator:
+    """The served ExperimentSpec schema, its references resolved within the document."""
+    schema = {**served["components"]["schemas"]["ExperimentSpec"], "components": served["components"]}
+    return jsonschema.Draft202012Validator(schema)
+
+
+@pytest.mark.parametrize("allow", [False, True], ids=["default", ALLOW_MODULE_PLUGINS])
+def test_the_schema_offers_the_known_names_and_module_class_only_with_the_flag(tmp_path, allow):
+    served = document(tmp_path, allow)
+    schema = spec_validator(served)
+    for field in FIELDS:
+        assert schema.is_valid(with_(**{field: BUILT_IN[field]}))
+        assert schema.is_valid(with_(**{field: "tests.plugin_cases:SmallGA"})) is allow
+        assert not schema.is_valid(with_(**{field: "A"}))  # neither known nor module:Class
+    assert (CLASS_PATTERN in json.dumps(served)) is allow
+
+
+def test_a_name_an_installed_package_registers_is_offered_if_a_spec_can_name_it(tmp_path, installed):  # noqa: F811
+    installed("my_plugins", "[coopt.problems]\nmy_rem2d = envs.rem2d.problem:Rem2DProblem\n9lives = envs:Nothing\n")
+    problem = document(tmp_path)["components"]["schemas"]["ExperimentSpec"]["properties"]["problem"]
+    assert problem["enum"] == ["evogym", "my_rem2d", "rem2d", "rem3d", "robogrammar"]  # not 9lives: no spec can
+
+
+@pytest.fixture
+def traced(tmp_path, monkeypatch):
+    """``traced_plugin:Traced`` (rem2d under a module:Class name), and the file its import creates."""
+    trace = tmp_path / "imported"
+    (tmp_path / "traced_plugin.py").write_text(
+        f"from pathlib import Path\nfrom envs.rem2d.problem import Rem2DProblem\nPath({str(trace)!r}).touch()\n"
+        "class Traced(Rem2DProblem):\n    pass\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield trace
+    sys.modules.pop("traced_plugin", None)
+
+
+def submit(spec: dict, allow_module_plugins: bool):
+    return admit(json.dumps(spec).encode(), "application/json", Limits(), PluginPolicy.installed(allow_module_plugins))
+
+
+@pytest.mark.parametrize("field", FIELDS)
+def test_without_the_flag_a_module_class_name_is_refused_before_it_is_imported(traced, field):
+    with pytest.raises(ServiceError) as err:
+        submit(with_(**{field: "traced_plugin:Traced"}), allow_module_plugins=False)
+    assert err.value.status_code == 422
+    assert err.value.detail.startswith(f"{field}: traced_plugin:Traced names a module to import")
+    assert ALLOW_MODULE_PLUGINS in err.value.detail
+    assert "traced_plugin" not in sys.modules and not traced.exists()
+
+
+def test_with_the_flag_a_module_class_name_is_imported_and_checked(traced):
+    experiment = submit(with_(problem="traced_plugin:Traced"), allow_module_plugins=True)
+    assert experiment.spec.problem == "traced_plugin:Traced" and traced.exists()
+
+
+@pytest.mark.parametrize(
+    "allow, ways", [(False, "(or install a package"), (True, "(or name a class as package.module:Class, or install")]
+)
+def test_an_unknown_name_is_refused_with_the_names_the_server_knows(allow, ways):
+    with pytest.raises(ServiceError) as err:
+        submit(with_(search="annealing"), allow_module_plugins=allow)
+    assert err.value.detail.startswith(f"search: unknown search 'annealing'; known: evogym_ga, mcts, tournament_ga {ways}")
