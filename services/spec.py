@@ -49,6 +49,15 @@ class SpecError(ValueError):
 STRICT = ConfigDict(extra="forbid", strict=True)
 
 
+# What Strategy checks across one strategy's own fields, said in its schema too: eta is
+# successive_halving's alone, and its budget_per_design is below 1 (its last rung is the full training).
+SUCCESSIVE_HALVING_ONLY = {
+    "if": {"properties": {"name": {"const": "successive_halving"}}},
+    "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1.0}}},
+    "else": {"properties": {"eta": {"type": "null"}}},
+}
+
+
 def _distinct(seeds: list[int]) -> list[int]:
     if len(set(seeds)) != len(seeds):
         raise ValueError("must not repeat a seed")
@@ -66,7 +75,7 @@ Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinst
 
 
 class StrategySpec(BaseModel):
-    model_config = STRICT
+    model_config = ConfigDict(**STRICT, json_schema_extra=SUCCESSIVE_HALVING_ONLY)
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
     budget_per_design: float = Field(
         ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
@@ -97,7 +106,11 @@ class ExperimentSpec(BaseModel):
         description="search: a retrain reuses its design's search-training seed (the study's); fresh: an independent seed",
     )
     strategies: list[StrategySpec] = Field(min_length=1)
-    problem_params: dict[str, Any] = Field(default_factory=dict)
+    problem_params: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the problem's constructor params, and the budget knobs beside them",
+        json_schema_extra={"properties": {k: {"type": "integer", "minimum": 1} for k in KNOB_PARAMS}},
+    )
     search: str | None = Field(
         None,
         pattern=PLUGIN_PATTERN,

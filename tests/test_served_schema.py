@@ -1,5 +1,6 @@
 """The served OpenAPI document says what this server takes, and the server takes what it says: the
-plug-in names it knows (``package.module:Class`` only with ``--allow-module-plugins``).
+plug-in names it knows (``package.module:Class`` only with ``--allow-module-plugins``), each strategy's
+own rules and the budget knobs.
 In-process: the app is built, not served (tests/test_module_plugins.py serves it)."""
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import pytest
 from services.app import admit, create_app
 from services.coordinator import Coordinator, ServiceError
 from services.schemas import Limits
-from services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy
+from services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
 
@@ -87,3 +88,35 @@ def test_an_unknown_name_is_refused_with_the_names_the_server_knows(allow, ways)
     with pytest.raises(ServiceError) as err:
         submit(with_(search="annealing"), allow_module_plugins=allow)
     assert err.value.detail.startswith(f"search: unknown search 'annealing'; known: evogym_ga, mcts, tournament_ga {ways}")
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"strategies": [{"name": "single_phase", "budget_per_design": 0.5, "eta": 3}]}, "strategies.0.eta"),
+        ({"strategies": [{"name": "successive_halving", "budget_per_design": 1.0}]}, "strategies.0.budget_per_design"),
+        ({"strategies": [{"name": "successive_halving", "budget_per_design": 0.5, "eta": 1}]}, "strategies.0.eta"),
+        ({"problem_params": {"quantity": 0, "length": 100}}, "problem_params.quantity"),
+        ({"problem_params": {"quantity": 8, "length": "100"}}, "problem_params.length"),
+        ({"problem_params": {"quantity": True, "length": 100}}, "problem_params.quantity"),
+        ({"total_steps": 100_000.5}, "total_steps"),
+        ({"total_steps": True}, "total_steps"),
+        ({"seeds": [1.0, 1]}, "seeds"),
+    ],
+)
+def test_what_the_schema_refuses_the_server_refuses_naming_the_field(tmp_path, changes, field):
+    assert not spec_validator(document(tmp_path)).is_valid(with_(**changes))
+    with pytest.raises(SpecError, match=f"^{field}"):
+        validate(with_(**changes))
+
+
+@pytest.mark.parametrize(
+    "strategy",
+    [
+        {"name": "successive_halving", "budget_per_design": 0.25, "eta": 2},
+        {"name": "single_phase", "budget_per_design": 1.0, "eta": None},
+    ],
+)
+def test_what_the_schema_accepts_of_a_strategy_the_server_accepts(tmp_path, strategy):
+    assert spec_validator(document(tmp_path)).is_valid(with_(strategies=[strategy]))
+    validate(with_(strategies=[strategy]))
