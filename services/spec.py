@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from envs.base import Problem
 from envs.contract import ContractError, check_problem, check_view
@@ -44,9 +44,21 @@ class SpecError(ValueError):
 
 # Every constraint a field's type can carry is in its model, so the check and the JSON
 # Schema (and the service's OpenAPI document) are one thing. Strict: a JSON Schema
-# `integer` is not `true` or `"3"`, so neither is ours. What no schema can say (a
-# problem's own params, one design's budget against total_steps) is checked in validate().
+# `integer` is not `true` or `"3"`, so neither is ours; it is `3.0`, so ours is (integer()).
+# What no schema can say (a problem's own params, one design's budget against
+# total_steps) is checked in validate().
 STRICT = ConfigDict(extra="forbid", strict=True)
+
+
+def _whole(value: Any) -> Any:
+    """A float with no fractional part as the int it is (JSON Schema counts 3.0 an integer); anything else as given."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+def integer(**bounds: int) -> Any:
+    """An int field's type: strict, but a whole float is the int it is. The bounds go on the int itself, so
+    the JSON Schema says them (``minimum``; on the validator they would be pydantic's own ``ge``)."""
+    return Annotated[int, Field(**bounds), BeforeValidator(_whole)]
 
 
 # What Strategy checks across one strategy's own fields, said in its schema too: eta is
@@ -64,9 +76,9 @@ def _distinct(seeds: list[int]) -> list[int]:
     return seeds
 
 
-SeedCount = Annotated[int, Field(ge=1, description="seeds 1..n"), Tag("count")]
+SeedCount = Annotated[integer(ge=1), Field(description="seeds 1..n"), Tag("count")]  # type: ignore[valid-type]
 SeedList = Annotated[
-    list[Annotated[int, Field(ge=0)]],
+    list[integer(ge=0)],  # type: ignore[valid-type]
     Field(min_length=1, json_schema_extra={"uniqueItems": True}, description="these seeds"),
     AfterValidator(_distinct),
     Tag("list"),
@@ -80,8 +92,8 @@ class StrategySpec(BaseModel):
     budget_per_design: float = Field(
         ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
     )
-    eta: int | None = Field(
-        None, ge=2, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
+    eta: integer(ge=2) | None = Field(  # type: ignore[valid-type]
+        None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
     )
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
         None,
@@ -98,7 +110,7 @@ class ExperimentSpec(BaseModel):
     problem: str = Field(
         pattern=PLUGIN_PATTERN, description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class"
     )
-    total_steps: int = Field(ge=1, description="steps per run, search and retrain together")
+    total_steps: integer(ge=1) = Field(description="steps per run, search and retrain together")  # type: ignore[valid-type]
     seeds: Seeds = Field(description="a count (seeds 1..n) or an explicit list of distinct seeds")
     knob: Literal["quantity", "length"] = "quantity"
     retrain_seed: RetrainSeed = Field(
@@ -349,7 +361,7 @@ def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, d
 def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, int]]:
     """The problem's constructor params and the budget knobs (``quantity``, ``length``) a spec sets beside them."""
     params = dict(problem_params)
-    knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
+    knobs = {k: _whole(params.pop(k)) for k in KNOB_PARAMS if k in params}
     for k, v in knobs.items():
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             raise SpecError(f"problem_params.{k}: must be a positive integer")

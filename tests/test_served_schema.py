@@ -1,6 +1,6 @@
 """The served OpenAPI document says what this server takes, and the server takes what it says: the
 plug-in names it knows (``package.module:Class`` only with ``--allow-module-plugins``), each strategy's
-own rules and the budget knobs.
+own rules, the budget knobs and JSON Schema's integers.
 In-process: the app is built, not served (tests/test_module_plugins.py serves it)."""
 
 from __future__ import annotations
@@ -120,3 +120,11 @@ def test_what_the_schema_refuses_the_server_refuses_naming_the_field(tmp_path, c
 def test_what_the_schema_accepts_of_a_strategy_the_server_accepts(tmp_path, strategy):
     assert spec_validator(document(tmp_path)).is_valid(with_(strategies=[strategy]))
     validate(with_(strategies=[strategy]))
+
+
+def test_a_whole_number_written_as_a_float_is_the_integer_json_schema_says_it_is(tmp_path):
+    spec = with_(total_steps=100_000.0, seeds=[1.0, 2.0], problem_params={"quantity": 8.0, "length": 100})
+    assert spec_validator(document(tmp_path)).is_valid(spec)
+    experiment = validate(spec)
+    assert experiment.spec.model_dump(include={"total_steps", "seeds"}) == {"total_steps": 100_000, "seeds": [1, 2]}
+    assert type(experiment.spec.total_steps) is int and experiment.runs[0].retrain_allowance.quantity == 8
