@@ -12,8 +12,9 @@ the server listens beyond loopback), every state-changing call needs
 The OpenAPI document is the contract, and says what this server does: the
 spec's schema is its model's, with this server's limits on seeds and
 total_steps and the plug-in names it takes (``package.module:Class`` only
-when started with ``--allow-module-plugins``); auth is a bearer scheme,
-optional when the server has no token; every error is a JSON
+when started with ``--allow-module-plugins``); a submission's 201 links to
+the routes of the experiment it created; auth is a bearer scheme, optional
+when the server has no token; every error is a JSON
 :class:`~services.schemas.Problem`; ``OPTIONS`` and every 405 list in
 ``Allow`` the methods the path has. ``tests/test_openapi_contract.py`` holds
 the server to it with schemathesis.
@@ -89,6 +90,7 @@ def create_app(coordinator: Coordinator, token: str | None = None, *, allow_modu
         summary="Co-optimise robot design and control under a fixed budget of simulation steps.",
         version="0.1.0",
         lifespan=lifespan,
+        generate_unique_id_function=lambda route: route.name,  # operationIds the links below can name
         # FastAPI's OpenTelemetry bridge mistakes the installed opentelemetry's unconfigured logger
         # provider (moved to `opentelemetry.logs`) for a configured one, and so wraps every request
         # in spans and metrics that go nowhere: a quarter of a status request's CPU. The coordinator
@@ -326,6 +328,7 @@ def create_app(coordinator: Coordinator, token: str | None = None, *, allow_modu
                 for code, response in operation["responses"].items():
                     if int(code) >= 400:  # every refusal is a Problem in JSON, the event stream's too
                         response["content"] = {"application/json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
+            _link_submission(schema)
             app.openapi_schema = schema
         return app.openapi_schema
 
@@ -348,6 +351,22 @@ def _with_plugins(spec: dict[str, Any], plugins: PluginPolicy) -> dict[str, Any]
     for field in PLUGIN_FIELDS:
         properties[field] = plugins.schema(field, properties[field])
     return spec
+
+
+def _link_submission(schema: dict[str, Any]) -> None:
+    """Links from a submission's 201 to every operation on the experiment it created, so a client
+    (and schemathesis' stateful phase) knows the returned ``id`` is their ``experiment_id``."""
+    operations = [
+        operation["operationId"]
+        for path, methods in schema["paths"].items()
+        if path.startswith("/experiments/{experiment_id}")
+        for operation in methods.values()
+    ]
+    created = schema["paths"]["/experiments"]["post"]["responses"]["201"]
+    created["links"] = {
+        operation: {"operationId": operation, "parameters": {"experiment_id": "$response.body#/id"}}
+        for operation in operations
+    }
 
 
 async def _read_body(request: Request, limit: int) -> bytes:

@@ -102,10 +102,26 @@ class StrategySpec(BaseModel):
     )
 
 
+# A spec that runs in seconds (rem2d, tiny designs and episodes, one seed, a search and a retrain):
+# the example /docs offers to submit, and the one schemathesis' examples phase does.
+EXAMPLE = {
+    "name": "example",
+    "problem": "rem2d",
+    "total_steps": 6000,
+    "seeds": 1,
+    "strategies": [
+        {"name": "single_phase", "budget_per_design": 1.0},
+        {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+    ],
+    "problem_params": {"quantity": 6, "length": 100},
+    "search_params": {"population": 4},
+}
+
+
 class ExperimentSpec(BaseModel):
     """The experiment spec, as written in YAML or JSON by a researcher."""
 
-    model_config = STRICT
+    model_config = ConfigDict(**STRICT, json_schema_extra={"examples": [EXAMPLE]})
     name: str = Field(pattern=NAME_PATTERN, description="the experiment's id and folder name")
     problem: str = Field(
         pattern=PLUGIN_PATTERN, description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class"

@@ -1,6 +1,6 @@
 """The served OpenAPI document says what this server takes, and the server takes what it says: the
 plug-in names it knows (``package.module:Class`` only with ``--allow-module-plugins``), each strategy's
-own rules, the budget knobs and JSON Schema's integers.
+own rules, the budget knobs, JSON Schema's integers, an example, and links from a submission to its experiment.
 In-process: the app is built, not served (tests/test_module_plugins.py serves it)."""
 
 from __future__ import annotations
@@ -128,3 +128,25 @@ def test_a_whole_number_written_as_a_float_is_the_integer_json_schema_says_it_is
     experiment = validate(spec)
     assert experiment.spec.model_dump(include={"total_steps", "seeds"}) == {"total_steps": 100_000, "seeds": [1, 2]}
     assert type(experiment.spec.total_steps) is int and experiment.runs[0].retrain_allowance.quantity == 8
+
+
+def test_a_submission_links_to_every_route_of_the_experiment_it_created(tmp_path):
+    served = document(tmp_path)
+    links = served["paths"]["/experiments"]["post"]["responses"]["201"]["links"]
+    routes = {
+        (path, method): operation["operationId"]
+        for path, methods in served["paths"].items()
+        for method, operation in methods.items()
+    }
+    on_an_experiment = {op for (path, _), op in routes.items() if path.startswith("/experiments/{experiment_id}")}
+    assert set(links) == on_an_experiment == {"experiment", "delete", "cancel", "events", "evaluations", "figure", "summary"}
+    assert all(link["parameters"] == {"experiment_id": "$response.body#/id"} for link in links.values())
+
+
+def test_the_example_the_schema_offers_is_a_spec_this_server_takes(tmp_path):
+    served = document(tmp_path)
+    (example,) = served["components"]["schemas"]["ExperimentSpec"]["examples"]
+    assert spec_validator(served).is_valid(example)
+    assert [run.run_id for run in submit(example, allow_module_plugins=False).runs] == [
+        "single_phase-1-s1", "retrain_every_new_best-0.5-s1"
+    ]
