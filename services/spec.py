@@ -7,16 +7,19 @@ each error names the field, so a bad spec writes nothing anywhere.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from envs.base import Problem
 from envs.contract import ContractError, check_problem, check_view
+from envs.plugins import Registry, names_a_class
 from envs.registry import PROBLEMS, make_problem, problem_class
 from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
 from strategies.run import RetrainSeed
@@ -27,7 +30,12 @@ from workers.learners.base import Learner
 KNOB_PARAMS = ("quantity", "length")
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"  # a folder name: no path, no hidden file
 # a plug-in name: a built-in or entry-point name, or package.module:Class (envs/plugins.py resolves it)
-PLUGIN_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.-]*(:[A-Za-z_][A-Za-z0-9_.]*)?$"
+_REGISTERED, _CLASS = r"[A-Za-z_][A-Za-z0-9_.-]*", r"[A-Za-z_][A-Za-z0-9_.]*"
+PLUGIN_PATTERN = rf"^{_REGISTERED}(:{_CLASS})?$"
+CLASS_PATTERN = rf"^{_REGISTERED}:{_CLASS}$"  # package.module:Class alone
+# the spec's fields that name a plug-in, each with the registry that resolves it
+PLUGIN_FIELDS: Mapping[str, Registry[Any]] = {"problem": PROBLEMS, "learner": LEARNERS, "search": SEARCHES}
+ALLOW_MODULE_PLUGINS = "--allow-module-plugins"  # coopt serve's flag; its refusals name it
 
 
 class SpecError(ValueError):
@@ -36,9 +44,30 @@ class SpecError(ValueError):
 
 # Every constraint a field's type can carry is in its model, so the check and the JSON
 # Schema (and the service's OpenAPI document) are one thing. Strict: a JSON Schema
-# `integer` is not `true` or `"3"`, so neither is ours. What no schema can say (a
-# problem's own params, one design's budget against total_steps) is checked in validate().
+# `integer` is not `true` or `"3"`, so neither is ours; it is `3.0`, so ours is (integer()).
+# What no schema can say (a problem's own params, one design's budget against
+# total_steps) is checked in validate().
 STRICT = ConfigDict(extra="forbid", strict=True)
+
+
+def _whole(value: Any) -> Any:
+    """A float with no fractional part as the int it is (JSON Schema counts 3.0 an integer); anything else as given."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+def integer(**bounds: int) -> Any:
+    """An int field's type: strict, but a whole float is the int it is. The bounds go on the int itself, so
+    the JSON Schema says them (``minimum``; on the validator they would be pydantic's own ``ge``)."""
+    return Annotated[int, Field(**bounds), BeforeValidator(_whole)]
+
+
+# What Strategy checks across one strategy's own fields, said in its schema too: eta is
+# successive_halving's alone, and its budget_per_design is below 1 (its last rung is the full training).
+SUCCESSIVE_HALVING_ONLY = {
+    "if": {"properties": {"name": {"const": "successive_halving"}}},
+    "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1.0}}},
+    "else": {"properties": {"eta": {"type": "null"}}},
+}
 
 
 def _distinct(seeds: list[int]) -> list[int]:
@@ -47,9 +76,9 @@ def _distinct(seeds: list[int]) -> list[int]:
     return seeds
 
 
-SeedCount = Annotated[int, Field(ge=1, description="seeds 1..n"), Tag("count")]
+SeedCount = Annotated[integer(ge=1), Field(description="seeds 1..n"), Tag("count")]  # type: ignore[valid-type]
 SeedList = Annotated[
-    list[Annotated[int, Field(ge=0)]],
+    list[integer(ge=0)],  # type: ignore[valid-type]
     Field(min_length=1, json_schema_extra={"uniqueItems": True}, description="these seeds"),
     AfterValidator(_distinct),
     Tag("list"),
@@ -58,13 +87,13 @@ Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinst
 
 
 class StrategySpec(BaseModel):
-    model_config = STRICT
+    model_config = ConfigDict(**STRICT, json_schema_extra=SUCCESSIVE_HALVING_ONLY)
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
     budget_per_design: float = Field(
         ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
     )
-    eta: int | None = Field(
-        None, ge=2, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
+    eta: integer(ge=2) | None = Field(  # type: ignore[valid-type]
+        None, description="successive_halving only: rung k trains at budget_per_design x eta^k (default 3)"
     )
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
         None,
@@ -73,15 +102,31 @@ class StrategySpec(BaseModel):
     )
 
 
+# A spec that runs in seconds (rem2d, tiny designs and episodes, one seed, a search and a retrain):
+# the example /docs offers to submit, and the one schemathesis' examples phase does.
+EXAMPLE = {
+    "name": "example",
+    "problem": "rem2d",
+    "total_steps": 6000,
+    "seeds": 1,
+    "strategies": [
+        {"name": "single_phase", "budget_per_design": 1.0},
+        {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+    ],
+    "problem_params": {"quantity": 6, "length": 100},
+    "search_params": {"population": 4},
+}
+
+
 class ExperimentSpec(BaseModel):
     """The experiment spec, as written in YAML or JSON by a researcher."""
 
-    model_config = STRICT
+    model_config = ConfigDict(**STRICT, json_schema_extra={"examples": [EXAMPLE]})
     name: str = Field(pattern=NAME_PATTERN, description="the experiment's id and folder name")
     problem: str = Field(
         pattern=PLUGIN_PATTERN, description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class"
     )
-    total_steps: int = Field(ge=1, description="steps per run, search and retrain together")
+    total_steps: integer(ge=1) = Field(description="steps per run, search and retrain together")  # type: ignore[valid-type]
     seeds: Seeds = Field(description="a count (seeds 1..n) or an explicit list of distinct seeds")
     knob: Literal["quantity", "length"] = "quantity"
     retrain_seed: RetrainSeed = Field(
@@ -89,7 +134,11 @@ class ExperimentSpec(BaseModel):
         description="search: a retrain reuses its design's search-training seed (the study's); fresh: an independent seed",
     )
     strategies: list[StrategySpec] = Field(min_length=1)
-    problem_params: dict[str, Any] = Field(default_factory=dict)
+    problem_params: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the problem's constructor params, and the budget knobs beside them",
+        json_schema_extra={"properties": {k: {"type": "integer", "minimum": 1} for k in KNOB_PARAMS}},
+    )
     search: str | None = Field(
         None,
         pattern=PLUGIN_PATTERN,
@@ -106,6 +155,55 @@ class ExperimentSpec(BaseModel):
     @property
     def seed_list(self) -> list[int]:
         return list(range(1, self.seeds + 1)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+@dataclass(frozen=True)
+class PluginPolicy:
+    """The plug-in names a service takes from its clients, fixed when it starts: each kind's built-in
+    and installed names, and ``package.module:Class`` only when its operator allows it, because
+    resolving such a name imports a module the client chose and runs its code in the coordinator.
+    The service's OpenAPI document says exactly this (:meth:`schema`); ``coopt run`` has no policy."""
+
+    known: Mapping[str, tuple[str, ...]]  # field -> the names a spec may use there
+    classes: bool  # package.module:Class accepted
+
+    @classmethod
+    def installed(cls, classes: bool) -> PluginPolicy:
+        """The names registered now. A registered name that the spec's pattern refuses, or that reads
+        as package.module:Class, cannot be named in a spec, so the schema does not offer it."""
+        known = {
+            field: tuple(n for n in registry.names() if re.fullmatch(PLUGIN_PATTERN, n) and not names_a_class(n))
+            for field, registry in PLUGIN_FIELDS.items()
+        }
+        return cls(known, classes)
+
+    def check(self, spec: ExperimentSpec) -> None:
+        """A SpecError naming the field for a name this service does not take, before anything is imported."""
+        for field, known in self.known.items():
+            name = getattr(spec, field)
+            if name is None or name in known or (self.classes and names_a_class(name)):
+                continue
+            if names_a_class(name):
+                raise SpecError(
+                    f"{field}: {name} names a module to import, which this server accepts only when started with"
+                    f" {ALLOW_MODULE_PLUGINS}; known: {', '.join(known)}"
+                )
+            raise SpecError(f"{field}: {PLUGIN_FIELDS[field].unknown(name, list(known), self.classes)}")
+
+    def schema(self, field: str, model: dict[str, Any]) -> dict[str, Any]:
+        """The JSON Schema of ``field`` as this service takes it: one of its names, or (when allowed)
+        package.module:Class; null too where the model allows it (the problem's default)."""
+        branches: list[dict[str, Any]] = [{"type": "string", "enum": list(self.known[field])}]
+        if self.classes:
+            branches.append({"type": "string", "pattern": CLASS_PATTERN})
+        nullable = "default" in model
+        if nullable:
+            branches.append({"type": "null"})
+        default = "default: the problem's; " if nullable else ""
+        classes = ", or package.module:Class" if self.classes else f" (package.module:Class only with {ALLOW_MODULE_PLUGINS})"
+        description = f"{default}a {field} name this server knows, built in or installed{classes}"
+        kept = {key: model[key] for key in ("title", "default") if key in model}
+        return {**kept, "description": description, **({"anyOf": branches} if len(branches) > 1 else branches[0])}
 
 
 @dataclass(frozen=True)
@@ -279,7 +377,7 @@ def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, d
 def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, int]]:
     """The problem's constructor params and the budget knobs (``quantity``, ``length``) a spec sets beside them."""
     params = dict(problem_params)
-    knobs = {k: params.pop(k) for k in KNOB_PARAMS if k in params}
+    knobs = {k: _whole(params.pop(k)) for k in KNOB_PARAMS if k in params}
     for k, v in knobs.items():
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             raise SpecError(f"problem_params.{k}: must be a positive integer")
