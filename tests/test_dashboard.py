@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate
 from tests.service_harness import TINY, Server, spec, wait_for
 
@@ -125,7 +126,7 @@ class HeldFigures:
 
 def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_and_cancels(page, tmp_path):
     gate = Gate(tmp_path / "gate")
-    server = Server(tmp_path / "data", "--workers", "2").start()
+    server = Server(tmp_path / "data", "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         failures = record_failures(page)
         figures = HeldFigures(page)
@@ -209,7 +210,7 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
 def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(page, tmp_path):
     token = "dashboard-token"
     gate = Gate(tmp_path / "gate")  # shut: the run waits at its first episodes until the test has cancelled it
-    server = Server(tmp_path / "data", "--workers", "1", env={"COOPT_TOKEN": token}).start()
+    server = Server(tmp_path / "data", "--workers", "1", ALLOW_MODULE_PLUGINS, env={"COOPT_TOKEN": token}).start()
     try:
         prompts: list[str] = []
         page.on("dialog", lambda dialog: (prompts.append(dialog.message), dialog.accept(token)))

@@ -15,6 +15,7 @@ import subprocess
 
 import psutil
 
+from services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, gated
 from tests.service_harness import Server, spec, wait_for
 from workers.ray_session import RECORD, Recorded, end_leftovers
@@ -59,7 +60,7 @@ def test_only_the_recorded_processes_of_a_dead_owner_are_ended(tmp_path):
 def test_a_coordinator_killed_with_9_has_its_ray_leftovers_ended_by_the_next_start(tmp_path):
     data = tmp_path / "data"
     gate = Gate(tmp_path / "gate")  # shut: the experiment runs until the coordinator is killed
-    first = Server(data, "--workers", "1").start()
+    first = Server(data, "--workers", "1", ALLOW_MODULE_PLUGINS).start()
     try:
         assert first.submit(gated(spec("orphans"), gate)).status_code == 201
         wait_for(lambda: gate.waiting(), 120, "a task held in the gate")
@@ -68,7 +69,7 @@ def test_a_coordinator_killed_with_9_has_its_ray_leftovers_ended_by_the_next_sta
         first.process.wait()
         left = [e for e in entries if e.find() is not None]  # some die with it, in their own time
 
-        second = Server(data, "--workers", "1").start()
+        second = Server(data, "--workers", "1", ALLOW_MODULE_PLUGINS).start()
         try:
             wait_for(lambda: all(e.find() is None for e in left), 30, "the leftovers to be ended")
             # what outlived the coordinator was found and ended by the second start

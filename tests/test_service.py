@@ -13,6 +13,7 @@ import sys
 import pytest
 import yaml
 
+from services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, wait_for
 
@@ -20,7 +21,7 @@ from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     data = tmp_path_factory.mktemp("service") / "data"
-    running = Server(data, "--workers", "2", "--max-experiments", "2", "--max-seeds", "5",
+    running = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS, "--max-experiments", "2", "--max-seeds", "5",
                      "--max-total-steps", "10000000", "--max-body-bytes", "20000").start()
     yield running
     running.stop()

@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, gated
 from tests.service_harness import Server, check_ledger, rows, spec
 
@@ -29,7 +30,7 @@ NEXT = spec("next", seeds=[1], strategies=[{"name": "single_phase", "budget_per_
 
 @pytest.fixture
 def server(tmp_path):
-    running = Server(tmp_path / "data", "--workers", "1").start()
+    running = Server(tmp_path / "data", "--workers", "1", ALLOW_MODULE_PLUGINS).start()
     yield running
     running.stop()
 

@@ -17,7 +17,7 @@ import psutil
 import pytest
 
 from services.runner import run_experiment
-from services.spec import validate
+from services.spec import ALLOW_MODULE_PLUGINS, validate
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import Server, check_ledger, rows, spec
 
@@ -49,7 +49,7 @@ def hold_at_a_third(server: Server, gate: Gate, name: str, expected: int) -> dic
 def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(uninterrupted, tmp_path):
     data = tmp_path / "data"
     gate = Gate(tmp_path / "gate")
-    first = Server(data, "--workers", "2").start()
+    first = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         assert first.submit(gated(CRASH, gate)).status_code == 201
         expected = len(uninterrupted["crash"])
@@ -62,7 +62,7 @@ def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(un
     with sqlite3.connect(data / "crash" / "state.sqlite") as conn:
         assert conn.execute("SELECT value FROM meta WHERE key = 'status'").fetchone() == ("running",)
 
-    second = Server(data, "--workers", "2").start()
+    second = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         status = second.wait_status("crash", "finished")
         log = rows(second.parquet("crash"))
@@ -75,7 +75,7 @@ def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(un
 
 def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninterrupted, tmp_path):
     gate = Gate(tmp_path / "gate")
-    server = Server(tmp_path / "data", "--workers", "2").start()
+    server = Server(tmp_path / "data", "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         assert server.submit(gated(ONE_RUN, gate)).status_code == 201
 
@@ -103,7 +103,7 @@ def test_a_trainer_killed_mid_task_is_replaced_and_its_task_counted_once(uninter
 
 def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_finishes(uninterrupted, tmp_path):
     gate = Gate(tmp_path / "gate")
-    server = Server(tmp_path / "data", "--workers", "2").start()
+    server = Server(tmp_path / "data", "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         assert server.submit(gated(CRASH, gate)).status_code == 201
         hold_at_a_third(server, gate, "crash", len(uninterrupted["crash"]))

@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from services.runner import open_store
-from services.spec import validate
+from services.spec import ALLOW_MODULE_PLUGINS, validate
 from services.store import writer_lock
 from tests.gate import Gate, gated
 from tests.service_harness import ROOT, TINY, Server, free_port, spec, wait_for
@@ -83,7 +83,7 @@ def test_coopt_serve_skips_a_folder_being_written_refuses_a_second_coordinator_a
     busy = frozen_writer(gated(QUICK, shut), data, tmp_path)
     later = gated(spec("later", **{k: QUICK[k] for k in ("seeds", "strategies", "total_steps")}), shut)
     open_store(validate(later), data).close()  # left incomplete, as by a stopped `coopt run`
-    server = Server(data).start()
+    server = Server(data, ALLOW_MODULE_PLUGINS).start()
     resumed = None
     try:
         assert [e["id"] for e in server.http.get("/experiments").json()] == ["later"]
