@@ -110,7 +110,8 @@ class CooptClient:
         while True:
             try:
                 status = self.status(experiment_id)
-                bar = ProgressBar(experiment_id, status["steps_total"], enabled=progress)
+                runs = max(len(status["runs"]), 1)
+                bar = ProgressBar(experiment_id, runs, status["steps_total"] // runs, enabled=progress)
                 try:
                     for kind, data in self.events(experiment_id):
                         lost_since = None

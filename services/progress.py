@@ -49,15 +49,22 @@ def in_notebook() -> bool:
 
 
 class ProgressBar:
-    """Steps used over all runs, with the best quality so far per configuration."""
+    """Steps used over all runs, with the best quality so far per configuration.
 
-    def __init__(self, name: str, total_steps: int, enabled: bool = True, stream: TextIO | None = None) -> None:
+    A spec's ``total_steps`` is each run's budget, so the bar's total is ``runs``
+    x ``steps_per_run`` and it says so (``2 runs x 20,000``): a total twice the
+    spec's number, unexplained, reads as a wrong budget."""
+
+    def __init__(
+        self, name: str, runs: int, steps_per_run: int, enabled: bool = True, stream: TextIO | None = None
+    ) -> None:
         self._stream = stream or sys.stderr
         self._enabled = enabled
         notebook = stream is None and in_notebook()
         self._terminal = notebook or self._stream.isatty()
-        self._name, self._total = name, total_steps
-        options = {"total": total_steps, "unit": "step", "unit_scale": True, "desc": name,
+        self._name, self._total = name, runs * steps_per_run
+        self._budget = f"{runs:,} run{'' if runs == 1 else 's'} x {steps_per_run:,}"
+        options = {"total": self._total, "unit": "step", "unit_scale": True, "desc": f"{name} [{self._budget} steps]",
                    "disable": not (enabled and self._terminal)}
         self._bar = auto_tqdm(**options) if notebook else tqdm(file=self._stream, **options)
         self._best: dict[str, float] = {}
@@ -92,4 +99,8 @@ class ProgressBar:
         self._logged_at = time.monotonic()
         share = self._done / self._total if self._total else 1.0
         best = f"; best {self._bests()}" if self._best else ""
-        print(f"{self._name}: {share:.0%} ({self._done:,} / {self._total:,} steps){best}", file=self._stream, flush=True)
+        print(
+            f"{self._name}: {share:.0%} ({self._done:,} / {self._total:,} steps = {self._budget}){best}",
+            file=self._stream,
+            flush=True,
+        )

@@ -101,7 +101,7 @@ def run_experiment(
         check_cluster(ray_address)  # a refused token fails at once, before anything is written
     store = open_store(experiment, Path(out))
     folder = store.path.parent
-    bar = ProgressBar(experiment.name, experiment.spec.total_steps * len(experiment.runs), enabled=progress)
+    bar = ProgressBar(experiment.name, len(experiment.runs), experiment.spec.total_steps, enabled=progress)
     try:
         drive(ExperimentEngine(experiment, store, listener=bar.on_event), workers=workers, ray_address=ray_address)
         store.set_meta("status", "finished")
