@@ -115,10 +115,12 @@ def make_env(problem: str, design: Mapping[str, Any], **problem_params: Any) -> 
     Walker-v0's 500 steps whatever its rollout length); ``quantity`` is the
     learner's and changes nothing here. Observations and actions are each
     problem's ``gym_env`` module's; the README's "Python" section lists them.
+    Without ``length`` the episode is the problem's ``default_length``, passed
+    as a number: a plug-in's ``make_env(design, length)`` never gets None.
     Raises SpecError for bad params, InvalidDesign (a ValueError) for a bad design.
     """
     instance, _, knobs = build_problem(problem, problem_params)
     if not callable(getattr(instance, "make_env", None)):
         raise SpecError(f"problem: {problem} has no Gymnasium view (a make_env(design, length) method)")
     instance.validate(dict(design))
-    return instance.make_env(dict(design), knobs.get("length"))
+    return instance.make_env(dict(design), knobs.get("length", instance.default_length))

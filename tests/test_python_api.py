@@ -10,9 +10,12 @@ import pytest
 import yaml
 
 import coopt
+from envs.base import Design
 from envs.registry import make_problem
 from envs.rem2d import design as rem2d_design
 from envs.rem2d.controller import joint_targets, waves
+from envs.rem2d.gym_env import Rem2DEnv
+from envs.rem2d.problem import Rem2DProblem
 from tests.service_harness import TINY
 
 SPEC = {**TINY, "name": "api", "seeds": [1]}
@@ -67,3 +70,19 @@ def test_the_best_logged_design_replays_to_its_fitness_in_its_gym_env(folder):
         if terminated or truncated:
             break
     assert info["fitness"] == best.fitness
+
+
+class ShortRem2D(Rem2DProblem):
+    """A plug-in whose ``make_env`` needs its length (no default of its own), with a default_length of 50."""
+
+    default_length = 50
+
+    def make_env(self, design: Design, length: int) -> Rem2DEnv:
+        assert isinstance(length, int), f"make_env got length={length!r}"
+        return Rem2DEnv(self, design, length)
+
+
+def test_make_env_without_length_gives_the_plugin_its_default_length():
+    design = make_problem("rem2d", {}).sample_design(np.random.default_rng(0))
+    assert coopt.make_env(f"{__name__}:ShortRem2D", design).length == 50
+    assert coopt.make_env(f"{__name__}:ShortRem2D", design, length=7).length == 7
