@@ -11,8 +11,11 @@ checks what only an instance shows:
   ``failure_fitness`` a finite number, the defaults text and a mapping);
 - one design drawn with ``sample_design`` (seed 0) and one ``mutate`` of it
   are mappings with text keys that survive ``json.dumps`` / ``json.loads``
-  unchanged (designs travel in tasks, SQLite and Parquet as JSON: a numpy
-  scalar or a tuple would not), pass ``validate``, and give a
+  unchanged, in value and in type (designs travel in tasks, SQLite and
+  Parquet as JSON: a tuple comes back a list, a numpy scalar is refused by
+  ``json`` or - ``np.float64``, a ``float`` subclass - comes back a ``float``,
+  so a resumed run or a worker would hold another design than the search
+  made), pass ``validate``, and give a
   :class:`~envs.base.Complexity` of integers and a text ``design_key``;
 - and, with :func:`check_view`, that the problem has the view its learner trains
   through (``Learner.requires``).
@@ -83,9 +86,11 @@ def _check_design(problem: Problem, label: str, method: str, design: Any) -> Non
         text = json.dumps(design, sort_keys=True, allow_nan=False)
     except (TypeError, ValueError) as err:
         raise ContractError(f"{where} returned a design that is not JSON ({err})") from None
-    if json.loads(text) != design:
+    change = _first_change(design, json.loads(text), "design")
+    if change is not None:
         raise ContractError(
-            f"{where} returned a design that JSON does not give back unchanged (tuples or non-str keys inside?)"
+            f"{where} returned a design that JSON does not give back unchanged: {change} (designs travel as JSON:"
+            " build them of dict, list, str, int, float, bool and None, e.g. float(x), int(n), array.tolist())"
         )
     _call(label, "validate", problem.validate, design)
     complexity = _call(label, "complexity", problem.complexity, design)
@@ -101,6 +106,28 @@ def _check_design(problem: Problem, label: str, method: str, design: Any) -> Non
     key = _call(label, "design_key", problem.design_key, design)
     if not _is_text(key):
         raise ContractError(f"{label}.design_key must return a non-empty str, got {key!r}")
+
+
+def _first_change(value: Any, back: Any, path: str) -> str | None:
+    """Where ``value`` and ``back`` (its JSON round trip) first differ, in value or in type,
+    in words; None if nowhere. Types count: ``np.float64(0.5) == 0.5``, yet only the float
+    is what every reader of the stored design gets."""
+    if type(value) is not type(back):
+        return f"{path} is {value!r} ({_type_name(value)}), JSON gives back {back!r} ({_type_name(back)})"
+    if isinstance(value, dict):
+        if set(value) != set(back):
+            return f"{path} has keys {list(value)!r}, JSON gives back {list(back)!r}"
+        changes = (_first_change(item, back[key], f"{path}[{key!r}]") for key, item in value.items())
+    elif isinstance(value, list):
+        changes = (_first_change(item, again, f"{path}[{i}]") for i, (item, again) in enumerate(zip(value, back)))
+    else:
+        return None if value == back else f"{path} is {value!r}, JSON gives back {back!r}"
+    return next((change for change in changes if change is not None), None)
+
+
+def _type_name(value: object) -> str:
+    kind = type(value)
+    return kind.__qualname__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"
 
 
 def _call(label: str, method: str, function: Callable[..., Any], *args: Any) -> Any:

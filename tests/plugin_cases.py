@@ -21,6 +21,13 @@ class NumpyDesign(Rem2DProblem):
         return {**super().sample_design(rng), "weight": np.float32(1.5)}
 
 
+class Float64Design(Rem2DProblem):
+    """Its designs carry a numpy float64: JSON writes it (a float subclass) but gives back a float."""
+
+    def sample_design(self, rng: np.random.Generator) -> Design:
+        return {**super().sample_design(rng), "weight": np.float64(1.5)}
+
+
 class TupleDesign(Rem2DProblem):
     """Its designs hold a tuple: JSON gives a list back, so a worker would see another design."""
 

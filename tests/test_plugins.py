@@ -96,8 +96,12 @@ CASES = "tests.plugin_cases"
     [
         ({"problem": f"{CASES}:NumpyDesign"},
          f"problem: {CASES}:NumpyDesign.sample_design returned a design that is not JSON (Object of type float32"),
+        ({"problem": f"{CASES}:Float64Design"},
+         f"problem: {CASES}:Float64Design.sample_design returned a design that JSON does not give back unchanged:"
+         " design['weight'] is np.float64(1.5) (numpy.float64), JSON gives back 1.5 (float)"),
         ({"problem": f"{CASES}:TupleDesign"},
-         f"problem: {CASES}:TupleDesign.sample_design returned a design that JSON does not give back unchanged"),
+         f"problem: {CASES}:TupleDesign.sample_design returned a design that JSON does not give back unchanged:"
+         " design['span'] is (1, 2) (tuple), JSON gives back [1, 2] (list)"),
         ({"problem": f"{CASES}:TextLength"},
          f"problem: {CASES}:TextLength.default_length must be a positive int, got '424' (str)"),
         ({"problem": f"{CASES}:NoEpisode"},
