@@ -8,7 +8,9 @@ the same folder resumes it (the stored results are replayed).
 from __future__ import annotations
 
 import json
+import sys
 import time
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,6 +90,14 @@ def _peak_rss_mb(pid: int) -> float | None:
     return next((int(line.split()[1]) / 1024 for line in status.splitlines() if line.startswith("VmHWM:")), None)
 
 
+def has_work(store: ExperimentStore, experiment: Experiment) -> bool:
+    """Whether a run of ``experiment`` is not finished in ``store``. A spec run again after it
+    finished has nothing to dispatch, so it starts no Ray (seconds, and processes, for nothing):
+    its log and report are only written again."""
+    finished = {run.run_id for run in store.run_summaries() if run.status == "finished"}
+    return any(config.run_id not in finished for config in experiment.runs)
+
+
 def run_experiment(
     experiment: Experiment,
     out: Path,
@@ -101,13 +111,18 @@ def run_experiment(
         check_cluster(ray_address)  # a refused token fails at once, before anything is written
     store = open_store(experiment, Path(out))
     folder = store.path.parent
-    bar = ProgressBar(experiment.name, len(experiment.runs), experiment.spec.total_steps, enabled=progress)
     try:
-        drive(ExperimentEngine(experiment, store, listener=bar.on_event), workers=workers, ray_address=ray_address)
+        runs = len(experiment.runs)
+        if has_work(store, experiment):
+            with closing(ProgressBar(experiment.name, runs, experiment.spec.total_steps, progress)) as bar:
+                engine = ExperimentEngine(experiment, store, listener=bar.on_event)
+                drive(engine, workers=workers, ray_address=ray_address)
+        elif progress:
+            which = "its run is" if runs == 1 else f"all {runs} runs are"
+            print(f"{experiment.name}: {which} finished in {folder}; nothing to run", file=sys.stderr)
         store.set_meta("status", "finished")
         store.export_parquet(folder / "evaluations.parquet")
     finally:
-        bar.close()
         store.close()
     from services.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
 

@@ -6,10 +6,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
 import coopt
+from services import runner
 from envs.base import Design
 from envs.registry import make_problem
 from envs.rem2d import design as rem2d_design
@@ -40,6 +42,18 @@ def test_a_yaml_path_and_the_model_are_the_same_spec_and_resume_the_same_folder(
     assert coopt.run(path, out=folder.parent, workers=1, progress=False) == folder
     assert coopt.run(coopt.ExperimentSpec.model_validate(SPEC), out=folder.parent, workers=1, progress=False) == folder
     assert coopt.load(folder).fitness.tolist() == before.fitness.tolist()  # resumed: nothing ran again
+
+
+def test_a_finished_spec_run_again_starts_no_ray(folder, monkeypatch):
+    """Nothing is left to dispatch, so no worker pool - the only thing that starts Ray - is made."""
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a worker pool (and so a Ray) was started for a finished experiment")
+
+    monkeypatch.setattr(runner, "WorkerPool", no_pool)
+    before = coopt.load(folder)
+    assert coopt.run(SPEC, out=folder.parent, workers=1, progress=False) == folder
+    pd.testing.assert_frame_equal(coopt.load(folder), before)
 
 
 def test_bad_input_names_the_field(tmp_path):
