@@ -29,6 +29,8 @@ straight to stdout; the one for a dead raylet carries the last 20 lines of
 ``raylet.out`` (``[state-dump]`` tables). :func:`route_cluster_messages`
 logs them instead, one warning line each (the message without the log tail),
 so a worker's death stays visible and the dumps never reach the user's log.
+A local Ray's start-up notes (``Started a local Ray instance.``, the warning
+that token authentication is on: :func:`quiet_local_start`) are not printed.
 """
 
 from __future__ import annotations
@@ -141,12 +143,14 @@ class RaySession:
         else:
             if self.record is not None:
                 end_leftovers(self.record)
+            quiet_local_start()
             ray.init(
                 address="local",  # a new local Ray, never one that happens to run on this machine
                 num_cpus=os.cpu_count(),
                 include_dashboard=False,
                 runtime_env=runtime_env,
                 log_to_driver=False,
+                logging_level=logging.WARNING,  # not "Started a local Ray instance." on every run
             )
             self._recorded = set()
             self.note_processes()
@@ -255,6 +259,23 @@ def check_cluster(address: str) -> None:
     except Exception as err:  # noqa: BLE001 - any other failure means nothing usable answers there
         first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise RayClusterError(f"--ray-address {address}: no Ray cluster answers there ({first_line})") from None
+
+
+def quiet_local_start() -> None:
+    """Keep Ray's note that it turned token authentication on out of a local run's output.
+
+    With ``RAY_AUTH_MODE`` unset, Ray 2.60 starts a local Ray with token
+    authentication (its token in ``~/.ray/auth_token``, made if missing) and
+    prints a WARNING saying so on every run, although nobody has anything to
+    do about it: only this process and the Ray it starts use the token. The
+    line is dropped; the authentication stays as Ray chose it."""
+    logger = logging.getLogger("ray._private.authentication.authentication_token_setup")
+    if _not_token_note not in logger.filters:
+        logger.addFilter(_not_token_note)
+
+
+def _not_token_note(record: logging.LogRecord) -> bool:
+    return not record.getMessage().startswith("Token authentication is enabled for this Ray cluster")
 
 
 def route_cluster_messages() -> None:
