@@ -158,7 +158,11 @@ class WorkerPool:
         self._streams: dict[object, Call] = {}
         self._waiting: deque[Task] = deque()  # re-runs of tasks whose actor (or Ray) died
         self._task_s: float | None = None  # the tasks' mean length (moving average of wall_s)
-        self._start_actors()
+        try:
+            self._start_actors()
+        except BaseException:  # a Ctrl-C while the actors start: the Ray just started is not left running
+            self.shutdown()
+            raise
 
     @property
     def size(self) -> int:

@@ -40,9 +40,12 @@ import logging
 import os
 import re
 import signal
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import psutil
 import ray
@@ -139,12 +142,12 @@ class RaySession:
         runtime_env = {"env_vars": THREAD_ENV}
         if self.address:
             check_cluster(self.address)
-            ray.init(address=self.address, runtime_env=runtime_env, log_to_driver=False)
+            _init(address=self.address, runtime_env=runtime_env, log_to_driver=False)
         else:
             if self.record is not None:
                 end_leftovers(self.record)
             quiet_local_start()
-            ray.init(
+            _init(
                 address="local",  # a new local Ray, never one that happens to run on this machine
                 num_cpus=os.cpu_count(),
                 include_dashboard=False,
@@ -237,6 +240,52 @@ class RaySession:
         ray.shutdown()
         if self.record is not None:
             self.record.unlink(missing_ok=True)
+
+
+def _init(**options: Any) -> None:
+    """``ray.init(**options)``, keeping the SIGINT and SIGTERM handlers this process set itself,
+    and leaving nothing running when it is interrupted.
+
+    ``ray.init`` replaces SIGTERM's handler with ``sys.exit(15)``, and the core
+    worker it starts puts Ray's C++ crash handler over that (a ``*** SIGTERM
+    received ... PC: @`` stack dump, then the exit), so ``coopt run``'s own
+    stop (one line, exit 143) would never run; a process without a handler of
+    its own (a Python caller of ``coopt.run``) keeps Ray's. Handlers live in
+    the main thread only: off it (``coopt serve``'s dispatcher) nothing is
+    kept. A SIGTERM that Ray's handler took while ``ray.init`` ran goes to the
+    process's own.
+
+    Interrupted in the seconds a local Ray takes to start (a Ctrl-C), Ray
+    may not know the processes it started yet, so ``ray.shutdown`` cannot end
+    them and its agents would outlive this process, unrecorded: the
+    processes that appeared under this one meanwhile are killed."""
+    main = threading.current_thread() is threading.main_thread()
+    own = {s: h for s in (signal.SIGINT, signal.SIGTERM) if main and callable(h := signal.getsignal(s))}
+    before = _descendants() if main else set()
+    try:
+        ray.init(**options)
+    except BaseException as error:
+        ray.shutdown()
+        _restore(own)
+        if main and isinstance(error, (KeyboardInterrupt, SystemExit)):
+            for proc in _descendants() - before:
+                try:
+                    proc.kill()
+                except psutil.Error:  # gone meanwhile
+                    pass
+        if isinstance(error, SystemExit) and error.code == signal.SIGTERM and signal.SIGTERM in own:
+            own[signal.SIGTERM](signal.SIGTERM, None)  # Ray's sys.exit(15) for a SIGTERM: the process's stop
+        raise
+    _restore(own)
+
+
+def _restore(handlers: dict[int, Callable[..., Any]]) -> None:
+    for number, handler in handlers.items():
+        signal.signal(number, handler)
+
+
+def _descendants() -> set[psutil.Process]:
+    return set(psutil.Process().children(recursive=True))
 
 
 def check_cluster(address: str) -> None:
