@@ -8,14 +8,17 @@ import ipaddress
 import json
 import logging
 import os
+import signal
+import sqlite3
 import sys
 import warnings
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
 from services.client import DEFAULT_URL, ClientError, CooptClient
 from services.schemas import Limits
-from services.spec import ALLOW_MODULE_PLUGINS, SpecError, load_spec_file
+from services.spec import ALLOW_MODULE_PLUGINS, Experiment, SpecError, load_spec_file
 from services.writer_lock import FolderLocked
 from workers.errors import RayClusterError, RayClusterLost
 
@@ -122,15 +125,62 @@ def _positive(text: str) -> int:
     return value
 
 
+class SignalStop:
+    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a scheduler's time limit or preemption) stop
+    ``coopt run`` alike, the way Ctrl-C does: a KeyboardInterrupt in the main thread, which
+    unwinds a run (workers killed, the local Ray shut down, the store closed).
+
+    KeyboardInterrupt is the one exception Ray's blocking calls pass on (any other raised in a
+    handler they answer with a SystemError, and they raise a KeyboardInterrupt of their own), so
+    the signal that came is kept here. A second signal while the process unwinds is ignored, so
+    the clean-up is not cut short."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        for each in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(each, self._received)
+
+    def _received(self, signum: int, frame: object) -> None:
+        self.signum = signum
+        for each in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(each, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+
 def _run(args: argparse.Namespace) -> int:
+    """Run a spec to its end. Stopped by a signal, it says in one line what is stored and exits
+    with 128 + the signal's number, as a shell reports it (130 for SIGINT, 143 for SIGTERM)."""
     from services.runner import run_experiment
 
-    experiment = load_spec_file(args.spec)
-    out = run_experiment(
-        experiment, args.out, workers=args.workers, ray_address=args.ray_address, progress=not args.quiet
-    )
+    stop = SignalStop()
+    experiment: Experiment | None = None
+    try:
+        experiment = load_spec_file(args.spec)
+        out = run_experiment(
+            experiment, args.out, workers=args.workers, ray_address=args.ray_address, progress=not args.quiet
+        )
+    except KeyboardInterrupt:
+        if stop.signum is None:  # raised by something else than a signal
+            raise
+        stored = _stored(args.out / experiment.name) if experiment is not None else None
+        name = signal.Signals(stop.signum).name
+        told = f": {stored}; the same command resumes it" if stored else " before anything was stored"
+        print(f"coopt: stopped by {name}{told}", file=sys.stderr)
+        return 128 + stop.signum
     print(f"wrote {out / 'evaluations.parquet'}, {out / 'summary.md'} and {out / 'figures'}/")
     return 0
+
+
+def _stored(folder: Path) -> str | None:
+    """What ``folder``'s store holds, in words: its committed rows and finished runs; None without
+    a store. (Opened read-write, never created: a read-only reader would leave the WAL's files.)"""
+    try:
+        with closing(sqlite3.connect(f"file:{folder / 'state.sqlite'}?mode=rw", uri=True)) as conn:
+            rows = conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+            finished, runs = conn.execute("SELECT SUM(status = 'finished'), COUNT(*) FROM runs").fetchone()
+    except sqlite3.Error:  # no store yet, or no tables in it
+        return None
+    return f"{folder} holds {rows:,} row{'' if rows == 1 else 's'}, {finished or 0} of {runs} runs finished"
 
 
 def _report(args: argparse.Namespace) -> int:
