@@ -126,9 +126,10 @@ def _positive(text: str) -> int:
 
 
 class SignalStop:
-    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a scheduler's time limit or preemption) stop
-    ``coopt run`` alike, the way Ctrl-C does: a KeyboardInterrupt in the main thread, which
-    unwinds a run (workers killed, the local Ray shut down, the store closed).
+    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a scheduler's time limit, systemd, Docker) stop
+    ``coopt run`` and ``coopt serve`` alike, the way Ctrl-C does: a KeyboardInterrupt in the main
+    thread, which unwinds a run (workers killed, the local Ray shut down, the store closed) and
+    ends uvicorn's graceful shutdown without a traceback.
 
     KeyboardInterrupt is the one exception Ray's blocking calls pass on (any other raised in a
     handler they answer with a SystemError, and they raise a KeyboardInterrupt of their own), so
@@ -234,10 +235,15 @@ def _serve(args: argparse.Namespace) -> int:
     coordinator = Coordinator(args.data, workers=args.workers, ray_address=args.ray_address, limits=limits)
     logging.getLogger("services").setLevel(logging.INFO)
     print(f"coopt: serving {args.data}/ on http://{args.host}:{args.port}/ (API docs at /docs)", flush=True)
+    # uvicorn stops gracefully on SIGINT and SIGTERM alike, then raises the signal again under the
+    # handler it found: under the default one SIGTERM would kill the process at the very end.
+    stop = SignalStop()
     uvicorn.run(
         create_app(coordinator, token, allow_module_plugins=args.allow_module_plugins),
         host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3,
     )
+    by = f" by {signal.Signals(stop.signum).name}" if stop.signum is not None else ""
+    print(f"coopt: stopped{by}; running experiments resume on the next start", flush=True)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Ctrl-C and SIGTERM on a real ``coopt run``, held mid-run.
+"""Ctrl-C and SIGTERM on a real ``coopt run`` and SIGTERM on a real ``coopt serve``, each held mid-run.
 
 The runs' episodes pass a gate (tests/gate.py), so the signal lands while the
 run is held with rows stored, whatever the machine's speed. A stop does not
@@ -23,29 +23,22 @@ import pandas as pd
 import pytest
 import yaml
 
-from tests.gate import Gate
-from tests.service_harness import ROOT, rows, spec
+from services.spec import ALLOW_MODULE_PLUGINS
+from tests.gate import Gate, episodes, gated
+from tests.service_harness import ROOT, Server, rows, spec
 from workers.ray_session import RECORD, Recorded
 
 # pymunk: the stop is under test, not the physics, and it is 4x faster than Box2D
-SPEC = spec(
-    "signals", problem="tests.gate:GatedRem2D", problem_params={"quantity": 6, "length": 100, "engine": "pymunk"}
-)
+SPEC = spec("signals", problem_params={"quantity": 6, "length": 100, "engine": "pymunk"})
 RUNS = len(SPEC["seeds"]) * len(SPEC["strategies"])
-# An upper bound of the episodes the runs take (gym-rem 2D charges length + 1 steps an episode):
-# a gate that lets through at most half of it holds every run before its end.
-LIMIT = RUNS * SPEC["total_steps"] // (SPEC["problem_params"]["length"] + 1) // 2
-
-
-def with_gate(gate: Gate) -> dict:
-    return {**SPEC, "problem_params": {**SPEC["problem_params"], "gate": str(gate.folder)}}
+LIMIT = episodes(SPEC) // 2  # the gate lets fewer episodes through than the runs take: it holds them
 
 
 def start_run(tmp_path: Path, out: Path, gate: Gate) -> subprocess.Popen:
     """``coopt run --quiet`` in a session of its own (as a terminal's job), RAY_AUTH_MODE unset, so
     a local Ray starts as a user's does (its token in this test's HOME)."""
     path = tmp_path / "signals.yaml"
-    path.write_text(yaml.safe_dump(with_gate(gate)))
+    path.write_text(yaml.safe_dump(gated(SPEC, gate)))
     env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
     env.update(HOME=str(tmp_path), MPLCONFIGDIR=matplotlib.get_configdir(), MPLBACKEND="Agg")
     return subprocess.Popen(
@@ -122,3 +115,34 @@ def test_sigint_and_sigterm_stop_coopt_run_in_one_line_and_the_same_command_resu
     _, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err[-3000:]
     pd.testing.assert_frame_equal(rows(folder / "evaluations.parquet"), uninterrupted[0])
+
+
+def test_sigterm_stops_coopt_serve_gracefully_and_a_restart_resumes(uninterrupted, tmp_path):
+    gate = Gate(tmp_path / "gate")
+    data = tmp_path / "data"
+    server = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS).start()  # the gate is a module:Class problem
+    try:
+        assert server.submit(gated(SPEC, gate)).status_code == 201
+        gate.hold_until(
+            lambda: server.status("signals")["evaluations"] > 0, step=6, limit=LIMIT,
+            alive=lambda: server.status("signals")["status"] == "running",
+        )
+        server.process.send_signal(signal.SIGTERM)
+        server.process.wait(60)  # the gate still shut: the stop must not wait for it
+    finally:
+        server.stop()
+    assert server.process.returncode == 0
+    last = server.log.read_text().splitlines()[-1]
+    assert last == "coopt: stopped by SIGTERM; running experiments resume on the next start"
+    with closing(sqlite3.connect(data / "signals" / "state.sqlite")) as conn:
+        assert conn.execute("SELECT value FROM meta WHERE key = 'status'").fetchone() == ("running",)
+
+    gate.open()
+    again = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS).start()
+    try:
+        again.wait_status("signals", "finished", timeout_s=300)
+        log = rows(again.parquet("signals"))
+    finally:
+        again.stop()
+    assert again.process.returncode == 0
+    pd.testing.assert_frame_equal(log, uninterrupted[0])
