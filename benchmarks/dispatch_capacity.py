@@ -25,7 +25,7 @@ Then the two halves of that cost apart, to say where the limit is:
 
 and what one coordinator core could dispatch if each actor call carried k
 tasks: 1 / (bookkeeping + round trip at k). (The pool itself sends short tasks
-up to 32 per call, :func:`workers.pool.queue_depth`; its results still come
+up to 32 per call, :func:`coopt.workers.pool.queue_depth`; its results still come
 back one message each.)
 
 Scale check (issue #15): gym-rem 2D at full budget is about 0.3 s per task, so
@@ -57,13 +57,13 @@ sys.path.insert(0, str(ROOT))
 import ray  # noqa: E402
 
 from benchmarks.null_problem import NAME  # noqa: E402
-from services.engine import ExperimentEngine  # noqa: E402
-from services.runner import drive  # noqa: E402
-from services.spec import validate  # noqa: E402
-from services.store import ExperimentStore  # noqa: E402
-from workers.actor import Trainer  # noqa: E402
-from workers.ray_session import THREAD_ENV  # noqa: E402
-from workers.protocol import Result, Task  # noqa: E402
+from coopt.services.engine import ExperimentEngine  # noqa: E402
+from coopt.services.runner import drive  # noqa: E402
+from coopt.services.spec import validate  # noqa: E402
+from coopt.services.store import ExperimentStore  # noqa: E402
+from coopt.workers.actor import Trainer  # noqa: E402
+from coopt.workers.ray_session import THREAD_ENV  # noqa: E402
+from coopt.workers.protocol import Result, Task  # noqa: E402
 
 TARGET = 2_000
 PER_CALL = (1, 8, 32)

@@ -45,7 +45,7 @@ LENGTH = 128
 def design(seed: int) -> dict:
     import numpy as np
 
-    from envs.evogym.problem import EvogymProblem
+    from coopt.envs.evogym.problem import EvogymProblem
 
     return EvogymProblem().sample_design(np.random.default_rng(seed))
 
@@ -97,8 +97,8 @@ def measure_coopt(body: list, updates: int) -> dict:
     import gymnasium as gym
     import torch
 
-    from envs.evogym.problem import EvogymProblem
-    from workers.learners.ppo import PPO
+    from coopt.envs.evogym.problem import EvogymProblem
+    from coopt.workers.learners.ppo import PPO
 
     env_seconds = [0.0]
 

@@ -2,7 +2,7 @@
 
 The grid is the eight paper presets (``examples/paper/*.yaml``: four problems,
 Experiments 1 and 2, 60 seeds, 8e6 steps per run, 2,400 runs). Each run is
-its real :class:`~strategies.run.RunScheduler`, built from the preset by the
+its real :class:`~coopt.strategies.run.RunScheduler`, built from the preset by the
 real spec validation, so the dispatch rules are the scheduler's own: a
 generation is asked only once the previous one is told (the barrier), a task
 is dispatched only when its whole allowance (and the retrain it may trigger)
@@ -11,7 +11,7 @@ search. Time is simulated: a task holds one CPU for ``allowance / rate`` seconds
 (the problem's steps per CPU second, with a lognormal spread per task), and
 the one coordinator spends its per-task cost on each task before the task can
 start (a queue of one server, so a saturated coordinator delays every task).
-Idle CPUs are filled as the dispatcher fills them (:mod:`services.fairness`):
+Idle CPUs are filled as the dispatcher fills them (:mod:`coopt.services.fairness`):
 the experiment with the fewest tasks in flight first, inside it the run with
 the fewest, ties in turn (a run waiting at a barrier is skipped until one of
 its results arrives).
@@ -56,11 +56,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from envs.base import Design  # noqa: E402
-from services.fairness import fewest_in_flight_first  # noqa: E402
-from strategies.run import PlannedTask, RunScheduler  # noqa: E402
-from strategies.search.base import Search  # noqa: E402
-from strategies.search.evogym_ga import survivors  # noqa: E402
+from coopt.envs.base import Design  # noqa: E402
+from coopt.services.fairness import fewest_in_flight_first  # noqa: E402
+from coopt.strategies.run import PlannedTask, RunScheduler  # noqa: E402
+from coopt.strategies.search.base import Search  # noqa: E402
+from coopt.strategies.search.evogym_ga import survivors  # noqa: E402
 
 GOAL_HOURS, GOAL_CPUS, GOAL_EFFICIENCY = 8.0, 1152, 0.9
 
@@ -253,7 +253,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
 
 
 def load_presets() -> list:
-    from services.spec import load_spec_file
+    from coopt.services.spec import load_spec_file
 
     return [load_spec_file(path) for path in sorted((ROOT / "examples" / "paper").glob("*.yaml"))]
 
@@ -287,8 +287,8 @@ def sim_runs(experiments: list, seeds: int, search_s: dict[str, float], scale: f
 
 def measure_search_cost(experiments: list, designs: dict[str, int]) -> dict[str, float]:
     """The real search's ask/tell seconds per design, on the coordinator, per problem."""
-    from envs.registry import make_problem
-    from strategies.search import make_search
+    from coopt.envs.registry import make_problem
+    from coopt.strategies.search import make_search
 
     costs = {}
     for experiment in experiments:

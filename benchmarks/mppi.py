@@ -20,9 +20,9 @@ from mujoco import rollout
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.robogrammar import designs  # noqa: E402
-from envs.robogrammar.problem import RoboGrammarProblem  # noqa: E402
-from workers.learners.mppi import MPPI  # noqa: E402
+from coopt.envs.robogrammar import designs  # noqa: E402
+from coopt.envs.robogrammar.problem import RoboGrammarProblem  # noqa: E402
+from coopt.workers.learners.mppi import MPPI  # noqa: E402
 
 DESIGNS = {"snake": designs.SNAKE, "quadruped": designs.QUADRUPED, "insect": designs.INSECT}
 

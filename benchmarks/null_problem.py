@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
+from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
 NAME = f"{__name__}:NullProblem"
 
 

@@ -57,10 +57,10 @@ from scipy.stats import spearmanr
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from envs.rem2d import Rem2DProblem  # noqa: E402
-from envs.rem2d.controller import N_PARAMS  # noqa: E402
-from envs.rem2d.problem import ENGINES  # noqa: E402
-from workers.learners.cmaes import CMAES  # noqa: E402
+from coopt.envs.rem2d import Rem2DProblem  # noqa: E402
+from coopt.envs.rem2d.controller import N_PARAMS  # noqa: E402
+from coopt.envs.rem2d.problem import ENGINES  # noqa: E402
+from coopt.workers.learners.cmaes import CMAES  # noqa: E402
 
 REFERENCE_PYTHON = ROOT / ".cache" / "rem2d-ref-venv" / "bin" / "python"
 STUDY_COMMIT = "0c4a823fa59f0f0eef09649863119088573c09fb"

@@ -51,15 +51,15 @@ import pybullet as pb  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.base import Design  # noqa: E402
-from envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT, SERVO_MAX_VELOCITY  # noqa: E402
-from envs.rem3d.controller import joint_targets  # noqa: E402
-from envs.rem3d.design import random_design  # noqa: E402
-from envs.rem3d.problem import Rem3DProblem  # noqa: E402
-from envs.rem3d.world import DT  # noqa: E402
-from services.engine import ExperimentEngine  # noqa: E402
-from services.runner import drive, open_store  # noqa: E402
-from services.spec import validate  # noqa: E402
+from coopt.envs.base import Design  # noqa: E402
+from coopt.envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT, SERVO_MAX_VELOCITY  # noqa: E402
+from coopt.envs.rem3d.controller import joint_targets  # noqa: E402
+from coopt.envs.rem3d.design import random_design  # noqa: E402
+from coopt.envs.rem3d.problem import Rem3DProblem  # noqa: E402
+from coopt.envs.rem3d.world import DT  # noqa: E402
+from coopt.services.engine import ExperimentEngine  # noqa: E402
+from coopt.services.runner import drive, open_store  # noqa: E402
+from coopt.services.spec import validate  # noqa: E402
 
 
 def _module(kind: str, rotation: int = 0, **children) -> Design:

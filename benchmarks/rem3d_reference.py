@@ -50,9 +50,9 @@ from scipy.stats import spearmanr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.base import Design  # noqa: E402
-from envs.rem3d.design import ROTATIONS, sample_design  # noqa: E402
-from envs.rem3d.problem import Rem3DProblem  # noqa: E402
+from coopt.envs.base import Design  # noqa: E402
+from coopt.envs.rem3d.design import ROTATIONS, sample_design  # noqa: E402
+from coopt.envs.rem3d.problem import Rem3DProblem  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 STUDY_COMMIT = "0c4a823fa59f0f0eef09649863119088573c09fb"

@@ -39,10 +39,10 @@ def spec(total_steps: int) -> dict:
 
 def measure(address: str, total_steps: int) -> dict:
     """Run the spec on the cluster at ``address``; steps per second of the dispatch loop."""
-    from services.engine import ExperimentEngine
-    from services.runner import drive
-    from services.spec import validate
-    from services.store import ExperimentStore
+    from coopt.services.engine import ExperimentEngine
+    from coopt.services.runner import drive
+    from coopt.services.spec import validate
+    from coopt.services.store import ExperimentStore
 
     experiment = validate(spec(total_steps))
     with tempfile.TemporaryDirectory() as tmp:
@@ -55,7 +55,7 @@ def measure(address: str, total_steps: int) -> dict:
 
 
 def on_cluster(nodes: int, total_steps: int) -> dict:
-    from workers.local_cluster import LocalCluster
+    from coopt.workers.local_cluster import LocalCluster
 
     with LocalCluster(head_cpus=1) as cluster:
         for _ in range(nodes - 1):

@@ -99,7 +99,7 @@ def through_run(spec: dict, work: Path) -> Pass:
     env = {**os.environ, "RAY_AUTH_MODE": "disabled", "MPLBACKEND": "Agg"}
     stop = threading.Event()
     process = subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "run", str(path), "--out", str(out), "--workers", str(WORKERS), "--quiet"],
+        [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--workers", str(WORKERS), "--quiet"],
         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
     try:

@@ -33,10 +33,10 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from services import analysis  # noqa: E402
-from services.runner import run_experiment  # noqa: E402
-from services.spec import Experiment, parse_spec_text, validate  # noqa: E402
-from services.store import evaluations_table, open_read_only  # noqa: E402
+from coopt.services import analysis  # noqa: E402
+from coopt.services.runner import run_experiment  # noqa: E402
+from coopt.services.spec import Experiment, parse_spec_text, validate  # noqa: E402
+from coopt.services.store import evaluations_table, open_read_only  # noqa: E402
 
 REFERENCE = analysis.configuration_label(analysis.RETRAIN_END, 0.25)
 DEFAULT_SPECS = [ROOT / "examples/beyond/rem2d.yaml", ROOT / "examples/beyond/rem2d-median.yaml"]

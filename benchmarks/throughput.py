@@ -60,10 +60,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pymunk._chipmunk_cffi import lib  # noqa: E402
 
-from envs.base import Design  # noqa: E402
-from envs.rem2d import Rem2DProblem  # noqa: E402
-from envs.rem2d.design import random_design  # noqa: E402
-from envs.rem2d.world import DT, World  # noqa: E402
+from coopt.envs.base import Design  # noqa: E402
+from coopt.envs.rem2d import Rem2DProblem  # noqa: E402
+from coopt.envs.rem2d.design import random_design  # noqa: E402
+from coopt.envs.rem2d.world import DT, World  # noqa: E402
 
 
 def benchmark_designs(n_designs: int, n_modules: int, seed: int) -> list[Design]:
@@ -200,12 +200,12 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
 
     import yaml
 
-    from services.engine import ExperimentEngine
-    from services.runner import drive
-    from services.spec import validate
-    from services.store import ExperimentStore
-    from workers.actor import Trainer
-    from workers.protocol import Task
+    from coopt.services.engine import ExperimentEngine
+    from coopt.services.runner import drive
+    from coopt.services.spec import validate
+    from coopt.services.store import ExperimentStore
+    from coopt.workers.actor import Trainer
+    from coopt.workers.protocol import Task
 
     data = yaml.safe_load(spec_path.read_text())
     if total_steps:

@@ -2,8 +2,8 @@
 
 A plug-in problem that breaks the contract must fail at submission with a
 message naming what is wrong, not later inside a Ray worker. The class shape
-(subclass of :class:`~envs.base.Problem`, every abstract method implemented)
-is checked where the name is resolved (:mod:`envs.plugins`); this module
+(subclass of :class:`~coopt.envs.base.Problem`, every abstract method implemented)
+is checked where the name is resolved (:mod:`coopt.envs.plugins`); this module
 checks what only an instance shows:
 
 - the class attributes have the documented types (``name`` and the units are
@@ -16,7 +16,7 @@ checks what only an instance shows:
   ``json`` or - ``np.float64``, a ``float`` subclass - comes back a ``float``,
   so a resumed run or a worker would hold another design than the search
   made), pass ``validate``, and give a
-  :class:`~envs.base.Complexity` of integers and a text ``design_key``;
+  :class:`~coopt.envs.base.Complexity` of integers and a text ``design_key``;
 - and, with :func:`check_view`, that the problem has the view its learner trains
   through (``Learner.requires``).
 
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Complexity, Problem
+from coopt.envs.base import Complexity, Problem
 
 
 class ContractError(ValueError):
@@ -101,7 +101,7 @@ def _check_design(problem: Problem, label: str, method: str, design: Any) -> Non
         and all(isinstance(k, str) and _is_int(v) for k, v in complexity.detail.items())
     ):
         raise ContractError(
-            f"{label}.complexity must return envs.base.Complexity(value: int, detail: dict[str, int]), got {complexity!r}"
+            f"{label}.complexity must return coopt.envs.base.Complexity(value: int, detail: dict[str, int]), got {complexity!r}"
         )
     key = _call(label, "design_key", problem.design_key, design)
     if not _is_text(key):

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from envs.base import Design, InvalidDesign
+from coopt.envs.base import Design, InvalidDesign
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ and pytest (entry points) do it. A name resolves, in this order:
 first from a client only when its operator allows it (``--allow-module-plugins``,
 ``services/spec.py`` :class:`PluginPolicy`), since importing a module runs its code.
 
-The class must subclass the kind's base (``envs.base.Problem``,
-``workers.learners.base.Learner``, ``strategies.search.base.Search``) and
+The class must subclass the kind's base (``coopt.envs.base.Problem``,
+``coopt.workers.learners.base.Learner``, ``coopt.strategies.search.base.Search``) and
 implement every abstract method; anything else is refused here with a
 :class:`PluginError` saying which, before anything runs. Every worker
 resolves the same name the same way, so the plug-in must be importable

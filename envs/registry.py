@@ -10,18 +10,18 @@ from __future__ import annotations
 
 from typing import Any
 
-from envs.base import Problem
-from envs.plugins import Registry
+from coopt.envs.base import Problem
+from coopt.envs.plugins import Registry
 
 PROBLEMS: Registry[Problem] = Registry(
     kind="problem",
     group="coopt.problems",
     base=Problem,
     builtins={
-        "rem2d": "envs.rem2d.problem:Rem2DProblem",
-        "evogym": "envs.evogym.problem:EvogymProblem",
-        "rem3d": "envs.rem3d.problem:Rem3DProblem",
-        "robogrammar": "envs.robogrammar.problem:RoboGrammarProblem",
+        "rem2d": "coopt.envs.rem2d.problem:Rem2DProblem",
+        "evogym": "coopt.envs.evogym.problem:EvogymProblem",
+        "rem3d": "coopt.envs.rem3d.problem:Rem3DProblem",
+        "robogrammar": "coopt.envs.robogrammar.problem:RoboGrammarProblem",
     },
 )
 

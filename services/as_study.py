@@ -57,8 +57,8 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from services import analysis
-from services.analysis import EVERY_NEW_BEST, RETRAIN_END, SINGLE_PHASE, Band, Curve
+from coopt.services import analysis
+from coopt.services.analysis import EVERY_NEW_BEST, RETRAIN_END, SINGLE_PHASE, Band, Curve
 
 POINTS = 100
 CONFIDENCE = 0.90

@@ -2,7 +2,7 @@
 
 One writer keeps the ledger exact, so everything that changes state happens
 on one thread, the *dispatcher thread*: it owns the worker pool, the
-:class:`~services.dispatcher.Dispatcher`, and every running experiment's
+:class:`~coopt.services.dispatcher.Dispatcher`, and every running experiment's
 store and engine. The API's threads never write; they read what that thread
 publishes (each experiment's status, rendered to JSON once per change, and
 its durable events), read-only SQLite connections (WAL shows them every
@@ -12,17 +12,17 @@ for changes (start, cancel) through a command queue.
 Experiments live in ``DATA/<name>/`` exactly as ``coopt run`` lays them out,
 plus a ``status`` in the store's meta table, written before it is acted on.
 On start-up every experiment whose status is ``running`` resumes by replay
-(see :mod:`services.engine`): tasks that were in flight are dispatched again
+(see :mod:`coopt.services.engine`): tasks that were in flight are dispatched again
 with the same ids and seeds, and the ledger counts them once. Folders that
 ``coopt run`` left unfinished are shown as ``incomplete`` and left alone, so
 no experiment ever has two writers; the OS enforces it (see
-:mod:`services.writer_lock`): a second coordinator on the same data folder is
+:mod:`coopt.services.writer_lock`): a second coordinator on the same data folder is
 refused, and a folder a live ``coopt run`` is writing is skipped, with a
 logged reason. A stopped experiment can be deleted, folder and all, which
 frees its name.
 
 Events: the engine's events are translated into the API's
-:class:`~services.schemas.Event` and fanned out to Server-Sent-Event
+:class:`~coopt.services.schemas.Event` and fanned out to Server-Sent-Event
 subscribers. The durable ones (a committed row, a new best, a run or the
 experiment finishing) are kept per experiment and replayed to every new
 subscriber, so a page opened mid-run draws the whole curve; the live ones
@@ -55,25 +55,25 @@ from typing import Any
 import pyarrow.parquet as pq
 from pydantic import ValidationError
 
-from services.dispatcher import Dispatcher
-from services.engine import ExperimentEngine
-from services.events import (
+from coopt.services.dispatcher import Dispatcher
+from coopt.services.engine import ExperimentEngine
+from coopt.services.events import (
     EVENT_COLUMNS,
     StreamEvent,
     Subscription,
     finite_values,
     row_events,
 )
-from services.runner import open_store
-from services.schemas import (
+from coopt.services.runner import open_store
+from coopt.services.schemas import (
     Health,
     Limits,
     Summary,
     WorkerStatus,
 )
-from services.spec import Experiment, ExperimentSpec, SpecError, validate
-from services.status import FIGURES, render_status
-from services.store import (
+from coopt.services.spec import Experiment, ExperimentSpec, SpecError, validate
+from coopt.services.status import FIGURES, render_status
+from coopt.services.store import (
     ExperimentStore,
     evaluation_rows,
     evaluations_table,
@@ -81,10 +81,10 @@ from services.store import (
     write_parquet,
     writer_lock,
 )
-from services.writer_lock import FolderLocked, WriterLock
-from workers.errors import RayClusterLost
-from workers.pool import WorkerPool
-from workers.ray_session import RECORD, end_leftovers
+from coopt.services.writer_lock import FolderLocked, WriterLock
+from coopt.workers.errors import RayClusterLost
+from coopt.workers.pool import WorkerPool
+from coopt.workers.ray_session import RECORD, end_leftovers
 
 log = logging.getLogger(__name__)
 
@@ -595,7 +595,7 @@ def draw_report(folder: Path) -> None:
     """``coopt report`` in a child process: in the coordinator, the figures' bootstrap would
     hold the GIL (stalling dispatch and the API) and leave matplotlib's memory behind."""
     done = subprocess.run(
-        [sys.executable, "-m", "services.cli", "report", str(folder)],
+        [sys.executable, "-m", "coopt.services.cli", "report", str(folder)],
         capture_output=True,
         text=True,
         env={**os.environ, "MPLBACKEND": "Agg"},

@@ -2,7 +2,7 @@
 
 Free worker slots go to the experiment with the fewest tasks in flight (and,
 inside each, to its run with the fewest), ties in turn
-(:mod:`services.fairness`), so no experiment starves another; messages coming
+(:mod:`coopt.services.fairness`), so no experiment starves another; messages coming
 back are routed to the engine that owns the task. The engines' writes are
 committed once per round (``engine.flush``): the results of one poll together,
 the reservations of one fill together and before any of those tasks is submitted.
@@ -18,10 +18,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TypeVar
 
-from services.engine import ExperimentEngine
-from services.fairness import fewest_in_flight_first
-from workers.pool import WorkerPool
-from workers.protocol import Result, Task
+from coopt.services.engine import ExperimentEngine
+from coopt.services.fairness import fewest_in_flight_first
+from coopt.workers.pool import WorkerPool
+from coopt.workers.protocol import Result, Task
 
 T = TypeVar("T")
 FailureHandler = Callable[[ExperimentEngine, Exception], None]

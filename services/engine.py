@@ -30,14 +30,14 @@ from typing import Any
 
 import numpy as np
 
-from envs.registry import make_problem
-from services.fairness import fewest_in_flight_first
-from services.spec import Experiment, RunConfig
-from services.store import ExperimentStore
-from strategies.budget import counts_for_quality
-from strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
-from strategies.search import make_search
-from workers.protocol import Progress, Result, Task
+from coopt.envs.registry import make_problem
+from coopt.services.fairness import fewest_in_flight_first
+from coopt.services.spec import Experiment, RunConfig
+from coopt.services.store import ExperimentStore
+from coopt.strategies.budget import counts_for_quality
+from coopt.strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
+from coopt.strategies.search import make_search
+from coopt.workers.protocol import Progress, Result, Task
 
 log = logging.getLogger(__name__)
 

@@ -48,9 +48,9 @@ from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from services import analysis  # noqa: E402
-from services import as_study as study  # noqa: E402
-from services.analysis import Band, Curve  # noqa: E402
+from coopt.services import analysis  # noqa: E402
+from coopt.services import as_study as study  # noqa: E402
+from coopt.services.analysis import Band, Curve  # noqa: E402
 
 POINTS = 100
 STEPS_LABEL = "steps (search + retraining)"

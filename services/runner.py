@@ -14,13 +14,13 @@ from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
-from services.dispatcher import Dispatcher
-from services.engine import ExperimentEngine
-from services.progress import ProgressBar
-from services.spec import Experiment, SpecError
-from services.store import ExperimentStore
-from workers.pool import WorkerPool
-from workers.ray_session import RECORD, check_cluster
+from coopt.services.dispatcher import Dispatcher
+from coopt.services.engine import ExperimentEngine
+from coopt.services.progress import ProgressBar
+from coopt.services.spec import Experiment, SpecError
+from coopt.services.store import ExperimentStore
+from coopt.workers.pool import WorkerPool
+from coopt.workers.ray_session import RECORD, check_cluster
 
 
 def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
@@ -124,7 +124,7 @@ def run_experiment(
         store.export_parquet(folder / "evaluations.parquet")
     finally:
         store.close()
-    from services.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
+    from coopt.services.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
 
     write_report(folder)
     return folder

@@ -17,15 +17,15 @@ import numpy as np
 import yaml
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
 
-from envs.base import Problem
-from envs.contract import ContractError, check_problem, check_view
-from envs.plugins import Registry, names_a_class
-from envs.registry import PROBLEMS, make_problem, problem_class
-from strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
-from strategies.run import RetrainSeed
-from strategies.search import SEARCHES, make_search
-from workers.learners import LEARNERS, make_learner
-from workers.learners.base import Learner
+from coopt.envs.base import Problem
+from coopt.envs.contract import ContractError, check_problem, check_view
+from coopt.envs.plugins import Registry, names_a_class
+from coopt.envs.registry import PROBLEMS, make_problem, problem_class
+from coopt.strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
+from coopt.strategies.run import RetrainSeed
+from coopt.strategies.search import SEARCHES, make_search
+from coopt.workers.learners import LEARNERS, make_learner
+from coopt.workers.learners.base import Learner
 
 KNOB_PARAMS = ("quantity", "length")
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"  # a folder name: no path, no hidden file

@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from services.ledger import Balance
-from services.schemas import (
+from coopt.services.ledger import Balance
+from coopt.services.schemas import (
     ExperimentStatus,
     LedgerStatus,
     Links,
     PhaseSteps,
     RunStatus,
 )
-from services.store import RunSummary
+from coopt.services.store import RunSummary
 
 if TYPE_CHECKING:
-    from services.coordinator import ExperimentRecord
+    from coopt.services.coordinator import ExperimentRecord
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 

@@ -56,7 +56,7 @@ promotions are never stopped (they are the designs the search chose).
 another reference: ``stop_final`` = (the search allowance, the median final
 fitness of the earlier batches' search trainings that were not stopped, once
 ``MEDIAN_MIN_SAMPLES`` of them ran), and the worker stops a training whose
-best-so-far, extrapolated to the allowance (``workers.protocol.
+best-so-far, extrapolated to the allowance (``coopt.workers.protocol.
 extrapolated_final``), falls below it: the median rule asks "is it behind the
 others at this point", the curve rule "will it end behind where they ended".
 """
@@ -70,9 +70,9 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from envs.base import Design
-from strategies.budget import Allowance, Strategy
-from strategies.search.base import Search
+from coopt.envs.base import Design
+from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.search.base import Search
 
 SEARCH, RETRAIN = "search", "retrain"
 RetrainSeed = Literal["search", "fresh"]

@@ -14,7 +14,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def ray_session():
     import ray
 
-    from workers.ray_session import RaySession
+    from coopt.workers.ray_session import RaySession
 
     RaySession().start()
     yield ray

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
+from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
 
 
 class VectorProblem(ParametricProblem):

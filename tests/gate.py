@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Design, EpisodeResult
-from envs.rem2d.problem import Rem2DProblem
+from coopt.envs.base import Design, EpisodeResult
+from coopt.envs.rem2d.problem import Rem2DProblem
 
 POLL_S = 0.01
 

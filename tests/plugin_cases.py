@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.base import Design, ParametricProblem
-from envs.rem2d.problem import Rem2DProblem
-from strategies.search.tournament_ga import TournamentGA
-from workers.learners.cmaes import CMAES
+from coopt.envs.base import Design, ParametricProblem
+from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.strategies.search.tournament_ga import TournamentGA
+from coopt.workers.learners.cmaes import CMAES
 
 
 class NumpyDesign(Rem2DProblem):

@@ -24,7 +24,7 @@ import httpx
 import pandas as pd
 import pyarrow.parquet as pq
 
-from services.evaluation_log import TIMING_COLUMNS
+from coopt.services.evaluation_log import TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,7 +89,7 @@ class Server:
         return f"http://127.0.0.1:{self.port}"
 
     def start(self, timeout_s: float = 300.0) -> "Server":
-        command = [sys.executable, "-m", "services.cli", "serve", "--host", self.host, "--port", str(self.port),
+        command = [sys.executable, "-m", "coopt.services.cli", "serve", "--host", self.host, "--port", str(self.port),
                    "--data", str(self.data), *self.args]
         with open(self.log, "ab") as log:
             self.process = subprocess.Popen(

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services import analysis
-from services.evaluation_log import COLUMNS
+from coopt.services import analysis
+from coopt.services.evaluation_log import COLUMNS
 
 TOTAL = 1000
 POINTS = 11  # grid 0, 100, ..., 1000

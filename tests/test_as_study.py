@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from services import analysis, as_study
-from services.report import ReportError, write_report
+from coopt.services import analysis, as_study
+from coopt.services.report import ReportError, write_report
 from tests.test_analysis import NAN, POINTS, hand_log
 
 BOOT = {"resamples": 200, "seed": 0}

@@ -23,10 +23,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, Server, rows, spec
-from workers.ray_session import RECORD, Recorded
+from coopt.workers.ray_session import RECORD, Recorded
 
 # pymunk: the stop is under test, not the physics, and it is 4x faster than Box2D
 SPEC = spec("signals", problem_params={"quantity": 6, "length": 100, "engine": "pymunk"})
@@ -42,7 +42,7 @@ def start_run(tmp_path: Path, out: Path, gate: Gate) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
     env.update(HOME=str(tmp_path), MPLCONFIGDIR=matplotlib.get_configdir(), MPLBACKEND="Agg")
     return subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "run", str(path), "--out", str(out), "--workers", "2", "--quiet"],
+        [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--workers", "2", "--quiet"],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
 

@@ -20,9 +20,9 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from services.evaluation_log import TIMING_COLUMNS
+from coopt.services.evaluation_log import TIMING_COLUMNS
 from tests.gate import Gate, episodes, gated
-from workers.local_cluster import LocalCluster
+from coopt.workers.local_cluster import LocalCluster
 
 SPEC = {
     "name": "cluster",
@@ -45,7 +45,7 @@ def start_run(address: str, tmp_path, env: dict[str, str], gate: Gate):
     spec = tmp_path / "spec.yaml"
     spec.write_text(yaml.safe_dump(gated(SPEC, gate)))
     return subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
+        [sys.executable, "-m", "coopt.services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from tests.fakes import VectorProblem
-from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.cmaes import CMAES
+from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
+from coopt.workers.learners.cmaes import CMAES
 
 
 def train(quantity: int, seed: int, length: int = 10):
@@ -33,7 +33,7 @@ def test_improves_over_its_first_generation():
 
 
 def test_improves_a_small_rem2d_design_over_its_first_generation():
-    from envs.rem2d import Rem2DProblem
+    from coopt.envs.rem2d import Rem2DProblem
 
     problem = Rem2DProblem()
     genes = {"angle": 1.5708, "amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}

@@ -17,8 +17,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from envs.base import InvalidDesign
-from envs.contract import check_problem
+from coopt.envs.base import InvalidDesign
+from coopt.envs.contract import check_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "examples" / "custom_problem"
@@ -86,9 +86,9 @@ def test_the_installed_template_is_found_by_its_entry_point(tmp_path):
     probe = textwrap.dedent(
         """
         import json, numpy as np
-        from services.spec import validate
-        from workers.actor import Trainer
-        from workers.protocol import Task
+        from coopt.services.spec import validate
+        from coopt.workers.actor import Trainer
+        from coopt.workers.protocol import Task
         experiment = validate({"name": "ep", "problem": "planar_walker", "total_steps": 2000, "seeds": 1,
                                "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
                                "problem_params": {"quantity": 3, "length": 60}})

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from tests.fakes import VectorProblem
-from workers.actor import Trainer
-from workers.learners import make_learner
-from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.de import DifferentialEvolution
-from workers.protocol import Result, Task
+from coopt.workers.actor import Trainer
+from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
+from coopt.workers.learners.de import DifferentialEvolution
+from coopt.workers.protocol import Result, Task
 
 
 def train(quantity: int, seed: int, length: int = 10, popsize: int | None = None):

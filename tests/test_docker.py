@@ -21,7 +21,7 @@ import httpx
 import psutil
 import yaml
 
-from workers.local_cluster import free_port
+from coopt.workers.local_cluster import free_port
 
 DOCKER = Path(__file__).parents[1] / "docker"
 COMPOSE = yaml.safe_load((DOCKER / "compose.yaml").read_text())

@@ -10,17 +10,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.rem2d.problem import Rem2DProblem
-from services.spec import SpecError, validate
-from strategies.budget import Allowance, Strategy
-from strategies.run import RunScheduler, median_reference
-from strategies.search.tournament_ga import TournamentGA
+from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.services.spec import SpecError, validate
+from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.run import RunScheduler, median_reference
+from coopt.strategies.search.tournament_ga import TournamentGA
 from tests.fakes import VectorProblem
 from tests.service_harness import TINY
 from tests.test_successive_halving import design_with_params, fake_train, simulate, summary
-from workers.actor import Trainer
-from workers.learners import make_learner
-from workers.protocol import Task, below_reference, extrapolated_final, stop_predicate
+from coopt.workers.actor import Trainer
+from coopt.workers.learners import make_learner
+from coopt.workers.protocol import Task, below_reference, extrapolated_final, stop_predicate
 
 FULL = Allowance(40, 100, 4000)
 

@@ -13,13 +13,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from services.engine import ExperimentEngine
-from services.evaluation_log import COLUMNS, TIMING_COLUMNS
-from services.runner import run_experiment
-from services.spec import validate
-from services.store import ExperimentStore
+from coopt.services.engine import ExperimentEngine
+from coopt.services.evaluation_log import COLUMNS, TIMING_COLUMNS
+from coopt.services.runner import run_experiment
+from coopt.services.spec import validate
+from coopt.services.store import ExperimentStore
 from tests.service_harness import TINY
-from workers.actor import Trainer
+from coopt.workers.actor import Trainer
 
 SPEC = TINY  # two strategies (one retraining) x two seeds, shared with the service tests
 
@@ -136,7 +136,7 @@ def test_running_again_resumes_from_the_stored_results(ray_session, one_worker):
 
 
 def coopt(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "services.cli", *args], cwd=cwd, capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "coopt.services.cli", *args], cwd=cwd, capture_output=True, text=True)
 
 
 @pytest.mark.parametrize(

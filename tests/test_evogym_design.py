@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from evogym import get_full_connectivity, hashable, is_connected, sample_robot
 
-from envs.base import InvalidDesign
-from envs.evogym.design import mutate_body, sample_body
-from envs.evogym.problem import EvogymProblem
-from envs.registry import make_problem
+from coopt.envs.base import InvalidDesign
+from coopt.envs.evogym.design import mutate_body, sample_body
+from coopt.envs.evogym.problem import EvogymProblem
+from coopt.envs.registry import make_problem
 
 PROBLEM = EvogymProblem()
 WALKER = [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 0, 4], [4, 0, 0, 0, 4]]

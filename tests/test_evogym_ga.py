@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.evogym.problem import EvogymProblem
-from services.spec import SpecError, validate
-from strategies.search.evogym_ga import EvogymGA, survivors
+from coopt.envs.evogym.problem import EvogymProblem
+from coopt.services.spec import SpecError, validate
+from coopt.strategies.search.evogym_ga import EvogymGA, survivors
 
 WALKER = [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 0, 4], [4, 0, 0, 0, 4]]
 

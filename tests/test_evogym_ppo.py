@@ -26,12 +26,12 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from envs.base import InvalidDesign
-from envs.evogym.problem import EvogymProblem
-from workers.actor import Trainer
-from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, _update_with_row, replay
-from workers.protocol import Task
+from coopt.envs.base import InvalidDesign
+from coopt.envs.evogym.problem import EvogymProblem
+from coopt.workers.actor import Trainer
+from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
+from coopt.workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, _update_with_row, replay
+from coopt.workers.protocol import Task
 
 PROBLEM = EvogymProblem()
 WALKER = {"body": [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 0, 4], [4, 0, 0, 0, 4]]}

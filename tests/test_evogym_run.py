@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from envs.registry import make_problem
-from services.runner import run_experiment
-from services.spec import parse_spec_text, validate
-from services.store import ExperimentStore
-from workers.learners.ppo import replay
+from coopt.envs.registry import make_problem
+from coopt.services.runner import run_experiment
+from coopt.services.spec import parse_spec_text, validate
+from coopt.services.store import ExperimentStore
+from coopt.workers.learners.ppo import replay
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-evogym.yaml"
 TOTAL = 2300  # the quarter-budget single-phase run fits 4 designs of (1 + 1) x 32 + 500 steps

@@ -10,16 +10,16 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import coopt
-from envs.base import InvalidDesign
-from envs.registry import make_problem
-from envs.rem2d import design as rem2d_design
-from envs.rem2d.controller import joint_targets as rem2d_targets
-from envs.rem2d.controller import waves
-from envs.rem3d.assembly import SERVO_LIMIT
-from envs.rem3d.controller import PARAMS_PER_JOINT
-from envs.rem3d.controller import joint_targets as rem3d_targets
-from envs.rem3d.world import DT as REM3D_DT
-from services.spec import SpecError
+from coopt.envs.base import InvalidDesign
+from coopt.envs.registry import make_problem
+from coopt.envs.rem2d import design as rem2d_design
+from coopt.envs.rem2d.controller import joint_targets as rem2d_targets
+from coopt.envs.rem2d.controller import waves
+from coopt.envs.rem3d.assembly import SERVO_LIMIT
+from coopt.envs.rem3d.controller import PARAMS_PER_JOINT
+from coopt.envs.rem3d.controller import joint_targets as rem3d_targets
+from coopt.envs.rem3d.world import DT as REM3D_DT
+from coopt.services.spec import SpecError
 
 
 def designs(problem, count, seed=0, keep=lambda d: True):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.robogrammar.problem import RoboGrammarProblem
-from strategies.search import make_search
-from strategies.search.mcts import MCTS
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.strategies.search import make_search
+from coopt.strategies.search.mcts import MCTS
 from tests.fakes import VectorProblem
 
 

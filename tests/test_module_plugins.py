@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN
+from coopt.services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN
 from tests.service_harness import Server, rows, spec
 
 PLUGIN = "traced_plugin:Traced"
@@ -19,7 +19,7 @@ def traced_plugin(folder: Path) -> tuple[dict[str, str], Path]:
     trace = folder / "imported"
     folder.mkdir()
     (folder / "traced_plugin.py").write_text(
-        f"from pathlib import Path\nfrom envs.rem2d.problem import Rem2DProblem\nPath({str(trace)!r}).touch()\n"
+        f"from pathlib import Path\nfrom coopt.envs.rem2d.problem import Rem2DProblem\nPath({str(trace)!r}).touch()\n"
         "class Traced(Rem2DProblem):\n    pass\n"
     )
     path = os.pathsep.join(p for p in (str(folder), os.environ.get("PYTHONPATH", "")) if p)

@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.robogrammar import designs
-from envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar import designs
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
 from tests.fakes import VectorProblem
-from workers.learners import make_learner
-from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.learners.mppi import MPPI
+from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
+from coopt.workers.learners.mppi import MPPI
 
 WALKER = {"rules": designs.SHORT_LEGS}
 

@@ -7,15 +7,15 @@ import textwrap
 
 import pytest
 
-from envs.plugins import PluginError
-from envs.registry import PROBLEMS
-from envs.rem2d.problem import Rem2DProblem
-from services.spec import SpecError, validate
-from strategies.search import SEARCHES
+from coopt.envs.plugins import PluginError
+from coopt.envs.registry import PROBLEMS
+from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.services.spec import SpecError, validate
+from coopt.strategies.search import SEARCHES
 from tests.plugin_cases import SmallGA
-from workers.actor import Trainer
-from workers.learners import LEARNERS, make_learner
-from workers.learners.cmaes import CMAES
+from coopt.workers.actor import Trainer
+from coopt.workers.learners import LEARNERS, make_learner
+from coopt.workers.learners.cmaes import CMAES
 
 GOOD = {
     "name": "plug",
@@ -33,16 +33,16 @@ def with_(**changes):
 
 
 def test_a_module_class_problem_is_the_same_problem_as_its_name():
-    named, by_path = validate(GOOD), validate(with_(problem="envs.rem2d.problem:Rem2DProblem"))
+    named, by_path = validate(GOOD), validate(with_(problem="coopt.envs.rem2d.problem:Rem2DProblem"))
     assert by_path.learner == named.learner == "cmaes" and by_path.search == named.search == "tournament_ga"
     assert by_path.search_params == named.search_params and by_path.runs == named.runs
     # the worker resolves the spec's name itself, the same way
-    assert isinstance(Trainer("w").problem("envs.rem2d.problem:Rem2DProblem", {"engine": "pymunk"}), Rem2DProblem)
+    assert isinstance(Trainer("w").problem("coopt.envs.rem2d.problem:Rem2DProblem", {"engine": "pymunk"}), Rem2DProblem)
 
 
 def test_module_class_learner_and_search():
-    experiment = validate(with_(learner="workers.learners.cmaes:CMAES", search="tests.plugin_cases:SmallGA"))
-    assert experiment.learner == "workers.learners.cmaes:CMAES"
+    experiment = validate(with_(learner="coopt.workers.learners.cmaes:CMAES", search="tests.plugin_cases:SmallGA"))
+    assert experiment.learner == "coopt.workers.learners.cmaes:CMAES"
     assert experiment.search_params == {"population": 6}  # a search that is not the problem's default gets no defaults
     assert isinstance(make_learner(experiment.learner, {}), CMAES)
 
@@ -66,9 +66,9 @@ def test_entry_points_register_names_for_all_three_kinds(installed):
         "my_plugins",
         """
         [coopt.problems]
-        my_rem2d = envs.rem2d.problem:Rem2DProblem
+        my_rem2d = coopt.envs.rem2d.problem:Rem2DProblem
         [coopt.learners]
-        my_cmaes = workers.learners.cmaes:CMAES
+        my_cmaes = coopt.workers.learners.cmaes:CMAES
         [coopt.searches]
         my_ga = tests.plugin_cases:SmallGA
         """,
@@ -110,7 +110,7 @@ CASES = "tests.plugin_cases"
          f"problem: {CASES}:BrokenMutation.mutate raised RuntimeError: mutation not written yet"),
         ({"problem": f"{CASES}:Missing"}, f"problem: {CASES}:Missing: module '{CASES}' has no attribute 'Missing'"),
         ({"problem": "no_such_module:Problem"}, "problem: no_such_module:Problem: cannot import module 'no_such_module'"),
-        ({"problem": "workers.learners.cmaes:CMAES"}, "problem: workers.learners.cmaes:CMAES is <class"),
+        ({"problem": "coopt.workers.learners.cmaes:CMAES"}, "problem: coopt.workers.learners.cmaes:CMAES is <class"),
         ({"problem": "walker9"}, "problem: unknown problem 'walker9'; known: evogym, rem2d, rem3d, robogrammar"),
         ({"problem": f"{CASES}:NoDefaults"}, f"learner: problem {CASES}:NoDefaults has no default_learner"),
         ({"problem": f"{CASES}:NoDefaults", "learner": "cmaes"}, f"search: problem {CASES}:NoDefaults has no default_search"),

@@ -23,11 +23,11 @@ import psutil
 import pytest
 import yaml
 
-from services.runner import run_experiment
-from services.spec import validate
+from coopt.services.runner import run_experiment
+from coopt.services.spec import validate
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, rows, spec
-from workers.local_cluster import LocalCluster
+from coopt.workers.local_cluster import LocalCluster
 
 SPEC = spec("raydeath", seeds=[1], total_steps=12_000)  # 2 runs, ~22 rows
 
@@ -47,7 +47,7 @@ def start_run(out, *args: str, env: dict[str, str] | None = None) -> tuple[subpr
     path.write_text(yaml.safe_dump(gated(SPEC, gate)))
     log = open(out / "run.log", "ab")
     return subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "run", str(path), "--out", str(out), "--quiet", *args],
+        [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--quiet", *args],
         cwd=ROOT, env=env or {**os.environ, "RAY_AUTH_MODE": "disabled"}, stdout=log, stderr=subprocess.STDOUT,
         start_new_session=True,
     ), gate

@@ -15,10 +15,10 @@ import subprocess
 
 import psutil
 
-from services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, gated
 from tests.service_harness import Server, spec, wait_for
-from workers.ray_session import RECORD, Recorded, end_leftovers
+from coopt.workers.ray_session import RECORD, Recorded, end_leftovers
 
 
 def sleeper() -> subprocess.Popen:

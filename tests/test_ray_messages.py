@@ -6,7 +6,7 @@ import logging
 
 import ray._private.worker as ray_worker
 
-from workers.ray_session import route_cluster_messages
+from coopt.workers.ray_session import route_cluster_messages
 
 RAYLET_DIED = (
     "Raylet is terminated. Termination is unexpected. Possible reasons include: (1) SIGKILL by the user or "
@@ -19,7 +19,7 @@ RAYLET_DIED = (
 def test_a_published_error_is_one_log_line_and_the_state_dump_is_dropped(caplog, capsys):
     route_cluster_messages()
     route_cluster_messages()  # idempotent: wrapped once
-    with caplog.at_level(logging.WARNING, logger="workers.ray_session"):
+    with caplog.at_level(logging.WARNING, logger="coopt.workers.ray_session"):
         ray_worker.print_to_stdstream({"lines": [RAYLET_DIED], "pid": "raylet", "is_err": False}, ignore_prefix=False)
     out = capsys.readouterr()
     assert "[state-dump]" not in out.out + out.err + caplog.text

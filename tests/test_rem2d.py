@@ -15,17 +15,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymunk._chipmunk_cffi import lib as chipmunk
 
-from envs.base import InvalidDesign
-from envs.module_tree import count_modules
-from envs.rem2d import Rem2DProblem
-from envs.rem2d import native
-from envs.rem2d.controller import N_PARAMS, joint_targets, waves
-from envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
-from envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, instability, run_episode
-from envs.rem2d.geometry import SPAWN, layout
-from envs.rem2d.problem import ENGINES
-from envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
-from envs.rem2d.world import DT, GROUND_MARGIN, World
+from coopt.envs.base import InvalidDesign
+from coopt.envs.module_tree import count_modules
+from coopt.envs.rem2d import Rem2DProblem
+from coopt.envs.rem2d import native
+from coopt.envs.rem2d.controller import N_PARAMS, joint_targets, waves
+from coopt.envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
+from coopt.envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, instability, run_episode
+from coopt.envs.rem2d.geometry import SPAWN, layout
+from coopt.envs.rem2d.problem import ENGINES
+from coopt.envs.rem2d.terrain import TERRAIN_HEIGHT, TERRAIN_POINTS, TERRAIN_STARTPAD, make_terrain
+from coopt.envs.rem2d.world import DT, GROUND_MARGIN, World
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM = Rem2DProblem()  # the default engine, box2d
@@ -86,7 +86,7 @@ def test_episode_is_deterministic_and_independent_of_history(engine):
 def test_episode_is_identical_in_another_process(engine):
     code = (
         "import numpy as np, json, sys\n"
-        "from envs.rem2d import Rem2DProblem\n"
+        "from coopt.envs.rem2d import Rem2DProblem\n"
         "design, params, engine = json.loads(sys.argv[1])\n"
         "print(Rem2DProblem(engine=engine).episode(design, np.array(params), 200, 0).fitness.hex())\n"
     )
@@ -326,7 +326,7 @@ def test_compiled_drive_checks_the_targets_shape():
 
 
 def test_a_missing_or_stale_compiled_loop_stops_the_import(monkeypatch, tmp_path):
-    monkeypatch.setattr(native, "MODULE", "envs.rem2d._not_built")
+    monkeypatch.setattr(native, "MODULE", "coopt.envs.rem2d._not_built")
     with pytest.raises(ImportError, match="is not built: run python setup.py build_ext --inplace"):
         native.load()
     monkeypatch.undo()
@@ -350,7 +350,7 @@ def test_ground_is_present_wherever_the_robot_goes():
 
 def test_ground_window_gives_the_full_terrain_result(monkeypatch):
     result = PYMUNK.episode(TOWER, TOWER_GAIT, 424, 0)
-    monkeypatch.setattr("envs.rem2d.world.GROUND_MARGIN", 1000.0)  # the whole terrain at spawn
+    monkeypatch.setattr("coopt.envs.rem2d.world.GROUND_MARGIN", 1000.0)  # the whole terrain at spawn
     assert PYMUNK.episode(TOWER, TOWER_GAIT, 424, 0) == result
 
 

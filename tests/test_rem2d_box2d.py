@@ -8,20 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from envs.rem2d import Rem2DProblem
-from envs.rem2d.box2d_world import (
+from coopt.envs.rem2d import Rem2DProblem
+from coopt.envs.rem2d.box2d_world import (
     GROUND_CATEGORY,
     MODULE_CATEGORY,
     MODULE_MASK,
     POSITION_ITERATIONS,
     VELOCITY_ITERATIONS,
 )
-from envs.rem2d.controller import N_PARAMS, PARAM_SCALES
-from envs.rem2d.episode import run_episode
-from envs.rem2d.geometry import layout
-from envs.rem2d.problem import DEFAULT_ENGINE, ENGINES, MOTOR_GAIN
-from envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
-from services.spec import SpecError, validate
+from coopt.envs.rem2d.controller import N_PARAMS, PARAM_SCALES
+from coopt.envs.rem2d.episode import run_episode
+from coopt.envs.rem2d.geometry import layout
+from coopt.envs.rem2d.problem import DEFAULT_ENGINE, ENGINES, MOTOR_GAIN
+from coopt.envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
+from coopt.services.spec import SpecError, validate
 
 BOX2D = Rem2DProblem(engine="box2d")
 WAVE = {"amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}

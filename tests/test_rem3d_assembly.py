@@ -11,9 +11,9 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from envs.rem3d.assembly import SITE_DIRECTIONS, assemble
-from envs.rem3d.design import MAX_MODULES, SITES, random_design
-from envs.rem3d.problem import Rem3DProblem
+from coopt.envs.rem3d.assembly import SITE_DIRECTIONS, assemble
+from coopt.envs.rem3d.design import MAX_MODULES, SITES, random_design
+from coopt.envs.rem3d.problem import Rem3DProblem
 
 HEIGHT = 0.061 / 2 + 0.002  # rect.py:75: the root's centre
 SPACING = 2 * 0.061 / 2  # body.py:66: a link sits at twice its parent's 0.0305 m site offset

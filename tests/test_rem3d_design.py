@@ -8,12 +8,12 @@ import re
 import numpy as np
 import pytest
 
-from envs.base import InvalidDesign
-from envs.module_tree import count_modules
-from envs.rem3d import design as encoding
-from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, iter_modules, random_design
-from envs.rem3d.problem import Rem3DProblem
-from envs.rem3d.variation import crossover_designs, mutate_design
+from coopt.envs.base import InvalidDesign
+from coopt.envs.module_tree import count_modules
+from coopt.envs.rem3d import design as encoding
+from coopt.envs.rem3d.design import MAX_DEPTH, MAX_MODULES, iter_modules, random_design
+from coopt.envs.rem3d.problem import Rem3DProblem
+from coopt.envs.rem3d.variation import crossover_designs, mutate_design
 
 
 def module(kind: str, rotation: int = 0, **children):

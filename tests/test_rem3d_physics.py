@@ -11,11 +11,11 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from envs.rem3d.assembly import SERVO_LIMIT, SERVO_MAX_VELOCITY
-from envs.rem3d.controller import joint_targets
-from envs.rem3d.episode import CHECK_INTERVAL, run_episode
-from envs.rem3d.problem import Rem3DProblem
-from envs.rem3d.world import DT
+from coopt.envs.rem3d.assembly import SERVO_LIMIT, SERVO_MAX_VELOCITY
+from coopt.envs.rem3d.controller import joint_targets
+from coopt.envs.rem3d.episode import CHECK_INTERVAL, run_episode
+from coopt.envs.rem3d.problem import Rem3DProblem
+from coopt.envs.rem3d.world import DT
 
 LENGTH = 480
 

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from envs.registry import make_problem
-from services.runner import run_experiment
-from services.spec import parse_spec_text, validate
-from services.store import ExperimentStore
+from coopt.envs.registry import make_problem
+from coopt.services.runner import run_experiment
+from coopt.services.spec import parse_spec_text, validate
+from coopt.services.store import ExperimentStore
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-rem3d.yaml"
 

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from benchmarks.report import synthetic_log, write_log
-from services import analysis
-from services.report import ReportError, write_report
+from coopt.services import analysis
+from coopt.services.report import ReportError, write_report
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
@@ -39,7 +39,7 @@ def test_report_without_timestamps_still_writes_the_timeline_saying_why(tmp_path
     frame = synthetic_log(seeds=2, designs=5, total_steps=5_000)
     write_log(frame.assign(started_at=float("nan"), finished_at=float("nan")), tmp_path)
     written = write_report(tmp_path, resamples=20)
-    assert (tmp_path / "figures" / "workers.png") in written
+    assert (tmp_path / "figures" / "coopt.workers.png") in written
     assert "Not measured: no started_at / finished_at in this log" in (tmp_path / "summary.md").read_text()
 
 

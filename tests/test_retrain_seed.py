@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.rem2d.problem import Rem2DProblem
-from services.spec import SpecError, validate
-from strategies.budget import Allowance, Strategy
-from strategies.run import RunScheduler
-from strategies.search.tournament_ga import TournamentGA
+from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.services.spec import SpecError, validate
+from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.run import RunScheduler
+from coopt.strategies.search.tournament_ga import TournamentGA
 from tests.fakes import VectorProblem
 from tests.service_harness import TINY
-from workers.learners import make_learner
-from workers.learners.base import TrainingOutcome
+from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import TrainingOutcome
 
 FULL = Allowance(40, 100, 4000)
 

@@ -8,15 +8,15 @@ from itertools import permutations
 import numpy as np
 import pytest
 
-from envs.base import InvalidDesign
-from envs.registry import make_problem
-from envs.robogrammar import designs
-from envs.robogrammar.dot import DotError, parse_dot
-from envs.robogrammar.geometry import quat_from_axis_angle
-from envs.robogrammar.grammar import Grammar, shipped_grammar
-from envs.robogrammar.graph import GrammarError
-from envs.robogrammar.problem import RoboGrammarProblem
-from envs.robogrammar.rewrite import find_matches
+from coopt.envs.base import InvalidDesign
+from coopt.envs.registry import make_problem
+from coopt.envs.robogrammar import designs
+from coopt.envs.robogrammar.dot import DotError, parse_dot
+from coopt.envs.robogrammar.geometry import quat_from_axis_angle
+from coopt.envs.robogrammar.grammar import Grammar, shipped_grammar
+from coopt.envs.robogrammar.graph import GrammarError
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar.rewrite import find_matches
 
 LEGS = ["make_robot", "make_body_with_legs"]  # a body with a mirrored limb mount, one limb link, one limb
 
@@ -75,7 +75,7 @@ def test_the_shipped_grammar_has_the_twenty_rules_in_file_order():
 
 
 def test_grammar_and_its_licence_ship_as_package_data():
-    folder = resources.files("envs.robogrammar")
+    folder = resources.files("coopt.envs.robogrammar")
     assert "digraph make_robot" in folder.joinpath("grammar_apr30.dot").read_text()
     assert "MIT License" in folder.joinpath("LICENSE.RoboGrammar.txt").read_text()
 

@@ -10,9 +10,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from envs.robogrammar.problem import RoboGrammarProblem
-from services.runner import run_experiment
-from services.spec import parse_spec_text, validate
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.services.runner import run_experiment
+from coopt.services.spec import parse_spec_text, validate
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-robogrammar.yaml"
 

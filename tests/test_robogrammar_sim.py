@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from mujoco import rollout
 
-from envs.robogrammar import designs
-from envs.robogrammar.problem import RoboGrammarProblem
-from envs.robogrammar.simulation import MOTOR_KD, MOTOR_KP, MOTOR_TORQUE, TIMESTEP
+from coopt.envs.robogrammar import designs
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar.simulation import MOTOR_KD, MOTOR_KP, MOTOR_TORQUE, TIMESTEP
 
 OFF = mujoco.mjtDisableBit
 

@@ -11,10 +11,10 @@ import sys
 import jsonschema
 import pytest
 
-from services.app import admit, create_app
-from services.coordinator import Coordinator, ServiceError
-from services.schemas import Limits
-from services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
+from coopt.services.app import admit, create_app
+from coopt.services.coordinator import Coordinator, ServiceError
+from coopt.services.schemas import Limits
+from coopt.services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
 
@@ -44,7 +44,7 @@ def test_the_schema_offers_the_known_names_and_module_class_only_with_the_flag(t
 
 
 def test_a_name_an_installed_package_registers_is_offered_if_a_spec_can_name_it(tmp_path, installed):  # noqa: F811
-    installed("my_plugins", "[coopt.problems]\nmy_rem2d = envs.rem2d.problem:Rem2DProblem\n9lives = envs:Nothing\n")
+    installed("my_plugins", "[coopt.problems]\nmy_rem2d = coopt.envs.rem2d.problem:Rem2DProblem\n9lives = envs:Nothing\n")
     problem = document(tmp_path)["components"]["schemas"]["ExperimentSpec"]["properties"]["problem"]
     assert problem["enum"] == ["evogym", "my_rem2d", "rem2d", "rem3d", "robogrammar"]  # not 9lives: no spec can
 
@@ -54,7 +54,7 @@ def traced(tmp_path, monkeypatch):
     """``traced_plugin:Traced`` (rem2d under a module:Class name), and the file its import creates."""
     trace = tmp_path / "imported"
     (tmp_path / "traced_plugin.py").write_text(
-        f"from pathlib import Path\nfrom envs.rem2d.problem import Rem2DProblem\nPath({str(trace)!r}).touch()\n"
+        f"from pathlib import Path\nfrom coopt.envs.rem2d.problem import Rem2DProblem\nPath({str(trace)!r}).touch()\n"
         "class Traced(Rem2DProblem):\n    pass\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -13,7 +13,7 @@ import sys
 import pytest
 import yaml
 
-from services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, wait_for
 
@@ -199,7 +199,7 @@ def test_unknown_experiments_are_404(server, method, path):
 
 
 def coopt(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "services.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180)
+    return subprocess.run([sys.executable, "-m", "coopt.services.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180)
 
 
 def test_cli_submit_waits_with_a_progress_bar_and_status_reports(server, tmp_path):

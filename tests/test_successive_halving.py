@@ -10,17 +10,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.rem2d.problem import Rem2DProblem
-from services.spec import SpecError, validate
-from strategies.budget import Allowance, Strategy
-from strategies.run import RunScheduler
-from strategies.search.tournament_ga import TournamentGA
+from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.services.spec import SpecError, validate
+from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.run import RunScheduler
+from coopt.strategies.search.tournament_ga import TournamentGA
 from tests.fakes import VectorProblem
 from tests.test_retrain_seed import RecordingRem2D
 from tests.test_strategies import simulate as simulate_run
 from tests.service_harness import TINY
-from workers.learners import make_learner
-from workers.protocol import stop_predicate
+from coopt.workers.learners import make_learner
+from coopt.workers.protocol import stop_predicate
 
 QUANTITY, LENGTH = 40, 100
 
@@ -243,7 +243,7 @@ BEYOND = {
 @pytest.fixture(scope="module")
 def beyond_runs(ray_session, tmp_path_factory):
     """BEYOND through ``coopt run``'s pipeline on 1 and on 2 workers: the two experiment folders."""
-    from services.runner import run_experiment
+    from coopt.services.runner import run_experiment
 
     out = tmp_path_factory.mktemp("beyond")
     return [run_experiment(validate(BEYOND), out / f"w{n}", workers=n, progress=False) for n in (1, 2)]
@@ -255,8 +255,8 @@ def test_end_to_end_on_one_and_two_workers(beyond_runs):
     import pandas as pd
     import pyarrow.parquet as pq
 
-    from services import analysis
-    from services.evaluation_log import TIMING_COLUMNS
+    from coopt.services import analysis
+    from coopt.services.evaluation_log import TIMING_COLUMNS
 
     folders = beyond_runs
     one, two = (pq.read_table(f / "evaluations.parquet").to_pandas().drop(columns=list(TIMING_COLUMNS)) for f in folders)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from envs.rem2d.problem import Rem2DProblem
+from coopt.envs.rem2d.problem import Rem2DProblem
 from tests.test_successive_halving import design_with_params
-from workers.actor import Trainer
-from workers.protocol import Progress, Result, Task
+from coopt.workers.actor import Trainer
+from coopt.workers.protocol import Progress, Result, Task
 
 PROBLEM = Rem2DProblem(engine="pymunk")
 CHARGE = PROBLEM.episode_charge(60)

@@ -15,12 +15,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from envs.rem2d.problem import Rem2DProblem
+from coopt.envs.rem2d.problem import Rem2DProblem
 from tests.gate import Gate
 from tests.test_successive_halving import design_with_params
-from workers.actor import Trainer
-from workers.pool import LONG_TASK_S, MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
-from workers.protocol import Result, Task
+from coopt.workers.actor import Trainer
+from coopt.workers.pool import LONG_TASK_S, MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
+from coopt.workers.protocol import Result, Task
 
 PROBLEM = Rem2DProblem(engine="pymunk")
 DESIGN = design_with_params(PROBLEM)

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import yaml
 
-from services.runner import open_store
-from services.spec import ALLOW_MODULE_PLUGINS, validate
-from services.store import writer_lock
+from coopt.services.runner import open_store
+from coopt.services.spec import ALLOW_MODULE_PLUGINS, validate
+from coopt.services.store import writer_lock
 from tests.gate import Gate, gated
 from tests.service_harness import ROOT, TINY, Server, free_port, spec, wait_for
 
@@ -29,7 +29,7 @@ ENV = {**os.environ, "RAY_AUTH_MODE": "disabled", "MPLBACKEND": "Agg"}
 
 
 def coopt(*args: str, **popen: object) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "services.cli", *args], cwd=ROOT, env=ENV,
+    return subprocess.Popen([sys.executable, "-m", "coopt.services.cli", *args], cwd=ROOT, env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
 

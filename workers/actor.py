@@ -1,7 +1,7 @@
 """The trainer actor: owns simulator instances of the problems it is asked to train on.
 
 One actor per worker slot, each pinned to one CPU with one BLAS/torch thread
-(set through the environment in :mod:`workers.ray_session`). ``train`` is a Ray
+(set through the environment in :mod:`coopt.workers.ray_session`). ``train`` is a Ray
 streaming generator: it yields :class:`Progress` messages while the learner
 runs and one :class:`Result` at the end.
 
@@ -33,11 +33,11 @@ from collections.abc import Iterator, Sequence
 
 import ray
 
-from envs.base import Problem
-from envs.registry import make_problem
-from workers.learners import make_learner
-from workers.learners.base import TrainingOutcome, TrainingProgress
-from workers.protocol import Progress, Result, Task, stop_predicate
+from coopt.envs.base import Problem
+from coopt.envs.registry import make_problem
+from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
+from coopt.workers.protocol import Progress, Result, Task, stop_predicate
 
 # An actor forwards a task's progress at most this often: it is for watching (the
 # dashboard, the event stream), and each message costs the coordinator a Ray get -

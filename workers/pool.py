@@ -6,8 +6,8 @@ mid-task is replaced and its task re-run with the same id and seed, so the
 coordinator sees exactly one result per task. If the local Ray itself dies
 (its raylet or GCS killed), a new one is started and every task that was in
 flight re-runs on it, the same way; a joined cluster that stops answering
-ends the pool with :class:`~workers.errors.RayClusterLost` (see
-:mod:`workers.ray_session`).
+ends the pool with :class:`~coopt.workers.errors.RayClusterLost` (see
+:mod:`coopt.workers.ray_session`).
 
 ``stop(task_id)`` asks the actor running a task to end it at its next
 progress point (a cancelled experiment's tasks): the actor answers with the
@@ -36,10 +36,10 @@ from pathlib import Path
 import ray
 from ray.exceptions import GetTimeoutError, ObjectLostError, RayActorError
 
-from workers.actor import TrainerActor
-from workers.errors import RayClusterLost
-from workers.protocol import Progress, Result, Task
-from workers.ray_session import RaySession
+from coopt.workers.actor import TrainerActor
+from coopt.workers.errors import RayClusterLost
+from coopt.workers.protocol import Progress, Result, Task
+from coopt.workers.ray_session import RaySession
 
 log = logging.getLogger(__name__)
 
@@ -133,7 +133,7 @@ class WorkerPool:
     rescanning its CPUs every ``rescan_s`` seconds, so a node that joins gets
     actors and takes work. ``record`` is where a local Ray's processes are
     recorded, so the next start ends them if this process dies without
-    shutting them down (:func:`workers.ray_session.end_leftovers`).
+    shutting them down (:func:`coopt.workers.ray_session.end_leftovers`).
     """
 
     def __init__(

@@ -14,7 +14,7 @@ talks to Ray, and that question never blocks on a dead Ray:
   new one (:meth:`RaySession.restart`); the pool re-runs what was in flight.
 - **cluster**: the GCS answered a ping (2 s timeout, every 2 s) within the last
   ``LOST_AFTER_S`` seconds. A lost cluster is the user's to bring back:
-  :class:`~workers.errors.RayClusterLost`, well before Ray's own 60 s.
+  :class:`~coopt.workers.errors.RayClusterLost`, well before Ray's own 60 s.
 
 **Leftovers.** A local Ray's agents outlive a driver killed with -9
 (measured: the dashboard and runtime-env agents stay, parent 1, forever).
@@ -50,7 +50,7 @@ from typing import Any
 import psutil
 import ray
 
-from workers.errors import RayClusterError, RayClusterLost
+from coopt.workers.errors import RayClusterError, RayClusterLost
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from evogym import get_full_connectivity, has_actuator, hashable, is_connected
 
-from envs.base import Design, InvalidDesign
+from coopt.envs.base import Design, InvalidDesign
 
 SHAPE = (5, 5)
 VOXEL_NAMES = {0: "empty", 1: "rigid", 2: "soft", 3: "horizontal actuator", 4: "vertical actuator"}

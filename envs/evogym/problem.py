@@ -19,9 +19,9 @@ from types import MappingProxyType
 import gymnasium as gym
 import numpy as np
 
-from envs.base import Complexity, Design, Problem
-from envs.evogym import design as encoding
-from envs.evogym.walker import EPISODE_CAP, INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_walker
+from coopt.envs.base import Complexity, Design, Problem
+from coopt.envs.evogym import design as encoding
+from coopt.envs.evogym.walker import EPISODE_CAP, INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_walker
 
 
 class EvogymProblem(Problem):

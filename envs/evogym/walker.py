@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import evogym.envs  # noqa: F401  (registers Walker-v0 with gymnasium)
-from envs.evogym.design import connections
+from coopt.envs.evogym.design import connections
 
 ENV_ID = "Walker-v0"
 EPISODE_CAP = 500

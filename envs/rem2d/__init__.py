@@ -7,6 +7,6 @@ spawn), ``world`` (pymunk assembly), ``controller`` (sinusoid targets),
 Problem).
 """
 
-from envs.rem2d.problem import Rem2DProblem
+from coopt.envs.rem2d.problem import Rem2DProblem
 
 __all__ = ["Rem2DProblem"]

@@ -39,11 +39,11 @@ import Box2D
 import numpy as np
 from Box2D.b2 import circleShape, edgeShape, fixtureDef, polygonShape, revoluteJointDef
 
-from envs.base import Design
-from envs.rem2d.episode import ends_episode
-from envs.rem2d.geometry import Placement, Pose, layout
-from envs.rem2d.terrain import Terrain
-from envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
+from coopt.envs.base import Design
+from coopt.envs.rem2d.episode import ends_episode
+from coopt.envs.rem2d.geometry import Placement, Pose, layout
+from coopt.envs.rem2d.terrain import Terrain
+from coopt.envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
 
 # Modular2DEnv.py:662: world.Step(1.0/FPS, 6*30, 2*30).
 VELOCITY_ITERATIONS = 6 * 30

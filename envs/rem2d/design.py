@@ -49,8 +49,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Design, InvalidDesign
-from envs.module_tree import ModuleVisit, count_modules, validate_tree
+from coopt.envs.base import Design, InvalidDesign
+from coopt.envs.module_tree import ModuleVisit, count_modules, validate_tree
 
 SITES: tuple[str, ...] = ("left", "right", "top")
 MAX_MODULES = 40

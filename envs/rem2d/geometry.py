@@ -34,9 +34,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from envs.base import Design
-from envs.rem2d.design import iter_modules
-from envs.rem2d.terrain import TERRAIN_HEIGHT
+from coopt.envs.base import Design
+from coopt.envs.rem2d.design import iter_modules
+from coopt.envs.rem2d.terrain import TERRAIN_HEIGHT
 
 SPAWN = (5.0, TERRAIN_HEIGHT + 2.0)
 # The x sign of each site's rotation (the Connection enum's first component).

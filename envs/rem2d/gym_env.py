@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from envs.base import Design
-from envs.gym_view import Advance, DesignEnv
-from envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, ends_episode, instability
+from coopt.envs.base import Design
+from coopt.envs.gym_view import Advance, DesignEnv
+from coopt.envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, ends_episode, instability
 
 TARGET_BOUND = math.pi + 1.0
 

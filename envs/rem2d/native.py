@@ -1,4 +1,4 @@
-"""The compiled part of the pymunk engine: ``drive.c``, built by cffi as ``envs.rem2d._drive``.
+"""The compiled part of the pymunk engine: ``drive.c``, built by cffi as ``coopt.envs.rem2d._drive``.
 
 Why it exists: at the default 30 solver iterations an 8-module Chipmunk step
 takes about 7.5 us on a quiet machine, and the Python loop around it (read the
@@ -26,7 +26,7 @@ import importlib
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-MODULE = "envs.rem2d._drive"
+MODULE = "coopt.envs.rem2d._drive"
 SOURCES = ("drive.h", "drive.c")
 # No FMA contraction: a fused multiply-add rounds once where Python rounds twice.
 COMPILE_ARGS = ["-O2", "-ffp-contract=off", "-fno-fast-math"]

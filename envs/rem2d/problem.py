@@ -33,15 +33,15 @@ from types import MappingProxyType
 
 import numpy as np
 
-from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
-from envs.rem2d import design as encoding
-from envs.rem2d.box2d_world import Box2DWorld, build_box2d_world
-from envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
-from envs.rem2d.episode import run_episode
-from envs.rem2d.geometry import layout
-from envs.rem2d.gym_env import Rem2DEnv
-from envs.rem2d.terrain import make_terrain
-from envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
+from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from coopt.envs.rem2d import design as encoding
+from coopt.envs.rem2d.box2d_world import Box2DWorld, build_box2d_world
+from coopt.envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
+from coopt.envs.rem2d.episode import run_episode
+from coopt.envs.rem2d.geometry import layout
+from coopt.envs.rem2d.gym_env import Rem2DEnv
+from coopt.envs.rem2d.terrain import make_terrain
+from coopt.envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
 
 ENGINES = ("box2d", "pymunk")
 DEFAULT_ENGINE = "box2d"

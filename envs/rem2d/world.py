@@ -39,11 +39,11 @@ import pymunk.batch
 from pymunk._chipmunk_cffi import ffi as _chipmunk_ffi
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
-from envs.base import Design
-from envs.rem2d.episode import EXIT_X
-from envs.rem2d.geometry import Placement, layout
-from envs.rem2d.native import load
-from envs.rem2d.terrain import TERRAIN_STEP, Terrain
+from coopt.envs.base import Design
+from coopt.envs.rem2d.episode import EXIT_X
+from coopt.envs.rem2d.geometry import Placement, layout
+from coopt.envs.rem2d.native import load
+from coopt.envs.rem2d.terrain import TERRAIN_STEP, Terrain
 
 DT = 1 / 50
 GRAVITY = (0.0, -10.0)

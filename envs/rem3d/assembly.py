@@ -46,7 +46,7 @@ Two placements, as in the study:
   the body differs from the spawn placement by millimetres, as the study's.
 
 Links are numbered depth first (pybullet's numbering for createMultiBody).
-Controller rows (see :func:`~envs.rem3d.design.genome_servos`) pair with the
+Controller rows (see :func:`~coopt.envs.rem3d.design.genome_servos`) pair with the
 joints as in the study: the kept servos' rows in spawn (breadth-first)
 order drive the joints in pybullet's (depth-first) order, one to one
 (modular_er/eval.py:376 takes the controllers breadth first,
@@ -62,9 +62,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Design
-from envs.module_tree import count_modules
-from envs.rem3d.design import SITES, genome_servos
+from coopt.envs.base import Design
+from coopt.envs.module_tree import count_modules
+from coopt.envs.rem3d.design import SITES, genome_servos
 
 RECT_SIZE = 0.061
 RECT_MASS = 0.1

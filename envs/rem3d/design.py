@@ -26,7 +26,7 @@ A design is the root module, a plain JSON-able dict (nested, no ids)::
 - At most 20 modules; depth (edges on the longest root-to-leaf path) at most 4.
 
 This is the *genome*. Modules that overlap another module or the plane when
-the robot is assembled are left out of the body (:mod:`envs.rem3d.assembly`)
+the robot is assembled are left out of the body (:mod:`coopt.envs.rem3d.assembly`)
 but stay in the genome, as upstream gym-rem prunes a private copy at reset.
 
 Modules are visited breadth first, parent before children, children in the
@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Design, InvalidDesign
-from envs.module_tree import ModuleVisit, validate_tree
+from coopt.envs.base import Design, InvalidDesign
+from coopt.envs.module_tree import ModuleVisit, validate_tree
 
 SITES: dict[str, tuple[str, ...]] = {
     "rect": ("front", "left", "back", "right", "top"),  # x_plus, y_plus, x_minus, y_minus, z_plus

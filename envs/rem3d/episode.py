@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from envs.rem3d.assembly import SERVO_FORCE
-from envs.rem3d.world import Robot
+from coopt.envs.rem3d.assembly import SERVO_FORCE
+from coopt.envs.rem3d.world import Robot
 
 CHECK_INTERVAL = 24  # 0.1 s
 # Flying off: robots walk a few metres in 20 s and never jump; these bounds

@@ -24,11 +24,11 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from envs.base import Design
-from envs.gym_view import Advance, DesignEnv
-from envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT
-from envs.rem3d.episode import CHECK_INTERVAL, distance_from_origin, instability
-from envs.rem3d.world import BulletWorld
+from coopt.envs.base import Design
+from coopt.envs.gym_view import Advance, DesignEnv
+from coopt.envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT
+from coopt.envs.rem3d.episode import CHECK_INTERVAL, distance_from_origin, instability
+from coopt.envs.rem3d.world import BulletWorld
 
 
 class Rem3DEnv(DesignEnv):

@@ -14,7 +14,7 @@ contract but nothing in an episode is random.
 
 The genome, not the assembled body, decides the controller's size and the
 complexity, as in the study: one row of 4 parameters per genome servo
-(:func:`~envs.rem3d.design.genome_servos`, modular_er/eval.py:196-226), a
+(:func:`~coopt.envs.rem3d.design.genome_servos`, modular_er/eval.py:196-226), a
 pruned servo's row doing nothing. A genome without servos is not simulated,
 costs 0 steps and scores 0 (eval.py:276-280); a genome with servos whose
 body has none is simulated with no motors, every step charged
@@ -34,15 +34,15 @@ from types import MappingProxyType
 
 import numpy as np
 
-from envs.base import Complexity, Design, EpisodeResult, ParametricProblem
-from envs.module_tree import count_modules
-from envs.rem3d import design as encoding
-from envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
-from envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
-from envs.rem3d.episode import run_episode
-from envs.rem3d.gym_env import Rem3DEnv
-from envs.rem3d.variation import crossover_designs, mutate_design
-from envs.rem3d.world import DT, BulletWorld, Robot
+from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from coopt.envs.module_tree import count_modules
+from coopt.envs.rem3d import design as encoding
+from coopt.envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
+from coopt.envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
+from coopt.envs.rem3d.episode import run_episode
+from coopt.envs.rem3d.gym_env import Rem3DEnv
+from coopt.envs.rem3d.variation import crossover_designs, mutate_design
+from coopt.envs.rem3d.world import DT, BulletWorld, Robot
 
 
 class Rem3DProblem(ParametricProblem):

@@ -7,7 +7,7 @@ the study's configs/shared.cfg), one structural operator drawn uniformly
 (line 54, no type weights in its configs); otherwise it is an unchanged copy
 (line 170: it mutates when ``random() <= morph_prob``).
 
-- ``add`` (lines 55-78): a new module (:func:`~envs.rem3d.design.new_module`:
+- ``add`` (lines 55-78): a new module (:func:`~coopt.envs.rem3d.design.new_module`:
   type uniform, rotation 0) at a free site drawn uniformly from all free
   sites of modules above the depth limit; nothing happens when the genome
   already has MAX_MODULES modules.
@@ -40,7 +40,7 @@ drawn, and if none fits the child is a copy of the first parent.
 
 Operators work on the genome, so an added module may land where assembly
 prunes it, and a removed or rotated module may already be pruned: such a
-child has its parent's body. :class:`~envs.rem3d.problem.Rem3DProblem`
+child has its parent's body. :class:`~coopt.envs.rem3d.problem.Rem3DProblem`
 decides what to do about that (its ``force_change`` parameter).
 """
 
@@ -50,9 +50,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Design
-from envs.module_tree import count_modules
-from envs.rem3d.design import MAX_DEPTH, MAX_MODULES, ROTATIONS, canonical, free_sites, iter_modules, new_module
+from coopt.envs.base import Design
+from coopt.envs.module_tree import count_modules
+from coopt.envs.rem3d.design import MAX_DEPTH, MAX_MODULES, ROTATIONS, canonical, free_sites, iter_modules, new_module
 
 OPERATORS: tuple[str, ...] = ("add", "remove", "rotate")
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from envs.rem3d.assembly import PLANE_HALF_EXTENTS, SERVO_FORCE, SERVO_MAX_VELOCITY, SHAPES, Assembly
+from coopt.envs.rem3d.assembly import PLANE_HALF_EXTENTS, SERVO_FORCE, SERVO_MAX_VELOCITY, SHAPES, Assembly
 
 DT = 1.0 / 240.0
 GRAVITY = -9.81

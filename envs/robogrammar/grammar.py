@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 
-from envs.robogrammar.dot import parse_dot
-from envs.robogrammar.graph import Graph, GrammarError, Node, NodeAttrs
-from envs.robogrammar.rewrite import Rule, apply_rule, first_applicable_match, rule_from_dot
+from coopt.envs.robogrammar.dot import parse_dot
+from coopt.envs.robogrammar.graph import Graph, GrammarError, Node, NodeAttrs
+from coopt.envs.robogrammar.rewrite import Rule, apply_rule, first_applicable_match, rule_from_dot
 
 GRAMMAR_FILE = "grammar_apr30.dot"
 
@@ -87,4 +87,4 @@ class Grammar:
 @cache
 def shipped_grammar() -> Grammar:
     """The grammar the study used, loaded once per process from the package data."""
-    return Grammar.from_dot(resources.files("envs.robogrammar").joinpath(GRAMMAR_FILE).read_text())
+    return Grammar.from_dot(resources.files("coopt.envs.robogrammar").joinpath(GRAMMAR_FILE).read_text())

@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from typing import Any
 
-from envs.robogrammar.geometry import IDENTITY, Quaternion, Vector, quat_from_axis_angle
+from coopt.envs.robogrammar.geometry import IDENTITY, Quaternion, Vector, quat_from_axis_angle
 
 
 class GrammarError(ValueError):

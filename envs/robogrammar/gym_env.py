@@ -11,7 +11,7 @@ and orientation quaternion w, x, y, z, then the hinge angles) and ``qvel``
 
 Episode: ``length`` control steps (default 128), rolled out with
 ``mujoco.rollout`` from the robot at rest, as the problem's
-:meth:`~envs.robogrammar.problem.RoboGrammarProblem.replay` does (in pieces
+:meth:`~coopt.envs.robogrammar.problem.RoboGrammarProblem.replay` does (in pieces
 or at once the trajectory is the same bit for bit: warm starts are off). The
 fitness so far is the sum of the objective over the physics steps so far
 divided by all ``length x substeps`` of them, and the last step's is the
@@ -29,8 +29,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from envs.base import Design
-from envs.gym_view import Advance, DesignEnv
+from coopt.envs.base import Design
+from coopt.envs.gym_view import Advance, DesignEnv
 
 
 class RoboGrammarEnv(DesignEnv):

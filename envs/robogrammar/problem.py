@@ -33,12 +33,12 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
-from envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
-from envs.robogrammar.graph import GrammarError
-from envs.robogrammar.gym_env import RoboGrammarEnv
-from envs.robogrammar.robot import Robot, build_robot, describe_collisions
-from envs.robogrammar.simulation import RolloutModel, build_model, initial_state
+from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
+from coopt.envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
+from coopt.envs.robogrammar.graph import GrammarError
+from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
+from coopt.envs.robogrammar.robot import Robot, build_robot, describe_collisions
+from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial_state
 
 DESIGN_KEYS = {"rules", "graph"}
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
-from envs.robogrammar.dot import DotGraph
-from envs.robogrammar.graph import (
+from coopt.envs.robogrammar.dot import DotGraph
+from coopt.envs.robogrammar.graph import (
     Edge,
     Graph,
     GrammarError,

@@ -56,8 +56,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from envs.robogrammar.geometry import quat_conj, quat_matrix, quat_mul
-from envs.robogrammar.robot import Robot
+from coopt.envs.robogrammar.geometry import quat_conj, quat_matrix, quat_mul
+from coopt.envs.robogrammar.robot import Robot
 
 TIMESTEP = 1.0 / 240.0
 GRAVITY = (0.0, -9.81, 0.0)

@@ -19,7 +19,7 @@ Control: an open-loop sinusoid per joint (hips and knees), one shared
 frequency: ``1 + 3 x joints`` numbers in [0, 1], scaled to a frequency of
 0.5..3 Hz and per joint an amplitude of 0..1 rad, a phase of 0..2 pi and an
 offset of -0.5..0.5 rad. It is the view CMA-ES and DE train through
-(:class:`envs.base.ParametricProblem`), so ``learner: cmaes`` or ``de`` works as is.
+(:class:`coopt.envs.base.ParametricProblem`), so ``learner: cmaes`` or ``de`` works as is.
 
 Episode: ``length`` steps of 1/60 s on flat ground (friction 1, gravity
 -9.81); every motor turns at ``GAIN x (target - angle)`` with its torque
@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pymunk
 
-from envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
+from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
 
 TORSO_RANGE = (0.4, 1.2)  # m
 SEGMENT_RANGE = (0.15, 0.5)  # m, thigh and shin

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from services import analysis, as_study
-from services.report import format_interval
+from coopt.services import analysis, as_study
+from coopt.services.report import format_interval
 
 SINGLE = analysis.SINGLE_PHASE
 

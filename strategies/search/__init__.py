@@ -6,18 +6,18 @@ from typing import Any
 
 import numpy as np
 
-from envs.base import Problem
-from envs.plugins import Registry
-from strategies.search.base import Search
+from coopt.envs.base import Problem
+from coopt.envs.plugins import Registry
+from coopt.strategies.search.base import Search
 
 SEARCHES: Registry[Search] = Registry(
     kind="search",
     group="coopt.searches",
     base=Search,
     builtins={
-        "tournament_ga": "strategies.search.tournament_ga:TournamentGA",
-        "evogym_ga": "strategies.search.evogym_ga:EvogymGA",
-        "mcts": "strategies.search.mcts:MCTS",
+        "tournament_ga": "coopt.strategies.search.tournament_ga:TournamentGA",
+        "evogym_ga": "coopt.strategies.search.evogym_ga:EvogymGA",
+        "mcts": "coopt.strategies.search.mcts:MCTS",
     },
 )
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from envs.base import Design, Problem
+from coopt.envs.base import Design, Problem
 
 
 class Search(ABC):

@@ -27,8 +27,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from envs.base import Design, InvalidDesign, Problem
-from strategies.search.base import Search
+from coopt.envs.base import Design, InvalidDesign, Problem
+from coopt.strategies.search.base import Search
 
 
 def survivors(population: int, budget_used: float, high_survival: float = 0.6, minimum: int = 2) -> int:

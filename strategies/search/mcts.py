@@ -44,8 +44,8 @@ from typing import Protocol
 
 import numpy as np
 
-from envs.base import Design, Problem
-from strategies.search.base import Search
+from coopt.envs.base import Design, Problem
+from coopt.strategies.search.base import Search
 
 
 class Derivation(Protocol):

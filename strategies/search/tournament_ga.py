@@ -28,8 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from envs.base import Design, Problem
-from strategies.search.base import Search
+from coopt.envs.base import Design, Problem
+from coopt.strategies.search.base import Search
 
 
 class TournamentGA(Search):

@@ -6,18 +6,18 @@ from __future__ import annotations
 
 from typing import Any
 
-from envs.plugins import Registry
-from workers.learners.base import Learner
+from coopt.envs.plugins import Registry
+from coopt.workers.learners.base import Learner
 
 LEARNERS: Registry[Learner] = Registry(
     kind="learner",
     group="coopt.learners",
     base=Learner,
     builtins={
-        "cmaes": "workers.learners.cmaes:CMAES",
-        "de": "workers.learners.de:DifferentialEvolution",
-        "ppo": "workers.learners.ppo:PPO",
-        "mppi": "workers.learners.mppi:MPPI",
+        "cmaes": "coopt.workers.learners.cmaes:CMAES",
+        "de": "coopt.workers.learners.de:DifferentialEvolution",
+        "ppo": "coopt.workers.learners.ppo:PPO",
+        "mppi": "coopt.workers.learners.mppi:MPPI",
     },
 )
 

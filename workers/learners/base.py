@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.base import Design, ParametricProblem, Problem
+from coopt.envs.base import Design, ParametricProblem, Problem
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 import cma
 import numpy as np
 
-from workers.learners.base import Episodes, ParametricLearner, TrainingProgress
+from coopt.workers.learners.base import Episodes, ParametricLearner, TrainingProgress
 
 
 class CMAES(ParametricLearner):

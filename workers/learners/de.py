@@ -1,7 +1,7 @@
 """Differential evolution over a parametric controller: nevergrad's TwoPointsDE.
 
 The study's gym-rem 3D code trained its sinusoid controllers with this
-optimiser (its text says CMA-ES, which :mod:`workers.learners.cmaes` gives).
+optimiser (its text says CMA-ES, which :mod:`coopt.workers.learners.cmaes` gives).
 quantity = episodes = the optimiser's budget; length = steps per episode.
 The parameters are a nevergrad Array bounded to [0, 1] (its default
 initialisation, centred in the box); nevergrad minimises, so it is told the
@@ -20,7 +20,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from workers.learners.base import Episodes, ParametricLearner, TrainingProgress
+from coopt.workers.learners.base import Episodes, ParametricLearner, TrainingProgress
 
 
 class DifferentialEvolution(ParametricLearner):

@@ -49,8 +49,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from envs.base import Design
-from workers.learners.base import Learner, TrainingOutcome, TrainingProgress
+from coopt.envs.base import Design
+from coopt.workers.learners.base import Learner, TrainingOutcome, TrainingProgress
 
 FIR = np.array([0.10422766377112629, 0.3239870556899027, 0.3658903830367387, 0.3239870556899027, 0.10422766377112629])
 HISTORY_STD = 0.05
@@ -59,7 +59,7 @@ PROGRESS_EVERY = 16  # control steps between progress reports
 
 
 class RolloutModel(Protocol):
-    """One design ready for batched rollouts (e.g. :class:`envs.robogrammar.simulation.RolloutModel`)."""
+    """One design ready for batched rollouts (e.g. :class:`coopt.envs.robogrammar.simulation.RolloutModel`)."""
 
     model: mujoco.MjModel  # controls = model.nu joint targets
     initial_state: np.ndarray  # mjSTATE_FULLPHYSICS

@@ -90,8 +90,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from envs.base import Design, EpisodeResult
-from workers.learners.base import Learner, Stop, TrainingOutcome, TrainingProgress
+from coopt.envs.base import Design, EpisodeResult
+from coopt.workers.learners.base import Learner, Stop, TrainingOutcome, TrainingProgress
 
 
 class RLProblem(Protocol):
