@@ -57,10 +57,10 @@ sys.path.insert(0, str(ROOT))
 import ray  # noqa: E402
 
 from benchmarks.null_problem import NAME  # noqa: E402
-from coopt.services.engine import ExperimentEngine  # noqa: E402
-from coopt.services.runner import drive  # noqa: E402
-from coopt.services.spec import validate  # noqa: E402
-from coopt.services.store import ExperimentStore  # noqa: E402
+from coopt.services.experiment.engine import ExperimentEngine  # noqa: E402
+from coopt.services.experiment.runner import drive  # noqa: E402
+from coopt.services.experiment.spec import validate  # noqa: E402
+from coopt.services.storage.store import ExperimentStore  # noqa: E402
 from coopt.workers.actor import Trainer  # noqa: E402
 from coopt.workers.ray_session import THREAD_ENV  # noqa: E402
 from coopt.workers.protocol import Result, Task  # noqa: E402
@@ -96,11 +96,11 @@ def start_ray(workers: int) -> None:
 
 # cProfile groups: the first whose marker is in a function's file or name wins
 GROUPS = (
-    ("SQLite (store, ledger)", ("sqlite3", "services/store.py", "services/ledger.py")),
+    ("SQLite (store, ledger)", ("sqlite3", "services/storage/store.py", "services/storage/ledger.py")),
     ("Ray calls (submit, wait, get)", ("ray", "workers/pool.py")),
     ("scheduler and search", ("strategies/",)),
-    ("rows, events, progress", ("services/engine.py", "services/progress.py", "json", "tqdm")),
-    ("dispatcher", ("services/dispatcher.py",)),
+    ("rows, events, progress", ("services/experiment/engine.py", "services/client/progress.py", "json", "tqdm")),
+    ("dispatcher", ("services/experiment/dispatcher.py",)),
 )
 
 

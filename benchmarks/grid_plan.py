@@ -11,7 +11,7 @@ search. Time is simulated: a task holds one CPU for ``allowance / rate`` seconds
 (the problem's steps per CPU second, with a lognormal spread per task), and
 the one coordinator spends its per-task cost on each task before the task can
 start (a queue of one server, so a saturated coordinator delays every task).
-Idle CPUs are filled as the dispatcher fills them (:mod:`coopt.services.fairness`):
+Idle CPUs are filled as the dispatcher fills them (:mod:`coopt.services.experiment.fairness`):
 the experiment with the fewest tasks in flight first, inside it the run with
 the fewest, ties in turn (a run waiting at a barrier is skipped until one of
 its results arrives).
@@ -57,7 +57,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from coopt.envs.base import Design  # noqa: E402
-from coopt.services.fairness import fewest_in_flight_first  # noqa: E402
+from coopt.services.experiment.fairness import fewest_in_flight_first  # noqa: E402
 from coopt.strategies.run import PlannedTask, RunScheduler  # noqa: E402
 from coopt.strategies.search.base import Search  # noqa: E402
 from coopt.strategies.search.evogym_ga import survivors  # noqa: E402
@@ -253,7 +253,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
 
 
 def load_presets() -> list:
-    from coopt.services.spec import load_spec_file
+    from coopt.services.experiment.spec import load_spec_file
 
     return [load_spec_file(path) for path in sorted((ROOT / "examples" / "paper").glob("*.yaml"))]
 

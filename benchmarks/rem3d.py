@@ -57,9 +57,9 @@ from coopt.envs.rem3d.controller import joint_targets  # noqa: E402
 from coopt.envs.rem3d.design import random_design  # noqa: E402
 from coopt.envs.rem3d.problem import Rem3DProblem  # noqa: E402
 from coopt.envs.rem3d.world import DT  # noqa: E402
-from coopt.services.engine import ExperimentEngine  # noqa: E402
-from coopt.services.runner import drive, open_store  # noqa: E402
-from coopt.services.spec import validate  # noqa: E402
+from coopt.services.experiment.engine import ExperimentEngine  # noqa: E402
+from coopt.services.experiment.runner import drive, open_store  # noqa: E402
+from coopt.services.experiment.spec import validate  # noqa: E402
 
 
 def _module(kind: str, rotation: int = 0, **children) -> Design:

@@ -27,9 +27,9 @@ import pyarrow.parquet as pq  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from coopt.services.analysis import LOG_NAME  # noqa: E402
-from coopt.services.evaluation_log import COLUMNS, SCHEMA  # noqa: E402
-from coopt.services.report import write_report  # noqa: E402
+from coopt.services.analysis.statistics import LOG_NAME  # noqa: E402
+from coopt.services.storage.evaluation_log import COLUMNS, SCHEMA  # noqa: E402
+from coopt.services.analysis.report import write_report  # noqa: E402
 
 STUDY_CONFIGURATIONS = (
     ("single_phase", 1.0),

@@ -39,10 +39,10 @@ def spec(total_steps: int) -> dict:
 
 def measure(address: str, total_steps: int) -> dict:
     """Run the spec on the cluster at ``address``; steps per second of the dispatch loop."""
-    from coopt.services.engine import ExperimentEngine
-    from coopt.services.runner import drive
-    from coopt.services.spec import validate
-    from coopt.services.store import ExperimentStore
+    from coopt.services.experiment.engine import ExperimentEngine
+    from coopt.services.experiment.runner import drive
+    from coopt.services.experiment.spec import validate
+    from coopt.services.storage.store import ExperimentStore
 
     experiment = validate(spec(total_steps))
     with tempfile.TemporaryDirectory() as tmp:

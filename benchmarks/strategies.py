@@ -33,12 +33,12 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from coopt.services import analysis  # noqa: E402
-from coopt.services.runner import run_experiment  # noqa: E402
-from coopt.services.spec import Experiment, parse_spec_text, validate  # noqa: E402
-from coopt.services.store import evaluations_table, open_read_only  # noqa: E402
+from coopt.services.analysis import statistics  # noqa: E402
+from coopt.services.experiment.runner import run_experiment  # noqa: E402
+from coopt.services.experiment.spec import Experiment, parse_spec_text, validate  # noqa: E402
+from coopt.services.storage.store import evaluations_table, open_read_only  # noqa: E402
 
-REFERENCE = analysis.configuration_label(analysis.RETRAIN_END, 0.25)
+REFERENCE = statistics.configuration_label(statistics.RETRAIN_END, 0.25)
 DEFAULT_SPECS = [ROOT / "examples/beyond/rem2d.yaml", ROOT / "examples/beyond/rem2d-median.yaml"]
 
 
@@ -59,8 +59,8 @@ def load(path: Path, args: argparse.Namespace) -> Experiment:
 def stored_log(folder: Path) -> pd.DataFrame:
     """An experiment's log: its Parquet export, or, while it still runs, its finished runs' rows
     read beside the writer from SQLite (a run still going would end early on every curve)."""
-    if (folder / analysis.LOG_NAME).exists():
-        return analysis.load(folder)
+    if (folder / statistics.LOG_NAME).exists():
+        return statistics.load(folder)
     conn = open_read_only(folder / "state.sqlite")
     try:
         frame = evaluations_table(conn).to_pandas()
@@ -83,22 +83,22 @@ def frame_of(experiment: Experiment, folder: Path) -> pd.DataFrame:
     return frame
 
 
-def steps_to_reach(band: analysis.Band, target: float) -> float:
+def steps_to_reach(band: statistics.Band, target: float) -> float:
     """The first step count at which a configuration's mean curve reaches ``target`` (NaN: never)."""
     reached = np.flatnonzero(band.mean >= target)
     return float(band.x[reached[0]]) if len(reached) else float("nan")
 
 
 def table(frame: pd.DataFrame, *, points: int, resamples: int) -> pd.DataFrame:
-    quality = analysis.curves(frame, points=points)
-    summary = analysis.summary(frame, quality, resamples=resamples)
+    quality = statistics.curves(frame, points=points)
+    summary = statistics.summary(frame, quality, resamples=resamples)
     target = summary.loc[REFERENCE, "final_mean"] if REFERENCE in summary.index else float("nan")
     total = float(frame["total_steps"].max())
     rows = []
     for curve in quality:
         row = summary.loc[curve.label]
-        reach = steps_to_reach(analysis.band(curve, resamples=resamples), target)
-        name = analysis.improvement_column(REFERENCE)
+        reach = steps_to_reach(statistics.band(curve, resamples=resamples), target)
+        name = statistics.improvement_column(REFERENCE)
         rows.append(
             {
                 "configuration": curve.label,

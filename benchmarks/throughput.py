@@ -200,10 +200,10 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
 
     import yaml
 
-    from coopt.services.engine import ExperimentEngine
-    from coopt.services.runner import drive
-    from coopt.services.spec import validate
-    from coopt.services.store import ExperimentStore
+    from coopt.services.experiment.engine import ExperimentEngine
+    from coopt.services.experiment.runner import drive
+    from coopt.services.experiment.spec import validate
+    from coopt.services.storage.store import ExperimentStore
     from coopt.workers.actor import Trainer
     from coopt.workers.protocol import Task
 

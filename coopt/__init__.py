@@ -25,9 +25,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from coopt.services.client import ClientError
-from coopt.services.client import CooptClient as Client
-from coopt.services.spec import Experiment, ExperimentSpec, SpecError, build_problem, load_spec_file, validate
+from coopt.services.client.client import ClientError
+from coopt.services.client.client import CooptClient as Client
+from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, build_problem, load_spec_file, validate
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -66,7 +66,7 @@ def run(
     ``state.sqlite``, ``figures/`` and ``summary.md``; running the same spec
     into the same ``out`` again resumes it from the stored results.
     """
-    from coopt.services.runner import run_experiment  # Ray is imported only when an experiment runs
+    from coopt.services.experiment.runner import run_experiment  # Ray is imported only when an experiment runs
 
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SpecError(f"workers: must be a positive integer, got {workers!r}")
@@ -76,7 +76,7 @@ def run(
 def load(folder: str | os.PathLike, columns: Sequence[str] | None = None) -> pd.DataFrame:
     """An experiment's evaluation log (``evaluations.parquet``) as a pandas DataFrame, all columns
     unless told which; the columns are the README's "Evaluation log"."""
-    from coopt.services.analysis import load as load_log
+    from coopt.services.analysis.statistics import load as load_log
 
     return load_log(folder, columns)
 
@@ -93,7 +93,7 @@ def report(
 ) -> list[Path]:
     """Redraw an experiment's figures and summary from its log, as ``coopt report`` does; return the
     files written. ``as_study`` draws them the study's way, into ``folder/as_study/``."""
-    from coopt.services.report import write_report  # matplotlib is imported only for a report
+    from coopt.services.analysis.report import write_report  # matplotlib is imported only for a report
 
     return write_report(
         folder,

@@ -12,7 +12,7 @@ and pytest (entry points) do it. A name resolves, in this order:
 
 ``coopt run`` and the Python API accept all three; ``coopt serve`` takes the
 first from a client only when its operator allows it (``--allow-module-plugins``,
-``services/spec.py`` :class:`PluginPolicy`), since importing a module runs its code.
+``services/experiment/spec.py`` :class:`PluginPolicy`), since importing a module runs its code.
 
 The class must subclass the kind's base (``coopt.envs.base.Problem``,
 ``coopt.workers.learners.base.Learner``, ``coopt.strategies.search.base.Search``) and

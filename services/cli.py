@@ -16,10 +16,10 @@ from contextlib import closing
 from pathlib import Path
 from typing import Any
 
-from coopt.services.client import DEFAULT_URL, ClientError, CooptClient
-from coopt.services.schemas import Limits
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, Experiment, SpecError, load_spec_file
-from coopt.services.writer_lock import FolderLocked
+from coopt.services.client.client import DEFAULT_URL, ClientError, CooptClient
+from coopt.services.server.schemas import Limits
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, Experiment, SpecError, load_spec_file
+from coopt.services.storage.writer_lock import FolderLocked
 from coopt.workers.errors import RayClusterError, RayClusterLost
 
 EXIT_BAD_INPUT = 2
@@ -151,7 +151,7 @@ class SignalStop:
 def _run(args: argparse.Namespace) -> int:
     """Run a spec to its end. Stopped by a signal, it says in one line what is stored and exits
     with 128 + the signal's number, as a shell reports it (130 for SIGINT, 143 for SIGTERM)."""
-    from coopt.services.runner import run_experiment
+    from coopt.services.experiment.runner import run_experiment
 
     stop = SignalStop()
     experiment: Experiment | None = None
@@ -185,7 +185,7 @@ def _stored(folder: Path) -> str | None:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from coopt.services.report import ReportError, write_report
+    from coopt.services.analysis.report import ReportError, write_report
 
     formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
     given = {name: value for name, value in (("confidence", args.confidence), ("coverage", args.coverage)) if value is not None}
@@ -221,8 +221,8 @@ def _serve(args: argparse.Namespace) -> int:
     _configure_coordinator_process()
     import uvicorn
 
-    from coopt.services.app import create_app
-    from coopt.services.coordinator import Coordinator
+    from coopt.services.server.app import create_app
+    from coopt.services.server.coordinator import Coordinator
 
     token = os.environ.get("COOPT_TOKEN") or None
     if token is None and not is_loopback(args.host):

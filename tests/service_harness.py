@@ -24,7 +24,7 @@ import httpx
 import pandas as pd
 import pyarrow.parquet as pq
 
-from coopt.services.evaluation_log import TIMING_COLUMNS
+from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 

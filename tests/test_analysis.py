@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coopt.services import analysis
-from coopt.services.evaluation_log import COLUMNS
+from coopt.services.analysis import statistics
+from coopt.services.storage.evaluation_log import COLUMNS
 
 TOTAL = 1000
 POINTS = 11  # grid 0, 100, ..., 1000
@@ -99,12 +99,12 @@ def hand_log() -> pd.DataFrame:
     )
 
 
-def by_label(curves: list[analysis.Curve]) -> dict[str, analysis.Curve]:
+def by_label(curves: list[statistics.Curve]) -> dict[str, statistics.Curve]:
     return {c.label: c for c in curves}
 
 
 def test_quality_curves_are_best_so_far_step_functions_of_steps_total():
-    got = by_label(analysis.curves(hand_log(), points=POINTS))
+    got = by_label(statistics.curves(hand_log(), points=POINTS))
     assert list(got) == ["single_phase @ 0.5", "retrain_end @ 0.5", "retrain_every_new_best @ 0.5"]
     single = got["single_phase @ 0.5"]
     np.testing.assert_array_equal(single.x, np.arange(0, 1001, 100))
@@ -119,17 +119,17 @@ def test_quality_curves_are_best_so_far_step_functions_of_steps_total():
 
 
 def test_coverage_rule_keeps_points_where_enough_seeds_have_data():
-    strict = by_label(analysis.curves(hand_log(), points=POINTS, coverage=0.75))["single_phase @ 0.5"]
-    loose = by_label(analysis.curves(hand_log(), points=POINTS, coverage=0.5))["single_phase @ 0.5"]
+    strict = by_label(statistics.curves(hand_log(), points=POINTS, coverage=0.75))["single_phase @ 0.5"]
+    loose = by_label(statistics.curves(hand_log(), points=POINTS, coverage=0.5))["single_phase @ 0.5"]
     assert strict.kept.tolist() == [False] * 3 + [True] * 8
     assert loose.kept.tolist() == [False] * 2 + [True] * 9
-    band = analysis.band(loose)
+    band = statistics.band(loose)
     np.testing.assert_array_equal(band.x, np.arange(200, 1001, 100))
     np.testing.assert_allclose(band.mean, [1, 2.5, 2.5, 2.5, 3.5, 3.5, 4.5, 4.5, 4.5])
 
 
 def test_retrain_end_reconstruction_uses_latest_best_by_search_plus_one_retrain():
-    got = by_label(analysis.curves(hand_log(), points=POINTS, reconstruct_retrain_end=True))
+    got = by_label(statistics.curves(hand_log(), points=POINTS, reconstruct_retrain_end=True))
     rebuilt = got["retrain_end (reconstructed from retrain_every_new_best @ 0.5)"]
     assert rebuilt.reconstructed and rebuilt.strategy == "retrain_end"
     # seed 1: new bests d0, d2, d3 at search steps 100, 300, 400, each + 200 retrain steps;
@@ -139,7 +139,7 @@ def test_retrain_end_reconstruction_uses_latest_best_by_search_plus_one_retrain(
     # on what it would have found is unknown.
     np.testing.assert_array_equal(rebuilt.values[0], [NAN, NAN, NAN, 5, 5, 4, 7, NAN, NAN, NAN, NAN])
     np.testing.assert_array_equal(rebuilt.values[1], [NAN, NAN, NAN, 3, 6, 6, NAN, NAN, NAN, NAN, NAN])
-    assert analysis.final_index(rebuilt) == 5  # the last point both seeds cover (coverage 0.75)
+    assert statistics.final_index(rebuilt) == 5  # the last point both seeds cover (coverage 0.75)
     assert list(got) == [
         "single_phase @ 0.5",
         "retrain_end @ 0.5",
@@ -149,8 +149,8 @@ def test_retrain_end_reconstruction_uses_latest_best_by_search_plus_one_retrain(
 
 
 def test_difference_pairs_with_reconstruction_of_the_same_runs():
-    quality = analysis.curves(hand_log(), points=POINTS, reconstruct_retrain_end=True)
-    (diff,) = analysis.every_new_best_minus_end(quality, resamples=200)
+    quality = statistics.curves(hand_log(), points=POINTS, reconstruct_retrain_end=True)
+    (diff,) = statistics.every_new_best_minus_end(quality, resamples=200)
     assert "reconstructed" in diff.label and "paired" in diff.label
     np.testing.assert_array_equal(diff.x, [300, 400, 500])
     np.testing.assert_allclose(diff.mean, [0, -1.5, -1])
@@ -158,7 +158,7 @@ def test_difference_pairs_with_reconstruction_of_the_same_runs():
 
 
 def test_difference_with_real_retrain_end_resamples_independently():
-    (diff,) = analysis.every_new_best_minus_end(analysis.curves(hand_log(), points=POINTS), resamples=200)
+    (diff,) = statistics.every_new_best_minus_end(statistics.curves(hand_log(), points=POINTS), resamples=200)
     assert "independent" in diff.label
     np.testing.assert_array_equal(diff.x, [700, 800, 900, 1000])
     np.testing.assert_allclose(diff.mean, [-2.5, -2.5, -2.5, -1.5])
@@ -166,20 +166,20 @@ def test_difference_with_real_retrain_end_resamples_independently():
 
 def test_no_partner_means_no_difference():
     only_single = hand_log().query("strategy == 'single_phase'")
-    assert analysis.every_new_best_minus_end(analysis.curves(only_single, points=POINTS)) == []
+    assert statistics.every_new_best_minus_end(statistics.curves(only_single, points=POINTS)) == []
 
 
 def test_p_best_identified_counts_every_seed():
-    (curve,) = analysis.p_best_identified(hand_log(), points=POINTS)
+    (curve,) = statistics.p_best_identified(hand_log(), points=POINTS)
     # seed 1: d0 retrained best until d2's retrain (4 < 5) at 700, d3 (7) best at 1000
     np.testing.assert_array_equal(curve.values[0], [NAN, NAN, NAN, 1, 1, 1, 1, 0, 0, 0, 1])
     np.testing.assert_array_equal(curve.values[1], [NAN, NAN, NAN, 1, 1, 1, 1, 1, 1, 1, 1])
-    band = analysis.band(curve, resamples=200)
+    band = statistics.band(curve, resamples=200)
     np.testing.assert_allclose(band.mean, [1, 1, 1, 1, 0.5, 0.5, 0.5, 1])
 
 
 def test_complexity_follows_best_search_design():
-    got = by_label(analysis.complexity_curves(hand_log(), points=POINTS))
+    got = by_label(statistics.complexity_curves(hand_log(), points=POINTS))
     every = got["retrain_every_new_best @ 0.5"]
     np.testing.assert_array_equal(every.values[0], [NAN, 3, 3, 3, 3, 5, 5, 5, 6, 6, 6])
     single = got["single_phase @ 0.5"]
@@ -194,23 +194,23 @@ def test_drop_short_runs_removes_crashed_runs():
             run_rows("single_phase", 1.0, 3, [(S, 0, 100, 3.0, 1)]),  # mean final 700, 0.95 x 700 = 665
         ]
     )
-    assert set(analysis.drop_short_runs(log)["seed"]) == {1, 2}
-    (curve,) = analysis.curves(log, points=POINTS, short_run_fraction=0.95)
+    assert set(statistics.drop_short_runs(log)["seed"]) == {1, 2}
+    (curve,) = statistics.curves(log, points=POINTS, short_run_fraction=0.95)
     np.testing.assert_array_equal(curve.seeds, [1, 2])
 
 
 def test_bootstrap_band_covers_true_mean_at_about_nominal_rate():
     rng = np.random.default_rng(1)
     samples = rng.normal(loc=3.0, scale=2.0, size=(40, 400))  # 400 independent trials of 40 seeds
-    _, low, high = analysis.bootstrap_band(samples, confidence=0.9, resamples=1000, seed=2)
+    _, low, high = statistics.bootstrap_band(samples, confidence=0.9, resamples=1000, seed=2)
     rate = np.mean((low <= 3.0) & (3.0 <= high))
     assert 0.84 <= rate <= 0.95  # nominal 0.90; the percentile bootstrap runs slightly narrow
 
 
 def test_bootstrap_band_is_reproducible_and_nan_aware():
     values = np.array([[1.0, NAN, NAN], [3.0, 4.0, NAN], [5.0, 6.0, NAN]])
-    first = analysis.bootstrap_band(values, resamples=300, seed=7)
-    second = analysis.bootstrap_band(values, resamples=300, seed=7)
+    first = statistics.bootstrap_band(values, resamples=300, seed=7)
+    second = statistics.bootstrap_band(values, resamples=300, seed=7)
     for a, b in zip(first, second):
         np.testing.assert_array_equal(a, b)
     mean, low, high = first
@@ -222,9 +222,9 @@ def test_bootstrap_band_is_reproducible_and_nan_aware():
 
 def test_bootstrap_rejects_bad_settings():
     with pytest.raises(ValueError, match="confidence"):
-        analysis.bootstrap_band(np.ones((3, 2)), confidence=1.0)
+        statistics.bootstrap_band(np.ones((3, 2)), confidence=1.0)
     with pytest.raises(ValueError, match="resamples"):
-        analysis.bootstrap_band(np.ones((3, 2)), resamples=0)
+        statistics.bootstrap_band(np.ones((3, 2)), resamples=0)
 
 
 @pytest.mark.parametrize(
@@ -237,7 +237,7 @@ def test_bootstrap_rejects_bad_settings():
     ],
 )
 def test_probability_of_improvement_known_cases(x, y, expected):
-    estimate, low, high = analysis.probability_of_improvement(x, y, resamples=300)
+    estimate, low, high = statistics.probability_of_improvement(x, y, resamples=300)
     assert estimate == pytest.approx(expected)
     assert low <= estimate <= high
 
@@ -247,14 +247,14 @@ def test_probability_of_improvement_is_mann_whitney_u_over_nm():
     x, y = rng.integers(0, 5, 30).astype(float), rng.integers(0, 5, 20).astype(float)
     ranks = pd.Series(np.concatenate([x, y])).rank().to_numpy()  # average ranks handle ties
     u = ranks[: len(x)].sum() - len(x) * (len(x) + 1) / 2
-    estimate, _, _ = analysis.probability_of_improvement(x, y, resamples=10)
+    estimate, _, _ = statistics.probability_of_improvement(x, y, resamples=10)
     assert estimate == pytest.approx(u / (len(x) * len(y)))
 
 
 def test_summary_accounts_steps_designs_and_improvement():
     log = hand_log()
-    quality = analysis.curves(log, points=POINTS, reconstruct_retrain_end=True)
-    table = analysis.summary(log, quality, resamples=200)
+    quality = statistics.curves(log, points=POINTS, reconstruct_retrain_end=True)
+    table = statistics.summary(log, quality, resamples=200)
     single = table.loc["single_phase @ 0.5"]
     assert single["final_mean"] == pytest.approx(4.5)
     assert single["designs_per_run"] == pytest.approx(3.5)
@@ -263,19 +263,19 @@ def test_summary_accounts_steps_designs_and_improvement():
     every = table.loc["retrain_every_new_best @ 0.5"]
     assert every["search_steps_per_run"] == pytest.approx(350)
     assert every["retrain_steps_per_run"] == pytest.approx(500)
-    assert every[analysis.improvement_column("single_phase @ 0.5")] == 1.0
+    assert every[statistics.improvement_column("single_phase @ 0.5")] == 1.0
     rebuilt = table.loc["retrain_end (reconstructed from retrain_every_new_best @ 0.5)"]
     # read where the reconstruction ends (x = 500: seed 1's d2 retrained at 4, seed 2's d1 at 6)
     assert rebuilt["final_steps"] == 500 and single["final_steps"] == 1000
     assert rebuilt["final_mean"] == pytest.approx(5.0) and np.isnan(rebuilt["designs_per_run"])
-    assert np.isnan(every[analysis.improvement_column("retrain_every_new_best @ 0.5")])
+    assert np.isnan(every[statistics.improvement_column("retrain_every_new_best @ 0.5")])
 
 
 def test_configurations_mixing_knobs_are_refused():
     log = hand_log()
     log.loc[(log["seed"] == 2) & (log["strategy"] == "single_phase"), "knob"] = "length"
     with pytest.raises(ValueError, match="single_phase @ 0.5: runs with different knob"):
-        analysis.curves(log)
+        statistics.curves(log)
 
 
 @settings(max_examples=60, deadline=None)
@@ -287,7 +287,7 @@ def test_step_matrix_matches_reading_the_log_top_to_bottom(events, grid):
     codes = np.array([e[0] for e in events], dtype=np.int64)
     xs = np.array([e[1] for e in events], dtype=np.int64)
     values = np.array([e[2] for e in events])
-    got = analysis.step_matrix(codes, xs, values, 4, np.array(grid))
+    got = statistics.step_matrix(codes, xs, values, 4, np.array(grid))
     for run in range(4):
         for j, limit in enumerate(grid):
             seen = [(x, i) for i, (c, x, _) in enumerate(events) if c == run and x <= limit]
@@ -304,7 +304,7 @@ def test_worker_busy_is_each_workers_task_time_over_the_shared_dispatch_span():
             "finished_at": [102.0, 105.0, 106.0, np.nan],
         }
     )
-    busy = analysis.worker_busy(frame)
+    busy = statistics.worker_busy(frame)
     assert busy.start == 100.0 and busy.span == 6.0  # first start 100, last finish 106
     assert list(busy.table.index) == ["worker-2", "worker-10"]  # by node, then worker number
     assert busy.table.loc["worker-10", "busy_fraction"] == pytest.approx(4 / 6)
@@ -313,5 +313,5 @@ def test_worker_busy_is_each_workers_task_time_over_the_shared_dispatch_span():
 
 
 def test_worker_busy_of_a_log_without_timestamps_is_empty():
-    assert analysis.worker_busy(hand_log().drop(columns=["started_at", "finished_at"])).table.empty
-    assert analysis.worker_busy(hand_log()).table.empty  # NaN everywhere
+    assert statistics.worker_busy(hand_log().drop(columns=["started_at", "finished_at"])).table.empty
+    assert statistics.worker_busy(hand_log()).table.empty  # NaN everywhere

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from coopt.services import analysis, as_study
-from coopt.services.report import ReportError, write_report
+from coopt.services.analysis import as_study, statistics
+from coopt.services.analysis.report import ReportError, write_report
 from tests.test_analysis import NAN, POINTS, hand_log
 
 BOOT = {"resamples": 200, "seed": 0}
@@ -111,7 +111,7 @@ def test_short_runs_are_judged_against_their_own_configuration():
     log = hand_log()
     # retrain_end's run ends at 700, below 0.95 x the mean of all runs (750), but it is the
     # only run of its configuration: kept, where a global mean would drop it
-    assert "retrain_end-0.5-1" not in set(analysis.drop_short_runs(log, 0.95)["run_id"])
+    assert "retrain_end-0.5-1" not in set(statistics.drop_short_runs(log, 0.95)["run_id"])
     assert "retrain_end-0.5-1" in set(as_study.prepare(log)["run_id"])
     # every-new-best seed 2 ends at 700 against its configuration's mean of 850: dropped
     assert "retrain_every_new_best-0.5-2" not in set(as_study.prepare(log)["run_id"])

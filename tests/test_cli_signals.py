@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, Server, rows, spec
 from coopt.workers.ray_session import RECORD, Recorded

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from coopt.services.evaluation_log import TIMING_COLUMNS
+from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 from tests.gate import Gate, episodes, gated
 from coopt.workers.local_cluster import LocalCluster
 

@@ -86,7 +86,7 @@ def test_the_installed_template_is_found_by_its_entry_point(tmp_path):
     probe = textwrap.dedent(
         """
         import json, numpy as np
-        from coopt.services.spec import validate
+        from coopt.services.experiment.spec import validate
         from coopt.workers.actor import Trainer
         from coopt.workers.protocol import Task
         experiment = validate({"name": "ep", "problem": "planar_walker", "total_steps": 2000, "seeds": 1,

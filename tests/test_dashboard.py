@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate
 from tests.service_harness import TINY, Server, spec, wait_for
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coopt.envs.rem2d.problem import Rem2DProblem
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler, median_reference
 from coopt.strategies.search.tournament_ga import TournamentGA

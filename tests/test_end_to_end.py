@@ -13,11 +13,11 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from coopt.services.engine import ExperimentEngine
-from coopt.services.evaluation_log import COLUMNS, TIMING_COLUMNS
-from coopt.services.runner import run_experiment
-from coopt.services.spec import validate
-from coopt.services.store import ExperimentStore
+from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.storage.evaluation_log import COLUMNS, TIMING_COLUMNS
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import validate
+from coopt.services.storage.store import ExperimentStore
 from tests.service_harness import TINY
 from coopt.workers.actor import Trainer
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from coopt.envs.evogym.problem import EvogymProblem
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.search.evogym_ga import EvogymGA, survivors
 
 WALKER = [[0, 0, 0, 0, 0], [3, 3, 3, 3, 3], [2, 1, 1, 1, 2], [4, 0, 0, 0, 4], [4, 0, 0, 0, 4]]

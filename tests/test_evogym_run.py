@@ -16,9 +16,9 @@ import numpy as np
 import pandas as pd
 
 from coopt.envs.registry import make_problem
-from coopt.services.runner import run_experiment
-from coopt.services.spec import parse_spec_text, validate
-from coopt.services.store import ExperimentStore
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import parse_spec_text, validate
+from coopt.services.storage.store import ExperimentStore
 from coopt.workers.learners.ppo import replay
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-evogym.yaml"

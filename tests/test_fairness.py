@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from hypothesis import given
 from hypothesis import strategies as st
 
-from coopt.services.fairness import fewest_in_flight_first
+from coopt.services.experiment.fairness import fewest_in_flight_first
 
 
 @dataclass

@@ -19,7 +19,7 @@ from coopt.envs.rem3d.assembly import SERVO_LIMIT
 from coopt.envs.rem3d.controller import PARAMS_PER_JOINT
 from coopt.envs.rem3d.controller import joint_targets as rem3d_targets
 from coopt.envs.rem3d.world import DT as REM3D_DT
-from coopt.services.spec import SpecError
+from coopt.services.experiment.spec import SpecError
 
 
 def designs(problem, count, seed=0, keep=lambda d: True):

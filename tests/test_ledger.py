@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coopt.services.ledger import LedgerError, StepLedger
+from coopt.services.storage.ledger import LedgerError, StepLedger
 
 operations = st.lists(
     st.tuples(st.sampled_from(["reserve", "settle", "release"]), st.integers(0, 30), st.integers(0, 400)),

@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN
 from tests.service_harness import Server, rows, spec
 
 PLUGIN = "traced_plugin:Traced"

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from coopt.services.runner import open_store
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, validate
+from coopt.services.experiment.runner import open_store
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, validate
 from tests.service_harness import Server, spec
 
 CONFIG = Path(__file__).with_name("schemathesis.toml")

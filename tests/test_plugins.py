@@ -10,7 +10,7 @@ import pytest
 from coopt.envs.plugins import PluginError
 from coopt.envs.registry import PROBLEMS
 from coopt.envs.rem2d.problem import Rem2DProblem
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.search import SEARCHES
 from tests.plugin_cases import SmallGA
 from coopt.workers.actor import Trainer

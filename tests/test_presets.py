@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from coopt.services.spec import load_spec_file
+from coopt.services.experiment.spec import load_spec_file
 
 EXAMPLES = sorted((Path(__file__).parents[1] / "examples").rglob("*.yaml"))
 

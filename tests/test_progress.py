@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import io
 
-from coopt.services import progress
-from coopt.services.progress import ProgressBar
+from coopt.services.client import progress
+from coopt.services.client.progress import ProgressBar
 
 
 def row(steps: int, fitness: float, **changes) -> dict:

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 import coopt
-from coopt.services import runner
+from coopt.services.experiment import runner
 from coopt.envs.base import Design
 from coopt.envs.registry import make_problem
 from coopt.envs.rem2d import design as rem2d_design

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 import coopt
-from coopt.services.evaluation_log import TIMING_COLUMNS
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.storage.evaluation_log import TIMING_COLUMNS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.service_harness import TINY, Server
 
 SPEC = {**TINY, "name": "client", "seeds": [1]}

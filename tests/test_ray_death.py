@@ -23,8 +23,8 @@ import psutil
 import pytest
 import yaml
 
-from coopt.services.runner import run_experiment
-from coopt.services.spec import validate
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import validate
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, rows, spec
 from coopt.workers.local_cluster import LocalCluster

@@ -15,7 +15,7 @@ import subprocess
 
 import psutil
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, gated
 from tests.service_harness import Server, spec, wait_for
 from coopt.workers.ray_session import RECORD, Recorded, end_leftovers

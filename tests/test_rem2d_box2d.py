@@ -21,7 +21,7 @@ from coopt.envs.rem2d.episode import run_episode
 from coopt.envs.rem2d.geometry import layout
 from coopt.envs.rem2d.problem import DEFAULT_ENGINE, ENGINES, MOTOR_GAIN
 from coopt.envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 
 BOX2D = Rem2DProblem(engine="box2d")
 WAVE = {"amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}

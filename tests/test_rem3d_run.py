@@ -13,9 +13,9 @@ from pathlib import Path
 import pandas as pd
 
 from coopt.envs.registry import make_problem
-from coopt.services.runner import run_experiment
-from coopt.services.spec import parse_spec_text, validate
-from coopt.services.store import ExperimentStore
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import parse_spec_text, validate
+from coopt.services.storage.store import ExperimentStore
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-rem3d.yaml"
 

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from benchmarks.report import synthetic_log, write_log
-from coopt.services import analysis
-from coopt.services.report import ReportError, write_report
+from coopt.services.analysis import statistics
+from coopt.services.analysis.report import ReportError, write_report
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
@@ -54,7 +54,7 @@ def test_report_explains_a_missing_comparison(tmp_path: Path):
 
 
 def test_missing_log_names_the_file(tmp_path: Path):
-    with pytest.raises(ReportError, match=str(tmp_path / analysis.LOG_NAME)):
+    with pytest.raises(ReportError, match=str(tmp_path / statistics.LOG_NAME)):
         write_report(tmp_path)
 
 
@@ -65,7 +65,7 @@ def test_empty_log_names_the_file(tmp_path: Path):
 
 
 def test_unreadable_log_names_the_file(tmp_path: Path):
-    (tmp_path / analysis.LOG_NAME).write_text("not parquet")
+    (tmp_path / statistics.LOG_NAME).write_text("not parquet")
     with pytest.raises(ReportError, match="not a readable Parquet file"):
         write_report(tmp_path)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from coopt.envs.rem2d.problem import Rem2DProblem
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA

@@ -11,8 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from coopt.envs.robogrammar.problem import RoboGrammarProblem
-from coopt.services.runner import run_experiment
-from coopt.services.spec import parse_spec_text, validate
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import parse_spec_text, validate
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-robogrammar.yaml"
 

@@ -11,10 +11,10 @@ import sys
 import jsonschema
 import pytest
 
-from coopt.services.app import admit, create_app
-from coopt.services.coordinator import Coordinator, ServiceError
-from coopt.services.schemas import Limits
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
+from coopt.services.server.app import admit, create_app
+from coopt.services.server.coordinator import Coordinator, ServiceError
+from coopt.services.server.schemas import Limits
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
 

@@ -13,7 +13,7 @@ import sys
 import pytest
 import yaml
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, wait_for
 

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from coopt.services.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
 from tests.gate import Gate, gated
 from tests.service_harness import Server, check_ledger, rows, spec
 

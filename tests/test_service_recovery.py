@@ -16,8 +16,8 @@ import pandas as pd
 import psutil
 import pytest
 
-from coopt.services.runner import run_experiment
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, validate
+from coopt.services.experiment.runner import run_experiment
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, validate
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import Server, check_ledger, rows, spec
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from coopt.services.spec import SpecError, parse_spec_text, validate
+from coopt.services.experiment.spec import SpecError, parse_spec_text, validate
 from tests.service_harness import TINY
 
 GOOD = {
@@ -75,7 +75,7 @@ def test_malformed_text_is_a_spec_error():
 
 
 def test_a_stored_spec_is_compared_by_value_not_by_key_order(tmp_path):
-    from coopt.services.runner import open_store
+    from coopt.services.experiment.runner import open_store
 
     first = {**TINY, "problem_params": {"quantity": 6, "length": 100}}
     store = open_store(validate(first), tmp_path)

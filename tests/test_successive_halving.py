@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coopt.envs.rem2d.problem import Rem2DProblem
-from coopt.services.spec import SpecError, validate
+from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
@@ -243,7 +243,7 @@ BEYOND = {
 @pytest.fixture(scope="module")
 def beyond_runs(ray_session, tmp_path_factory):
     """BEYOND through ``coopt run``'s pipeline on 1 and on 2 workers: the two experiment folders."""
-    from coopt.services.runner import run_experiment
+    from coopt.services.experiment.runner import run_experiment
 
     out = tmp_path_factory.mktemp("beyond")
     return [run_experiment(validate(BEYOND), out / f"w{n}", workers=n, progress=False) for n in (1, 2)]
@@ -255,8 +255,8 @@ def test_end_to_end_on_one_and_two_workers(beyond_runs):
     import pandas as pd
     import pyarrow.parquet as pq
 
-    from coopt.services import analysis
-    from coopt.services.evaluation_log import TIMING_COLUMNS
+    from coopt.services.analysis import statistics
+    from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 
     folders = beyond_runs
     one, two = (pq.read_table(f / "evaluations.parquet").to_pandas().drop(columns=list(TIMING_COLUMNS)) for f in folders)
@@ -273,9 +273,9 @@ def test_end_to_end_on_one_and_two_workers(beyond_runs):
     stopped = one[one.strategy == "retrain_end"]
     assert stopped.stopped_early.any() and not stopped[stopped.phase == "retrain"].stopped_early.any()
     assert (stopped[stopped.stopped_early].steps < 4 * 61).all()
-    quality = {c.label: c for c in analysis.curves(analysis.load(folders[0]))}
+    quality = {c.label: c for c in statistics.curves(statistics.load(folders[0]))}
     top = halving[halving.rung == 2].fitness.max()
-    assert analysis.final_values(quality["successive_halving @ 0.25"])[0] == top
+    assert statistics.final_values(quality["successive_halving @ 0.25"])[0] == top
 
 
 def test_through_the_service_rows_events_and_summary_equal_coopt_runs(beyond_runs, tmp_path):

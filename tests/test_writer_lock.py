@@ -18,9 +18,9 @@ from pathlib import Path
 
 import yaml
 
-from coopt.services.runner import open_store
-from coopt.services.spec import ALLOW_MODULE_PLUGINS, validate
-from coopt.services.store import writer_lock
+from coopt.services.experiment.runner import open_store
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, validate
+from coopt.services.storage.store import writer_lock
 from tests.gate import Gate, gated
 from tests.service_harness import ROOT, TINY, Server, free_port, spec, wait_for
 

@@ -19,19 +19,19 @@ from pathlib import Path
 
 import pandas as pd
 
-from coopt.services import analysis, as_study
-from coopt.services.report import format_interval
+from coopt.services.analysis import as_study, statistics
+from coopt.services.analysis.report import format_interval
 
-SINGLE = analysis.SINGLE_PHASE
+SINGLE = statistics.SINGLE_PHASE
 
 
 def coopt_table(frame: pd.DataFrame) -> pd.DataFrame:
-    return analysis.summary(frame, analysis.curves(frame, reconstruct_retrain_end=True))
+    return statistics.summary(frame, statistics.curves(frame, reconstruct_retrain_end=True))
 
 
 def study_table(frame: pd.DataFrame) -> pd.DataFrame:
     kept = as_study.prepare(frame)
-    return analysis.summary(kept, as_study.quality_curves(kept), confidence=as_study.CONFIDENCE)
+    return statistics.summary(kept, as_study.quality_curves(kept), confidence=as_study.CONFIDENCE)
 
 
 def cell(table: pd.DataFrame, label: str, column: str = "final") -> str:
@@ -40,13 +40,13 @@ def cell(table: pd.DataFrame, label: str, column: str = "final") -> str:
     row = table.loc[label]
     if column == "final":
         return format_interval(row["final_mean"], row["final_low"], row["final_high"])
-    name = analysis.improvement_column(column)
+    name = statistics.improvement_column(column)
     return format_interval(row[name], row[f"{name} low"], row[f"{name} high"]) if name in row else "-"
 
 
 def main(search_dir: str, fresh_dir: str) -> None:
-    search = analysis.load(search_dir)
-    fresh = pd.concat([search[search["strategy"] == SINGLE], analysis.load(fresh_dir)], ignore_index=True)
+    search = statistics.load(search_dir)
+    fresh = pd.concat([search[search["strategy"] == SINGLE], statistics.load(fresh_dir)], ignore_index=True)
     tables = {
         "coopt, search seed": coopt_table(search),
         "coopt, fresh seed": coopt_table(fresh),
@@ -54,13 +54,13 @@ def main(search_dir: str, fresh_dir: str) -> None:
         "as study, fresh seed": study_table(fresh),
     }
     budget = float(search.loc[search["strategy"] != SINGLE, "budget_per_design"].min())
-    end = analysis.configuration_label(analysis.RETRAIN_END, budget)
-    rebuilt = analysis.reconstructed_label(budget)
+    end = statistics.configuration_label(statistics.RETRAIN_END, budget)
+    rebuilt = statistics.reconstructed_label(budget)
     labels = [
-        analysis.configuration_label(SINGLE, 1.0),
-        analysis.configuration_label(SINGLE, budget),
+        statistics.configuration_label(SINGLE, 1.0),
+        statistics.configuration_label(SINGLE, budget),
         end,
-        analysis.configuration_label(analysis.EVERY_NEW_BEST, budget),
+        statistics.configuration_label(statistics.EVERY_NEW_BEST, budget),
         rebuilt,
     ]
     header = ["final quality [band]", *tables]

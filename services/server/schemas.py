@@ -1,6 +1,6 @@
 """The service's typed messages: what the REST API returns and streams.
 
-They live apart from the routes (``services/app.py``) because the coordinator
+They live apart from the routes (``services/server/app.py``) because the coordinator
 builds them too: it renders each experiment's status once per change, and the
 API hands out those bytes as they are.
 """

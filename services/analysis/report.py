@@ -21,11 +21,11 @@ or no retrain_end partner) is still written, as an empty figure saying why,
 so the set of files is always the same; ``summary.md`` says so too.
 
 Every curve is a mean over seeds with a shaded percentile-bootstrap band; see
-``services/analysis.py`` for the definitions.
+``services/analysis/statistics.py`` for the definitions.
 
 ``as_study=True`` (``coopt report --as-study``) draws the same four figures
 and the summary the way the study's ``src/plot_src.py`` computed them
-(``services/as_study.py``), into ``experiment_dir/as_study/``, every title
+(``services/analysis/as_study.py``), into ``experiment_dir/as_study/``, every title
 saying so; coopt's own figures are left as they are.
 """
 
@@ -48,17 +48,17 @@ from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from coopt.services import analysis  # noqa: E402
-from coopt.services import as_study as study  # noqa: E402
-from coopt.services.analysis import Band, Curve  # noqa: E402
+from coopt.services.analysis import statistics  # noqa: E402
+from coopt.services.analysis import as_study as study  # noqa: E402
+from coopt.services.analysis.statistics import Band, Curve  # noqa: E402
 
 POINTS = 100
 STEPS_LABEL = "steps (search + retraining)"
 AS_STUDY_DIR = "as_study"
 LINESTYLES = {
-    analysis.SINGLE_PHASE: "-",
-    analysis.RETRAIN_END: "--",
-    analysis.EVERY_NEW_BEST: "-.",
+    statistics.SINGLE_PHASE: "-",
+    statistics.RETRAIN_END: "--",
+    statistics.EVERY_NEW_BEST: "-.",
 }
 RECONSTRUCTED_LINESTYLE = ":"
 
@@ -111,18 +111,18 @@ def _check_formats(formats: Sequence[str] | str) -> list[str]:
 
 def _read_log(experiment_dir: Path) -> pd.DataFrame:
     """Load the columns the analysis needs, with errors that name the file."""
-    path = experiment_dir / analysis.LOG_NAME
+    path = experiment_dir / statistics.LOG_NAME
     if not path.is_file():
         raise ReportError(f"no evaluation log: {path} does not exist")
     try:
         names = pq.read_schema(path).names
     except (pa.ArrowException, OSError) as error:
         raise ReportError(f"{path} is not a readable Parquet file: {error}") from error
-    missing = [column for column in analysis.ANALYSIS_COLUMNS if column not in names]
+    missing = [column for column in statistics.ANALYSIS_COLUMNS if column not in names]
     if missing:
-        raise ReportError(f"{path} lacks column(s) {', '.join(missing)}; see services/evaluation_log.py")
-    optional = [column for column in (*analysis.OPTIONAL_COLUMNS, *analysis.TIMELINE_COLUMNS) if column in names]
-    frame = analysis.load(experiment_dir, columns=[*analysis.ANALYSIS_COLUMNS, *optional])
+        raise ReportError(f"{path} lacks column(s) {', '.join(missing)}; see services/storage/evaluation_log.py")
+    optional = [column for column in (*statistics.OPTIONAL_COLUMNS, *statistics.TIMELINE_COLUMNS) if column in names]
+    frame = statistics.load(experiment_dir, columns=[*statistics.ANALYSIS_COLUMNS, *optional])
     if frame.empty:
         raise ReportError(f"{path} has no rows: nothing to report")
     return frame
@@ -133,24 +133,24 @@ def _read_log(experiment_dir: Path) -> pd.DataFrame:
 
 def _analyse(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
     """Run every statistic of the report on one (filtered) frame."""
-    kept = frame if settings.short_run_fraction is None else analysis.drop_short_runs(frame, settings.short_run_fraction)
+    kept = frame if settings.short_run_fraction is None else statistics.drop_short_runs(frame, settings.short_run_fraction)
     dropped = sorted(set(frame["run_id"]) - set(kept["run_id"]))
     grid = {"points": POINTS, "coverage": settings.coverage}
     boot = {"confidence": settings.confidence, "resamples": settings.resamples, "seed": settings.seed}
-    quality = analysis.curves(kept, reconstruct_retrain_end=settings.reconstruct_retrain_end, **grid)
+    quality = statistics.curves(kept, reconstruct_retrain_end=settings.reconstruct_retrain_end, **grid)
     return _Analysis(
         quality=quality,
-        quality_bands=[analysis.band(c, **boot) for c in quality],
-        differences=analysis.every_new_best_minus_end(quality, **boot),
-        p_best=[analysis.band(c, **boot) for c in analysis.p_best_identified(kept, **grid)],
-        complexity=[analysis.band(c, **boot) for c in analysis.complexity_curves(kept, **grid)],
-        table=analysis.summary(kept, quality, **boot),
+        quality_bands=[statistics.band(c, **boot) for c in quality],
+        differences=statistics.every_new_best_minus_end(quality, **boot),
+        p_best=[statistics.band(c, **boot) for c in statistics.p_best_identified(kept, **grid)],
+        complexity=[statistics.band(c, **boot) for c in statistics.complexity_curves(kept, **grid)],
+        table=statistics.summary(kept, quality, **boot),
         dropped_runs=dropped,
     )
 
 
 def _analyse_as_study(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
-    """The same statistics computed as the study's plot_src.py did (services/as_study.py)."""
+    """The same statistics computed as the study's plot_src.py did (services/analysis/as_study.py)."""
     kept = study.prepare(frame)
     boot = {"resamples": settings.resamples, "seed": settings.seed}
     quality = study.quality_curves(kept)
@@ -160,7 +160,7 @@ def _analyse_as_study(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
         differences=study.every_new_best_minus_end(kept, **boot),
         p_best=study.p_best_identified(kept, **boot),
         complexity=[study.band(c, **boot) for c in study.complexity_curves(kept)],
-        table=analysis.summary(kept, quality, confidence=study.CONFIDENCE, **boot),
+        table=statistics.summary(kept, quality, confidence=study.CONFIDENCE, **boot),
         dropped_runs=sorted(set(frame["run_id"]) - set(kept["run_id"])),
     )
 
@@ -323,7 +323,7 @@ NO_TIMESTAMPS = "no started_at / finished_at in this log (written before coopt l
 LABELLED_WORKERS = 48  # above this many, the y axis names the nodes instead of every worker
 
 
-def _workers_figure(frame: pd.DataFrame, busy: analysis.WorkerBusy) -> Figure:
+def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
     """One bar per task per worker (x: seconds since the first task started), the
     workers grouped by node; white between bars is a worker waiting for work."""
     workers = list(busy.table.index)
@@ -423,18 +423,18 @@ def _improvement_table(table: pd.DataFrame) -> list[str]:
     for number, (label, row) in enumerate(table.iterrows(), start=1):
         cells = []
         for other in labels:
-            name = analysis.improvement_column(other)
+            name = statistics.improvement_column(other)
             cells.append(format_interval(row[name], row[f"{name} low"], row[f"{name} high"]))
         rows.append([f"{number}: {label}", *cells])
     return _markdown_table(["P(row > column)", *map(str, range(1, len(labels) + 1))], rows)
 
 
 def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
-    """How the curves were computed: coopt's way, or the study's (services/as_study.py)."""
+    """How the curves were computed: coopt's way, or the study's (services/analysis/as_study.py)."""
     if settings.as_study:
         return [
             "Drawn as the study drew them (src/plot_src.py of EtorArza/co-optimization-two-phase, "
-            "see services/as_study.py): not coopt's own curves, which are in the folder above.",
+            "see services/analysis/as_study.py): not coopt's own curves, which are in the folder above.",
             "",
             f"- x: {POINTS} points over [0, total steps]; a seed's value is its last row strictly before x; "
             "Experiment 1 and complexity against search steps (the study's `step`), the reconstructed retrain end "
@@ -485,7 +485,7 @@ def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> 
     return notes
 
 
-def _workers_table(busy: analysis.WorkerBusy) -> list[str]:
+def _workers_table(busy: statistics.WorkerBusy) -> list[str]:
     """Each worker's busy fraction (per node when there are many workers)."""
     if busy.table.empty:
         return [f"Not measured: {NO_TIMESTAMPS}."]
@@ -518,7 +518,7 @@ def _summary_markdown(
     result: _Analysis,
     settings: _Settings,
     formats: Sequence[str],
-    busy: analysis.WorkerBusy | None,
+    busy: statistics.WorkerBusy | None,
 ) -> str:
     """The human-readable summary: settings, tables, figure notes."""
     problems = ", ".join(sorted(map(str, frame["problem"].unique())))
@@ -527,7 +527,7 @@ def _summary_markdown(
     lines = [
         f"# Report: {experiment_dir.name}{' (as the study drew it)' if settings.as_study else ''}",
         "",
-        f"Source: `{analysis.LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
+        f"Source: `{statistics.LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
         f"problem: {problems}; total steps per run: {_count(frame['total_steps'].max())}; "
         f"retrain seed: {retrain_seeds}.",
         "",
@@ -617,7 +617,7 @@ def write_report(
     try:
         result = (_analyse_as_study if as_study else _analyse)(frame, settings)
     except ValueError as error:
-        raise ReportError(f"{directory / analysis.LOG_NAME}: {error}") from error
+        raise ReportError(f"{directory / statistics.LOG_NAME}: {error}") from error
     out = directory / AS_STUDY_DIR if as_study else directory
     figures_dir = out / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -625,7 +625,7 @@ def write_report(
     figures = _figures(result, confidence, as_study)
     busy = None
     if not as_study:  # the timeline is about this experiment's workers, not the study's curves
-        busy = analysis.worker_busy(frame)
+        busy = statistics.worker_busy(frame)
         figures["workers"] = _workers_figure(frame, busy)
     for stem, fig in figures.items():
         written += _save(fig, figures_dir / stem, names)

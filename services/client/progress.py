@@ -32,7 +32,7 @@ def on_quality_curve(row: Mapping[str, Any]) -> bool:
     """Whether a row counts for its run's quality: search rows of ``single_phase``,
     full-budget retrain rows of the other strategies (a two-phase strategy's
     quality is its retrained fitness, successive halving's its top rung; the
-    same rule as :mod:`coopt.services.analysis`)."""
+    same rule as :mod:`coopt.services.analysis.statistics`)."""
     retrain = row["phase"] == "retrain"
     return retrain == row_strategy(row).retrains and counts_for_quality(row["phase"], row["rung_budget"])
 

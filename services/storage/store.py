@@ -3,9 +3,9 @@
 Everything is written before it is acted on: a reservation before dispatch,
 a raw result before anything it decides is announced or dispatched, and an
 evaluation row together with the ledger settlement that pays for it (the
-engine groups a batch of these in one transaction, see :mod:`coopt.services.engine`). Restarting from this file replays the
-runs exactly (see :mod:`coopt.services.engine`). Opening a store makes this process
-its one writer until it is closed (see :mod:`coopt.services.writer_lock`).
+engine groups a batch of these in one transaction, see :mod:`coopt.services.experiment.engine`). Restarting from this file replays the
+runs exactly (see :mod:`coopt.services.experiment.engine`). Opening a store makes this process
+its one writer until it is closed (see :mod:`coopt.services.storage.writer_lock`).
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from coopt.services.evaluation_log import COLUMNS, SCHEMA
-from coopt.services.ledger import Balance, StepLedger
-from coopt.services.writer_lock import WriterLock
+from coopt.services.storage.evaluation_log import COLUMNS, SCHEMA
+from coopt.services.storage.ledger import Balance, StepLedger
+from coopt.services.storage.writer_lock import WriterLock
 from coopt.workers.protocol import Result
 
 _SQL_TYPES = {pa.string(): "TEXT", pa.int64(): "INTEGER", pa.float64(): "REAL", pa.bool_(): "INTEGER"}

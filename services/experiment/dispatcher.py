@@ -2,7 +2,7 @@
 
 Free worker slots go to the experiment with the fewest tasks in flight (and,
 inside each, to its run with the fewest), ties in turn
-(:mod:`coopt.services.fairness`), so no experiment starves another; messages coming
+(:mod:`coopt.services.experiment.fairness`), so no experiment starves another; messages coming
 back are routed to the engine that owns the task. The engines' writes are
 committed once per round (``engine.flush``): the results of one poll together,
 the reservations of one fill together and before any of those tasks is submitted.
@@ -18,8 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TypeVar
 
-from coopt.services.engine import ExperimentEngine
-from coopt.services.fairness import fewest_in_flight_first
+from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.experiment.fairness import fewest_in_flight_first
 from coopt.workers.pool import WorkerPool
 from coopt.workers.protocol import Result, Task
 

@@ -1,7 +1,7 @@
 """The study's statistics, rebuilt from the evaluation log alone.
 
 Everything here reads ``evaluations.parquet`` (schema in
-``services/evaluation_log.py``) and nothing else, so a notebook, the report
+``services/storage/evaluation_log.py``) and nothing else, so a notebook, the report
 and a reviewer all get the same numbers from the same file.
 
 One mechanism builds every curve: a measure is turned into *events*

@@ -1,6 +1,6 @@
 """The coordinator's REST API and dashboard (FastAPI; OpenAPI at ``/docs``).
 
-Every route is a thin shell over :class:`~coopt.services.coordinator.Coordinator`:
+Every route is a thin shell over :class:`~coopt.services.server.coordinator.Coordinator`:
 reads hand out what the coordinator already rendered, changes go through its
 command queue. What a request may carry is checked here, at the door: the
 body size, the spec (the same as ``coopt run``'s, as JSON or YAML), the
@@ -15,7 +15,7 @@ total_steps and the plug-in names it takes (``package.module:Class`` only
 when started with ``--allow-module-plugins``); a submission's 201 links to
 the routes of the experiment it created; auth is a bearer scheme, optional
 when the server has no token; every error is a JSON
-:class:`~coopt.services.schemas.Problem`; ``OPTIONS`` and every 405 list in
+:class:`~coopt.services.server.schemas.Problem`; ``OPTIONS`` and every 405 list in
 ``Allow`` the methods the path has. ``tests/test_openapi_contract.py`` holds
 the server to it with schemathesis.
 """
@@ -45,9 +45,9 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
-from coopt.services.coordinator import Coordinator, ServiceError
-from coopt.services.schemas import ExperimentStatus, Health, Limits, Problem, Submitted, Summary, WorkerStatus
-from coopt.services.spec import (
+from coopt.services.server.coordinator import Coordinator, ServiceError
+from coopt.services.server.schemas import ExperimentStatus, Health, Limits, Problem, Submitted, Summary, WorkerStatus
+from coopt.services.experiment.spec import (
     NAME_PATTERN,
     PLUGIN_FIELDS,
     Experiment,
@@ -58,7 +58,7 @@ from coopt.services.spec import (
     parse_spec_text,
     validate,
 )
-from coopt.services.status import FIGURES
+from coopt.services.server.status import FIGURES
 
 STATIC = Path(__file__).parent / "static"
 PARQUET = "application/vnd.apache.parquet"

@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from coopt.services.progress import on_quality_curve, row_strategy
+from coopt.services.client.progress import on_quality_curve, row_strategy
 
 SUBSCRIBER_BACKLOG = 10_000  # events a slow SSE client may lag behind before its stream is ended
 # What an evaluation event carries of a row (the big JSON columns stay in the Parquet).

@@ -14,11 +14,11 @@ from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
-from coopt.services.dispatcher import Dispatcher
-from coopt.services.engine import ExperimentEngine
-from coopt.services.progress import ProgressBar
-from coopt.services.spec import Experiment, SpecError
-from coopt.services.store import ExperimentStore
+from coopt.services.experiment.dispatcher import Dispatcher
+from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.client.progress import ProgressBar
+from coopt.services.experiment.spec import Experiment, SpecError
+from coopt.services.storage.store import ExperimentStore
 from coopt.workers.pool import WorkerPool
 from coopt.workers.ray_session import RECORD, check_cluster
 
@@ -124,7 +124,7 @@ def run_experiment(
         store.export_parquet(folder / "evaluations.parquet")
     finally:
         store.close()
-    from coopt.services.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
+    from coopt.services.analysis.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
 
     write_report(folder)
     return folder

@@ -2,7 +2,7 @@
 
 One writer keeps the ledger exact, so everything that changes state happens
 on one thread, the *dispatcher thread*: it owns the worker pool, the
-:class:`~coopt.services.dispatcher.Dispatcher`, and every running experiment's
+:class:`~coopt.services.experiment.dispatcher.Dispatcher`, and every running experiment's
 store and engine. The API's threads never write; they read what that thread
 publishes (each experiment's status, rendered to JSON once per change, and
 its durable events), read-only SQLite connections (WAL shows them every
@@ -12,17 +12,17 @@ for changes (start, cancel) through a command queue.
 Experiments live in ``DATA/<name>/`` exactly as ``coopt run`` lays them out,
 plus a ``status`` in the store's meta table, written before it is acted on.
 On start-up every experiment whose status is ``running`` resumes by replay
-(see :mod:`coopt.services.engine`): tasks that were in flight are dispatched again
+(see :mod:`coopt.services.experiment.engine`): tasks that were in flight are dispatched again
 with the same ids and seeds, and the ledger counts them once. Folders that
 ``coopt run`` left unfinished are shown as ``incomplete`` and left alone, so
 no experiment ever has two writers; the OS enforces it (see
-:mod:`coopt.services.writer_lock`): a second coordinator on the same data folder is
+:mod:`coopt.services.storage.writer_lock`): a second coordinator on the same data folder is
 refused, and a folder a live ``coopt run`` is writing is skipped, with a
 logged reason. A stopped experiment can be deleted, folder and all, which
 frees its name.
 
 Events: the engine's events are translated into the API's
-:class:`~coopt.services.schemas.Event` and fanned out to Server-Sent-Event
+:class:`~coopt.services.server.schemas.Event` and fanned out to Server-Sent-Event
 subscribers. The durable ones (a committed row, a new best, a run or the
 experiment finishing) are kept per experiment and replayed to every new
 subscriber, so a page opened mid-run draws the whole curve; the live ones
@@ -47,7 +47,6 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -55,25 +54,26 @@ from typing import Any
 import pyarrow.parquet as pq
 from pydantic import ValidationError
 
-from coopt.services.dispatcher import Dispatcher
-from coopt.services.engine import ExperimentEngine
-from coopt.services.events import (
+from coopt.services.experiment.dispatcher import Dispatcher
+from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.server.events import (
     EVENT_COLUMNS,
     StreamEvent,
     Subscription,
     finite_values,
     row_events,
 )
-from coopt.services.runner import open_store
-from coopt.services.schemas import (
+from coopt.services.experiment.runner import open_store
+from coopt.services.server.schemas import (
     Health,
     Limits,
     Summary,
     WorkerStatus,
 )
-from coopt.services.spec import Experiment, ExperimentSpec, SpecError, validate
-from coopt.services.status import FIGURES, render_status
-from coopt.services.store import (
+from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
+from coopt.services.server.record import ExperimentRecord
+from coopt.services.server.status import FIGURES, render_status
+from coopt.services.storage.store import (
     ExperimentStore,
     evaluation_rows,
     evaluations_table,
@@ -81,7 +81,7 @@ from coopt.services.store import (
     write_parquet,
     writer_lock,
 )
-from coopt.services.writer_lock import FolderLocked, WriterLock
+from coopt.services.storage.writer_lock import FolderLocked, WriterLock
 from coopt.workers.errors import RayClusterLost
 from coopt.workers.pool import WorkerPool
 from coopt.workers.ray_session import RECORD, end_leftovers
@@ -102,24 +102,6 @@ class ServiceError(Exception):
         super().__init__(detail)
         self.status_code = status_code
         self.detail = detail
-
-
-@dataclass
-class ExperimentRecord:
-    name: str
-    folder: Path
-    experiment: Experiment
-    status: str
-    error: str | None = None
-    submitted_at: float | None = None
-    finished_at: float | None = None
-    store: ExperimentStore | None = None  # open while running; the dispatcher thread's once handed over
-    engine: ExperimentEngine | None = None
-    snapshot: bytes = b""  # ExperimentStatus as JSON
-    dirty: bool = False
-    rendered_at: float = 0.0
-    history: list[StreamEvent] | None = None  # durable events; None until needed for a stopped experiment
-    subscribers: set[Subscription] = field(default_factory=set)
 
 
 class Coordinator:

@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from coopt.services.ledger import Balance
-from coopt.services.schemas import (
+from coopt.services.server.record import ExperimentRecord
+from coopt.services.storage.ledger import Balance
+from coopt.services.server.schemas import (
     ExperimentStatus,
     LedgerStatus,
     Links,
     PhaseSteps,
     RunStatus,
 )
-from coopt.services.store import RunSummary
-
-if TYPE_CHECKING:
-    from coopt.services.coordinator import ExperimentRecord
+from coopt.services.storage.store import RunSummary
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 

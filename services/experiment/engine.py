@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from coopt.envs.registry import make_problem
-from coopt.services.fairness import fewest_in_flight_first
-from coopt.services.spec import Experiment, RunConfig
-from coopt.services.store import ExperimentStore
+from coopt.services.experiment.fairness import fewest_in_flight_first
+from coopt.services.experiment.spec import Experiment, RunConfig
+from coopt.services.storage.store import ExperimentStore
 from coopt.strategies.budget import counts_for_quality
 from coopt.strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
 from coopt.strategies.search import make_search

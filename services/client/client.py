@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import httpx
 
-from coopt.services.progress import ProgressBar
+from coopt.services.client.progress import ProgressBar
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -3,7 +3,7 @@
 ``coopt report DIR --as-study`` redraws the four figures the way
 ``src/plot_src.py`` of EtorArza/co-optimization-two-phase computed them, so a
 reader can put coopt's numbers next to the paper's. coopt's own curves
-(``services/analysis.py``) stay the default: they charge retraining against
+(``services/analysis/statistics.py``) stay the default: they charge retraining against
 the budget and plot what a user of each strategy would really get.
 
 The study's columns, in coopt's log:
@@ -57,8 +57,8 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from coopt.services import analysis
-from coopt.services.analysis import EVERY_NEW_BEST, RETRAIN_END, SINGLE_PHASE, Band, Curve
+from coopt.services.analysis import statistics
+from coopt.services.analysis.statistics import EVERY_NEW_BEST, RETRAIN_END, SINGLE_PHASE, Band, Curve
 
 POINTS = 100
 CONFIDENCE = 0.90
@@ -82,7 +82,7 @@ def _per_seed(runs: pd.DataFrame, rows: pd.DataFrame, x: np.ndarray, value: np.n
         events = events.drop_duplicates(["run_id", "x"], keep="first")
     codes = runs.index.get_indexer(events["run_id"])
     ours = codes >= 0
-    return analysis.step_matrix(
+    return statistics.step_matrix(
         codes[ours], events["x"].to_numpy()[ours], events["value"].to_numpy()[ours], len(runs), grid, strict=True
     )
 
@@ -133,14 +133,14 @@ def quality_curves(frame: pd.DataFrame, *, points: int = POINTS) -> list[Curve]:
     for budget, runs in single.groupby("budget_per_design", sort=False):
         values = _per_seed(runs, search, search["search_steps_total"].to_numpy(), search["best_fitness"].to_numpy(),
                            grid, first_of_equal_x=True)
-        curves.append(_curve(analysis.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
+        curves.append(_curve(statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
                              runs, values, grid))
     every = frame[frame["strategy"] == EVERY_NEW_BEST]
     retrains = every[every["phase"] == "retrain"]
     x = _retrain_end_steps(every).to_numpy()
     for budget, runs in _runs_of(frame, EVERY_NEW_BEST).groupby("budget_per_design", sort=False):
         values = _per_seed(runs, retrains, x, retrains["best_fitness"].to_numpy(), grid, first_of_equal_x=True)
-        curves.append(_curve(analysis.reconstructed_label(budget), RETRAIN_END, budget, True, runs, values, grid))
+        curves.append(_curve(statistics.reconstructed_label(budget), RETRAIN_END, budget, True, runs, values, grid))
     return curves
 
 
@@ -204,7 +204,7 @@ def complexity_curves(frame: pd.DataFrame, *, points: int = POINTS) -> list[Curv
     for budget, runs in _runs_of(frame, SINGLE_PHASE).groupby("budget_per_design", sort=False):
         values = _per_seed(runs, best, best["search_steps_total"].to_numpy(),
                            best["complexity"].astype(float).to_numpy(), grid, first_of_equal_x=False)
-        curves.append(_curve(analysis.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
+        curves.append(_curve(statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
                              runs, values, grid))
     return curves
 
@@ -239,11 +239,11 @@ def band(curve: Curve, *, resamples: int, seed: int) -> Band:
 
 def prepare(frame: pd.DataFrame) -> pd.DataFrame:
     """Check the log holds what the study's figures are drawn from, then drop short runs."""
-    analysis.check_configurations(frame)
+    statistics.check_configurations(frame)
     every = frame[frame["strategy"] == EVERY_NEW_BEST]
     if not (every["phase"] == "retrain").any():
         raise AsStudyError(
             "--as-study: the log has no retrain rows of retrain_every_new_best runs; the study drew its "
             "retrain-end curve, Experiment 2 and P(best identified) from them"
         )
-    return analysis.drop_short_runs(frame, SHORT_RUN_FRACTION, per_configuration=True)
+    return statistics.drop_short_runs(frame, SHORT_RUN_FRACTION, per_configuration=True)

@@ -1,0 +1,4 @@
+"""What a finished (or running) experiment's log says: statistics, the report's figures, the study's own curves.
+
+Reads Parquet only; imports nothing of the service, so a log can be analysed anywhere.
+"""
