@@ -11,10 +11,11 @@ import sys
 import jsonschema
 import pytest
 
-from coopt.services.server.app import admit, create_app
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
+from coopt.services.server.admission import admit
+from coopt.services.server.app import create_app
 from coopt.services.server.coordinator import Coordinator, ServiceError
 from coopt.services.server.schemas import Limits
-from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
 
@@ -44,7 +45,9 @@ def test_the_schema_offers_the_known_names_and_module_class_only_with_the_flag(t
 
 
 def test_a_name_an_installed_package_registers_is_offered_if_a_spec_can_name_it(tmp_path, installed):  # noqa: F811
-    installed("my_plugins", "[coopt.problems]\nmy_rem2d = coopt.envs.rem2d.problem:Rem2DProblem\n9lives = envs:Nothing\n")
+    installed(
+        "my_plugins", "[coopt.problems]\nmy_rem2d = coopt.envs.rem2d.problem:Rem2DProblem\n9lives = envs:Nothing\n"
+    )
     problem = document(tmp_path)["components"]["schemas"]["ExperimentSpec"]["properties"]["problem"]
     assert problem["enum"] == ["evogym", "my_rem2d", "rem2d", "rem3d", "robogrammar"]  # not 9lives: no spec can
 
@@ -87,7 +90,9 @@ def test_with_the_flag_a_module_class_name_is_imported_and_checked(traced):
 def test_an_unknown_name_is_refused_with_the_names_the_server_knows(allow, ways):
     with pytest.raises(ServiceError) as err:
         submit(with_(search="annealing"), allow_module_plugins=allow)
-    assert err.value.detail.startswith(f"search: unknown search 'annealing'; known: evogym_ga, mcts, tournament_ga {ways}")
+    assert err.value.detail.startswith(
+        f"search: unknown search 'annealing'; known: evogym_ga, mcts, tournament_ga {ways}"
+    )
 
 
 @pytest.mark.parametrize(
@@ -139,7 +144,11 @@ def test_a_submission_links_to_every_route_of_the_experiment_it_created(tmp_path
         for method, operation in methods.items()
     }
     on_an_experiment = {op for (path, _), op in routes.items() if path.startswith("/experiments/{experiment_id}")}
-    assert set(links) == on_an_experiment == {"experiment", "delete", "cancel", "events", "evaluations", "figure", "summary"}
+    assert (
+        set(links)
+        == on_an_experiment
+        == {"experiment", "delete", "cancel", "events", "evaluations", "figure", "summary"}
+    )
     assert all(link["parameters"] == {"experiment_id": "$response.body#/id"} for link in links.values())
 
 
@@ -148,5 +157,6 @@ def test_the_example_the_schema_offers_is_a_spec_this_server_takes(tmp_path):
     (example,) = served["components"]["schemas"]["ExperimentSpec"]["examples"]
     assert spec_validator(served).is_valid(example)
     assert [run.run_id for run in submit(example, allow_module_plugins=False).runs] == [
-        "single_phase-1-s1", "retrain_every_new_best-0.5-s1"
+        "single_phase-1-s1",
+        "retrain_every_new_best-0.5-s1",
     ]

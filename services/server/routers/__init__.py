@@ -1,0 +1,1 @@
+"""The REST routes, one router per tag: ``service`` (health, workers, the dashboard), ``experiments``, ``results``."""

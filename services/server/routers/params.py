@@ -1,0 +1,23 @@
+"""What the routers share: the path parameters, the error responses they declare, status JSON handed out as it is."""
+
+from typing import Annotated, Any, Literal
+
+from fastapi import Path as PathParameter
+from fastapi import Response
+
+from coopt.services.experiment.spec import NAME_PATTERN
+from coopt.services.server.schemas import Problem
+from coopt.services.server.status import FIGURES
+
+ExperimentId = Annotated[str, PathParameter(pattern=NAME_PATTERN, description="the experiment's id: its spec's name")]
+Figure = Annotated[Literal[FIGURES], PathParameter(description="a figure of the report")]  # type: ignore[valid-type]
+
+
+def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """The refusals a route declares, each a JSON Problem."""
+    return {code: {"model": Problem} for code in codes}
+
+
+def json_bytes(body: bytes) -> Response:
+    """Status JSON the coordinator rendered already, handed out as it is."""
+    return Response(body, media_type="application/json")

@@ -1,0 +1,44 @@
+"""An experiment's results, so far or final: the evaluation log, the report's figures and its summary."""
+
+from pathlib import Path
+
+from fastapi import APIRouter, Response
+from fastapi.responses import FileResponse
+
+from coopt.services.server.dependencies import CoordinatorDep
+from coopt.services.server.routers.params import ExperimentId, Figure, errors
+from coopt.services.server.schemas import Summary
+
+PARQUET = "application/vnd.apache.parquet"
+
+router = APIRouter(prefix="/experiments/{experiment_id}", tags=["results"])
+
+
+@router.get(
+    "/evaluations.parquet",
+    response_class=Response,
+    responses={200: {"content": {PARQUET: {}}, "description": "the evaluation log"}, **errors(404, 422)},
+)
+def evaluations(experiment_id: ExperimentId, coordinator: CoordinatorDep) -> Response:
+    """The evaluation log so far (final once the experiment has stopped)."""
+    log = coordinator.evaluations(experiment_id)
+    filename = f"{experiment_id}-evaluations.parquet"
+    if isinstance(log, Path):
+        return FileResponse(log, media_type=PARQUET, filename=filename)
+    return Response(log, media_type=PARQUET, headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+
+
+@router.get(
+    "/figures/{figure}.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}, "description": "a figure of the report"}, **errors(404, 409, 422)},
+)
+def figure(experiment_id: ExperimentId, figure: Figure, coordinator: CoordinatorDep) -> FileResponse:
+    """A figure of the study's report, drawn from the rows so far."""
+    return FileResponse(coordinator.figure(experiment_id, figure), media_type="image/png")
+
+
+@router.get("/summary", response_model=Summary, responses=errors(404, 409, 422))
+def summary(experiment_id: ExperimentId, coordinator: CoordinatorDep) -> Summary:
+    """The report's summary (Markdown and its table), from the rows so far."""
+    return coordinator.summary(experiment_id)
