@@ -5,13 +5,18 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run test lint bench clean
 
 run: $(STAMP)
 	$(VENV)/bin/coopt run examples/quick-rem2d.yaml
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# ruff's lint and format check (rules and their exceptions in pyproject.toml); CI runs it before the tests.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

@@ -62,8 +62,8 @@ from coopt.services.experiment.runner import drive  # noqa: E402
 from coopt.services.experiment.spec import validate  # noqa: E402
 from coopt.services.storage.store import ExperimentStore  # noqa: E402
 from coopt.workers.actor import Trainer  # noqa: E402
-from coopt.workers.ray_session import THREAD_ENV  # noqa: E402
 from coopt.workers.protocol import Result, Task  # noqa: E402
+from coopt.workers.ray_session import THREAD_ENV  # noqa: E402
 
 TARGET = 2_000
 PER_CALL = (1, 8, 32)
@@ -157,8 +157,21 @@ def round_trip(tasks: int, workers: int, per_call: int) -> tuple[float, float]:
     experiment = validate(spec(tasks, 1))
     design = {"x": 0.5}
     made = [
-        Task(f"t{i}", "r", NAME, experiment.problem_params, experiment.learner, experiment.learner_params,
-             "search", i, design, 1, 1, 1, i)
+        Task(
+            f"t{i}",
+            "r",
+            NAME,
+            experiment.problem_params,
+            experiment.learner,
+            experiment.learner_params,
+            "search",
+            i,
+            design,
+            1,
+            1,
+            1,
+            i,
+        )
         for i in range(tasks)
     ]
     actors = [BatchTrainer.remote() for _ in range(workers)]
@@ -220,8 +233,10 @@ def measure(tasks: int, runs: int, workers: int, profile: bool) -> None:
 
     books = bookkeeping(tasks, runs)
     print(f"\n{'coordinator bookkeeping alone, no Ray (ms per task)':<{width}}  {books * 1e3:>10.3f}")
-    print(f"{'Ray round trip alone, k tasks per actor call':<{width}}  {'CPU ms/task':>10}  {'tasks/s':>8}  "
-          f"{'one core could dispatch (tasks/s)':>34}")
+    print(
+        f"{'Ray round trip alone, k tasks per actor call':<{width}}  {'CPU ms/task':>10}  {'tasks/s':>8}  "
+        f"{'one core could dispatch (tasks/s)':>34}"
+    )
     for k in PER_CALL:
         cpu, trip_rate = round_trip(tasks, workers, k)
         print(f"{f'  k = {k}':<{width}}  {cpu * 1e3:>10.3f}  {trip_rate:>8,.0f}  {1 / (books + cpu):>34,.0f}")

@@ -51,10 +51,9 @@ def design(seed: int) -> dict:
 
 
 def measure_raw(body: list, steps: int) -> dict:
+    import evogym.envs  # noqa: F401
     import gymnasium as gym
     import numpy as np
-
-    import evogym.envs  # noqa: F401
     from evogym import get_full_connectivity
 
     array = np.array(body, dtype=float)
@@ -71,22 +70,32 @@ def measure_raw(body: list, steps: int) -> dict:
 
 
 def measure_sb3(body: list, updates: int) -> dict:
+    import evogym.envs  # noqa: F401
     import gymnasium as gym
     import numpy as np
     import torch
+    from evogym import get_full_connectivity
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    import evogym.envs  # noqa: F401
-    from evogym import get_full_connectivity
 
     torch.set_num_threads(1)
     array = np.array(body, dtype=float)
     connections = get_full_connectivity(array)
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("Walker-v0", body=array, connections=connections)]))
     model = PPO(
-        "MlpPolicy", venv, learning_rate=lambda p: 2.5e-4 * p, n_steps=LENGTH, batch_size=LENGTH // 4, n_epochs=4,
-        gamma=0.99, gae_lambda=0.95, clip_range=0.1, ent_coef=0.01, vf_coef=0.25, seed=0, device="cpu",
+        "MlpPolicy",
+        venv,
+        learning_rate=lambda p: 2.5e-4 * p,
+        n_steps=LENGTH,
+        batch_size=LENGTH // 4,
+        n_epochs=4,
+        gamma=0.99,
+        gae_lambda=0.95,
+        clip_range=0.1,
+        ent_coef=0.01,
+        vf_coef=0.25,
+        seed=0,
+        device="cpu",
     )
     start = time.process_time()
     model.learn(updates * LENGTH)
@@ -138,7 +147,9 @@ def child(kind: str, body: list, amount: int) -> None:
 def run_child(kind: str, body: list, amount: int) -> dict:
     done = subprocess.run(
         [sys.executable, __file__, "--child", kind, "--body", json.dumps(body), "--amount", str(amount)],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(done.stdout.strip().splitlines()[-1])
 

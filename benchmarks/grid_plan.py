@@ -77,7 +77,9 @@ RATES = {
     "rem2d": Rate(6_800, "README cost table: the reproduction's rows (Box2D), 2026-12-16"),
     "rem3d": Rate(3_000, "README cost table: the reproduction's rows (pybullet), 2026-12-16"),
     "evogym": Rate(390, "README cost table: benchmarks/evogym_learner.py (PPO on Walker-v0)"),
-    "robogrammar": Rate(50_000 / 272, "README cost table: benchmarks/mppi.py, 50k physics steps/s at 272 per study step"),
+    "robogrammar": Rate(
+        50_000 / 272, "README cost table: benchmarks/mppi.py, 50k physics steps/s at 272 per study step"
+    ),
 }
 
 
@@ -223,7 +225,7 @@ def simulate(runs: list[SimRun], cpus: int, dispatch_s: float, spread: float, se
             coordinator_by[run.experiment] += cost
             tasks_by[run.experiment] += 1
             searches_by[run.experiment] += task.phase == "search"
-            duration = task.allowance / run.steps_per_s * (rng.lognormal(-sigma**2 / 2, sigma) if spread else 1.0)
+            duration = task.allowance / run.steps_per_s * (rng.lognormal(-(sigma**2) / 2, sigma) if spread else 1.0)
             heapq.heappush(running, (start + duration, count, run, task))
             run.in_flight += 1
             by_name[run.experiment].in_flight += 1
@@ -277,8 +279,15 @@ def sim_runs(experiments: list, seeds: int, search_s: dict[str, float], scale: f
             if config.seed not in keep:
                 continue
             scheduler = SimScheduler(
-                config.strategy, search_shape(experiment), experiment.spec.total_steps, config.search_allowance,
-                config.retrain_allowance, config.seed, experiment.spec.retrain_seed, config.rung_allowances, config.resumes,
+                config.strategy,
+                search_shape(experiment),
+                experiment.spec.total_steps,
+                config.search_allowance,
+                config.retrain_allowance,
+                config.seed,
+                experiment.spec.retrain_seed,
+                config.rung_allowances,
+                config.resumes,
             )
             problem = experiment.spec.problem
             runs.append(SimRun(experiment.name, scheduler, RATES[problem].steps_per_s, search_s[problem] * scale))
@@ -320,8 +329,12 @@ def hours(seconds: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cpus", type=int, nargs="+", default=[64, 1152, 10_000])
-    parser.add_argument("--dispatch-ms", type=float, default=1.6,
-                        help="coordinator CPU per task (benchmarks/dispatch_capacity.py, 2026-12-18: 1.59 ms, 2 workers)")
+    parser.add_argument(
+        "--dispatch-ms",
+        type=float,
+        default=1.6,
+        help="coordinator CPU per task (benchmarks/dispatch_capacity.py, 2026-12-18: 1.59 ms, 2 workers)",
+    )
     parser.add_argument("--spread", type=float, default=0.3, help="coefficient of variation of task times (assumed)")
     parser.add_argument("--min-seeds", type=int, default=3, help="simulate at least this many of the 60 seeds")
     args = parser.parse_args()
@@ -334,8 +347,10 @@ def main() -> None:
     for name, rate in RATES.items():
         print(f"  {name:<12} {rate.steps_per_s:>8,.0f}  {rate.source}")
     search_s = measure_search_cost(experiments, {"rem2d": 200, "rem3d": 200, "evogym": 50, "robogrammar": 20})
-    print(f"coordinator per task: {args.dispatch_ms:g} ms dispatch (benchmarks/dispatch_capacity.py) + the search's "
-          "ask/tell per design, measured here on the real searches:")
+    print(
+        f"coordinator per task: {args.dispatch_ms:g} ms dispatch (benchmarks/dispatch_capacity.py) + the search's "
+        "ask/tell per design, measured here on the real searches:"
+    )
     for name, cost in search_s.items():
         print(f"  {name:<12} {cost * 1e3:>8.2f} ms per design")
     print(f"task times spread: lognormal, coefficient of variation {args.spread:g} (assumed)\n")
@@ -346,73 +361,105 @@ def main() -> None:
     critical = max(free.finished.values())
     per_seed_work = free.task_s  # one seed of every preset
     work = per_seed_work * 60
-    print(f"total work: {work / 3600:,.0f} CPU-hours (from one simulated seed x 60); "
-          f"longest chain (unlimited CPUs, no coordinator cost): {hours(critical)}")
+    print(
+        f"total work: {work / 3600:,.0f} CPU-hours (from one simulated seed x 60); "
+        f"longest chain (unlimited CPUs, no coordinator cost): {hours(critical)}"
+    )
     problem_of = {e.name: e.spec.problem for e in experiments}
     coordinator_total = 0.0
     for name, at in sorted(free.finished.items(), key=lambda item: -item[1]):
-        coordinator = 60 * (free.tasks_by[name] * args.dispatch_ms / 1e3 + free.searches_by[name] * search_s[problem_of[name]])
+        coordinator = 60 * (
+            free.tasks_by[name] * args.dispatch_ms / 1e3 + free.searches_by[name] * search_s[problem_of[name]]
+        )
         coordinator_total += coordinator
-        print(f"  {name:<26} slowest run alone {hours(at):>7}; {free.tasks_by[name] * 60:>9,} tasks, "
-              f"coordinator CPU {hours(coordinator):>7}")
+        print(
+            f"  {name:<26} slowest run alone {hours(at):>7}; {free.tasks_by[name] * 60:>9,} tasks, "
+            f"coordinator CPU {hours(coordinator):>7}"
+        )
     print(f"coordinator CPU for the grid: {hours(coordinator_total)} (one coordinator: the makespan is at least this)")
 
-    print(f"\n{'CPUs':>7} {'seeds':>6} {'makespan':>10} {'work/N':>9} {'efficiency':>11} {'coordinator':>12} {'tasks/s':>9}  slowest preset")
+    print(
+        f"\n{'CPUs':>7} {'seeds':>6} {'makespan':>10} {'work/N':>9} {'efficiency':>11} {'coordinator':>12} {'tasks/s':>9}  slowest preset"
+    )
     results = {}
     for cpus in args.cpus:
         seeds = seeds_for(cpus, args.min_seeds)
         scaled = cpus * seeds // 60
         scale = 60 / seeds  # the coordinator serves every seed's tasks
-        outcome = simulate(sim_runs(experiments, seeds, search_s, scale), scaled, args.dispatch_ms / 1e3 * scale, args.spread)
+        outcome = simulate(
+            sim_runs(experiments, seeds, search_s, scale), scaled, args.dispatch_ms / 1e3 * scale, args.spread
+        )
         load = outcome.coordinator_load
         rate = outcome.tasks * 60 / seeds / outcome.makespan_s
         slowest = max(outcome.finished, key=outcome.finished.get)
         results[cpus] = (outcome, load)
-        print(f"{cpus:>7,} {seeds:>6} {hours(outcome.makespan_s):>10} {hours(work / cpus):>9} "
-              f"{outcome.efficiency:>11.2f} {load:>9.2f} core {rate:>9,.0f}  {slowest}")
-    print("(seeds: simulated with that many of the 60 seeds on CPUs x seeds / 60 CPUs, the coordinator's cost per task"
-          " x 60 / seeds; coordinator: its busy time over the makespan, in cores, 1 = saturated)")
+        print(
+            f"{cpus:>7,} {seeds:>6} {hours(outcome.makespan_s):>10} {hours(work / cpus):>9} "
+            f"{outcome.efficiency:>11.2f} {load:>9.2f} core {rate:>9,.0f}  {slowest}"
+        )
+    print(
+        "(seeds: simulated with that many of the 60 seeds on CPUs x seeds / 60 CPUs, the coordinator's cost per task"
+        " x 60 / seeds; coordinator: its busy time over the makespan, in cores, 1 = saturated)"
+    )
 
     if GOAL_CPUS in results:
         outcome, load = results[GOAL_CPUS]
         met = outcome.makespan_s <= GOAL_HOURS * 3600 and outcome.efficiency >= GOAL_EFFICIENCY and load < 1
-        print(f"\ngoal: the grid in < {GOAL_HOURS:g} h on {GOAL_CPUS:,} CPUs at >= {GOAL_EFFICIENCY} efficiency: "
-              f"{'met' if met else 'not met'} ({hours(outcome.makespan_s)}, {outcome.efficiency:.2f})")
+        print(
+            f"\ngoal: the grid in < {GOAL_HOURS:g} h on {GOAL_CPUS:,} CPUs at >= {GOAL_EFFICIENCY} efficiency: "
+            f"{'met' if met else 'not met'} ({hours(outcome.makespan_s)}, {outcome.efficiency:.2f})"
+        )
         if not met:
             print("what stands in the way:")
             if work / GOAL_CPUS > GOAL_HOURS * 3600:
-                print(f"- the work itself: {work / 3600:,.0f} CPU-hours / {GOAL_CPUS:,} CPUs = {hours(work / GOAL_CPUS)} "
-                      f"even at efficiency 1; {math.ceil(work / (GOAL_HOURS * 3600 * GOAL_EFFICIENCY)):,} CPUs at "
-                      f"{GOAL_EFFICIENCY}, or faster step loops")
+                print(
+                    f"- the work itself: {work / 3600:,.0f} CPU-hours / {GOAL_CPUS:,} CPUs = {hours(work / GOAL_CPUS)} "
+                    f"even at efficiency 1; {math.ceil(work / (GOAL_HOURS * 3600 * GOAL_EFFICIENCY)):,} CPUs at "
+                    f"{GOAL_EFFICIENCY}, or faster step loops"
+                )
             if coordinator_total > GOAL_HOURS * 3600:
-                print(f"- the coordinator's own work: {hours(coordinator_total)} of CPU in one process, mostly the mcts "
-                      "search's ask/tell (RoboGrammar's grammar matching, tens of ms per design and growing with the tree) "
-                      "and the per-task dispatch; the search off the coordinator (a process or actor per run) or a "
-                      "coordinator per preset takes it off the critical path")
+                print(
+                    f"- the coordinator's own work: {hours(coordinator_total)} of CPU in one process, mostly the mcts "
+                    "search's ask/tell (RoboGrammar's grammar matching, tens of ms per design and growing with the tree) "
+                    "and the per-task dispatch; the search off the coordinator (a process or actor per run) or a "
+                    "coordinator per preset takes it off the critical path"
+                )
             if critical > GOAL_HOURS * 3600:
                 slow = [name for name, at in free.finished.items() if at > GOAL_HOURS * 3600]
-                print(f"- the longest run: {hours(critical)} with unlimited CPUs ({', '.join(sorted(slow))}): "
-                      "its search asks one design at a time (mcts) or its generations wait for their slowest task, "
-                      "so more CPUs do not shorten it; only faster tasks (e.g. MPPI threads per task) or a search "
-                      "that asks several designs at once do")
+                print(
+                    f"- the longest run: {hours(critical)} with unlimited CPUs ({', '.join(sorted(slow))}): "
+                    "its search asks one design at a time (mcts) or its generations wait for their slowest task, "
+                    "so more CPUs do not shorten it; only faster tasks (e.g. MPPI threads per task) or a search "
+                    "that asks several designs at once do"
+                )
             if load >= 0.5:
                 shares = sorted(outcome.coordinator_by.items(), key=lambda item: -item[1])
                 top = ", ".join(f"{name} {seconds / outcome.coordinator_s:.0%}" for name, seconds in shares[:3])
                 seeds = seeds_for(GOAL_CPUS, args.min_seeds)
-                free_coordinator = simulate(sim_runs(experiments, seeds, dict.fromkeys(search_s, 0.0)),
-                                            GOAL_CPUS * seeds // 60, 0.0, args.spread)
-                print(f"- the coordinator: busy {load:.0%} of the time (one process, one core), so tasks queue for it; "
-                      f"{outcome.coordinator_s / 3600:,.1f} h of its CPU for the grid ({top}); "
-                      "the searches' ask/tell run on it (mcts: tens of ms per design). With a free coordinator: "
-                      f"{hours(free_coordinator.makespan_s)} at efficiency {free_coordinator.efficiency:.2f}")
+                free_coordinator = simulate(
+                    sim_runs(experiments, seeds, dict.fromkeys(search_s, 0.0)),
+                    GOAL_CPUS * seeds // 60,
+                    0.0,
+                    args.spread,
+                )
+                print(
+                    f"- the coordinator: busy {load:.0%} of the time (one process, one core), so tasks queue for it; "
+                    f"{outcome.coordinator_s / 3600:,.1f} h of its CPU for the grid ({top}); "
+                    "the searches' ask/tell run on it (mcts: tens of ms per design). With a free coordinator: "
+                    f"{hours(free_coordinator.makespan_s)} at efficiency {free_coordinator.efficiency:.2f}"
+                )
                 if free_coordinator.makespan_s > 1.1 * max(critical, work / GOAL_CPUS):
-                    print("- the dispatcher's fairness: a freed CPU goes to the experiment with the fewest tasks in "
-                          "flight, which is often another preset's (one at a generation barrier), so a run that asks "
-                          "one task at a time (mcts) can still wait for a CPU; priority to the runs on the longest "
-                          f"chain across experiments would approach {hours(max(critical, work / GOAL_CPUS))}")
+                    print(
+                        "- the dispatcher's fairness: a freed CPU goes to the experiment with the fewest tasks in "
+                        "flight, which is often another preset's (one at a generation barrier), so a run that asks "
+                        "one task at a time (mcts) can still wait for a CPU; priority to the runs on the longest "
+                        f"chain across experiments would approach {hours(max(critical, work / GOAL_CPUS))}"
+                    )
             if outcome.efficiency < GOAL_EFFICIENCY:
-                print(f"- efficiency {outcome.efficiency:.2f}: CPUs idle while the long runs finish "
-                      "(the tail) and at generation barriers")
+                print(
+                    f"- efficiency {outcome.efficiency:.2f}: CPUs idle while the long runs finish "
+                    "(the tail) and at generation barriers"
+                )
     print(f"\n(simulated in {time.perf_counter() - wall:.0f} s)")
 
 

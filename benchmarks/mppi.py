@@ -76,8 +76,10 @@ def main() -> None:
     problem = RoboGrammarProblem()
     design = {"rules": DESIGNS[args.design]}
     complexity = problem.complexity(design)
-    print(f"design {args.design}: {complexity.detail['links']} links, {complexity.value} dof; "
-          f"{args.samples} samples x 16 control steps x {problem.substeps} substeps per update")
+    print(
+        f"design {args.design}: {complexity.detail['links']} links, {complexity.value} dof; "
+        f"{args.samples} samples x 16 control steps x {problem.substeps} substeps per update"
+    )
     print(f"{'threads':>7} {'raw rollout':>14} {'MPPI':>14} {'MPPI/raw':>9}")
     rates = {}
     for threads in (1, 2):
@@ -87,8 +89,10 @@ def main() -> None:
         print(f"{threads:>7} {raw:>12,.0f}/s {mppi:>12,.0f}/s {mppi / raw:>9.2f}")
     print(f"2 threads vs 1: raw x{rates[2][0] / rates[1][0]:.2f}, MPPI x{rates[2][1] / rates[1][1]:.2f}")
     full = 512 * 16 * problem.substeps + 128 * (64 * 16 + 1) * problem.substeps
-    print(f"a full-budget design ({full:,} physics steps) at the 2-thread MPPI rate: {full / rates[2][1]:.0f} s "
-          f"(last fitness {outcome.fitness:.3f})")
+    print(
+        f"a full-budget design ({full:,} physics steps) at the 2-thread MPPI rate: {full / rates[2][1]:.0f} s "
+        f"(last fitness {outcome.fitness:.3f})"
+    )
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
+
 NAME = f"{__name__}:NullProblem"
 
 
@@ -48,4 +49,3 @@ class NullProblem(ParametricProblem):
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         return EpisodeResult(-((design["x"] - 0.5) ** 2), length, length)
-

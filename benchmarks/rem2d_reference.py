@@ -89,10 +89,14 @@ def make_pairs(n_pairs: int, n_trained: int, length: int, seed: int) -> list[dic
 def study_folder(parser: argparse.ArgumentParser, study: Path) -> Path:
     """gym_rem2D's folder in the study's repository unpacked at ``study``; else a usage error naming --study."""
     if not study.is_dir():
-        parser.error(f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)")
+        parser.error(
+            f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)"
+        )
     if not (study / FRAMEWORK / "gym_rem2D").is_dir():
-        parser.error(f"--study {study}: no {FRAMEWORK}/gym_rem2D in it (--study is the root of the study's "
-                     f"repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})")
+        parser.error(
+            f"--study {study}: no {FRAMEWORK}/gym_rem2D in it (--study is the root of the study's "
+            f"repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})"
+        )
     if not REFERENCE_PYTHON.is_file():
         parser.error(f"no reference venv at {REFERENCE_PYTHON.parent.parent} (set up as this module's docstring says)")
     return (study / FRAMEWORK).resolve()
@@ -115,8 +119,12 @@ def main() -> None:
     parser.add_argument("--length", type=int, default=424)
     parser.add_argument("--iterations", type=int, nargs="+", default=[10, 30, 180], help="pymunk solver_iterations")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--study", type=Path, required=True,
-                        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})")
+    parser.add_argument(
+        "--study",
+        type=Path,
+        required=True,
+        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})",
+    )
     args = parser.parse_args()
     framework = study_folder(parser, args.study)
 
@@ -128,8 +136,11 @@ def main() -> None:
     groups = {"all": kinds == kinds, **{kind: kinds == kind for kind in ("random", "trained box2d", "trained pymunk")}}
     print(f"{len(pairs)} pairs ({(kinds != 'random').sum()} CMA-ES-trained), {args.length} steps")
     print(f"study's env: {ref_steps} steps in {ref_seconds:.1f} s = {ref_steps / ref_seconds:.0f} steps/s")
-    print(f"{'engine':>14} " + " ".join(f"{'rho ' + g:>18}" for g in groups)
-          + f" {'identical':>10} {'median |d|':>11} {'same joints':>12} {'steps/s':>8}")
+    print(
+        f"{'engine':>14} "
+        + " ".join(f"{'rho ' + g:>18}" for g in groups)
+        + f" {'identical':>10} {'median |d|':>11} {'same joints':>12} {'steps/s':>8}"
+    )
     settings = [("box2d", {"engine": "box2d"})] + [
         (f"pymunk it={n}", {"engine": "pymunk", "solver_iterations": n}) for n in args.iterations
     ]
@@ -145,8 +156,11 @@ def main() -> None:
         rho = [spearmanr(fitness[m], ref_fitness[m]).statistic for m in groups.values()]
         identical = int((fitness == ref_fitness).sum())
         dx = np.median(np.abs(fitness - ref_fitness))
-        print(f"{label:>14} " + " ".join(f"{r:>18.3f}" for r in rho)
-              + f" {identical:>6}/{len(pairs)} {dx:>11.4f} {same:>8}/{len(pairs)} {steps / elapsed:>8.0f}")
+        print(
+            f"{label:>14} "
+            + " ".join(f"{r:>18.3f}" for r in rho)
+            + f" {identical:>6}/{len(pairs)} {dx:>11.4f} {same:>8}/{len(pairs)} {steps / elapsed:>8.0f}"
+        )
 
 
 if __name__ == "__main__":

@@ -123,8 +123,13 @@ def upstream_style(problem: Rem3DProblem, design: Design, rows: list[list[float]
     for row in rows:
         for joint, target in zip(robot.joints, row):
             pb.setJointMotorControl2(
-                body, joint, pb.POSITION_CONTROL, targetPosition=target, force=SERVO_FORCE,
-                maxVelocity=SERVO_MAX_VELOCITY, physicsClientId=client,
+                body,
+                joint,
+                pb.POSITION_CONTROL,
+                targetPosition=target,
+                force=SERVO_FORCE,
+                maxVelocity=SERVO_MAX_VELOCITY,
+                physicsClientId=client,
             )
         pb.stepSimulation(physicsClientId=client)
         pb.getJointStates(body, robot.joints, physicsClientId=client)
@@ -181,8 +186,10 @@ def part_one(length: int, n_random: int, repeats: int, seed: int) -> None:
         f"{'all (total time)':<20} {'':>6} {'':>5} | {rate['raw']:>8.0f} {rate['episode']:>8.0f} "
         f"{totals['raw'] / totals['episode']:>6.3f} | {rate['resting']:>8.0f} {rate['upstream']:>8.0f}"
     )
-    print(f"episode / raw = {totals['raw'] / totals['episode']:.3f} (target >= 0.9); "
-          f"episode / upstream-style = {totals['upstream'] / totals['episode']:.2f}")
+    print(
+        f"episode / raw = {totals['raw'] / totals['episode']:.3f} (target >= 0.9); "
+        f"episode / upstream-style = {totals['upstream'] / totals['episode']:.2f}"
+    )
 
 
 def part_two(total_steps: int, workers: int, seed: int) -> None:
@@ -196,8 +203,10 @@ def part_two(total_steps: int, workers: int, seed: int) -> None:
         "search_params": {"population": 20},
     }
     experiment = validate(spec)
-    print(f"\nPart 2: {len(experiment.runs)} runs x {total_steps} steps (quantity 8 x 960 steps, population 20) "
-          f"through Ray on {workers} workers")
+    print(
+        f"\nPart 2: {len(experiment.runs)} runs x {total_steps} steps (quantity 8 x 960 steps, population 20) "
+        f"through Ray on {workers} workers"
+    )
     with tempfile.TemporaryDirectory() as scratch:
         store = open_store(experiment, Path(scratch))
         try:
@@ -223,8 +232,10 @@ def part_two(total_steps: int, workers: int, seed: int) -> None:
     print(f"designs trained: {len(trained)} (+{len(rows) - len(trained)} without servos, 0 steps)")
     print(f"Ray start-up (ray.init + {workers} actors): {startup:.1f} s, not in the run's time")
     print(f"run: {steps} physics steps in {run_wall:.1f} s = {through_ray:.0f} steps/s")
-    print(f"episodes in-process (same designs and controllers): {one_core:.0f} steps/s on one core, "
-          f"x {workers} = {workers * one_core:.0f}")
+    print(
+        f"episodes in-process (same designs and controllers): {one_core:.0f} steps/s on one core, "
+        f"x {workers} = {workers * one_core:.0f}"
+    )
     print(f"run / (episodes x workers) = {through_ray / (workers * one_core):.3f} (target >= 0.9), the product of:")
     print(f"  workers busy with a task:         {busy:.3f} (task wall time / (workers x run time))")
     print(f"  CPU the busy workers got:         {got_cpu:.3f} (task CPU time / task wall time; < 1 under other load)")

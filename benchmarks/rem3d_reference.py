@@ -92,19 +92,21 @@ def same_body(a: dict, b: dict) -> tuple[bool, float]:
     if len(a["links"]) != len(b["links"]) or [x is None for x in a["axes"]] != [x is None for x in b["axes"]]:
         return False, float("inf")
     gap = float(np.max(np.linalg.norm(np.array(a["links"]) - np.array(b["links"]), axis=1)))
-    axes = all(
-        x is None or abs(abs(float(np.dot(x, y))) - 1.0) < 1e-6 for x, y in zip(a["axes"], b["axes"])
-    )
+    axes = all(x is None or abs(abs(float(np.dot(x, y))) - 1.0) < 1e-6 for x, y in zip(a["axes"], b["axes"]))
     return gap <= TOLERANCE and axes, gap
 
 
 def study_folder(parser: argparse.ArgumentParser, study: Path) -> Path:
     """gym-rem 3D's folder in the study's repository unpacked at ``study``; else a usage error naming --study."""
     if not study.is_dir():
-        parser.error(f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)")
+        parser.error(
+            f"--study {study}: no such folder (the study's repository, unpacked as this module's docstring says)"
+        )
     if not all((study / FRAMEWORK / name).is_dir() for name in ("gym_rem", "modular_er")):
-        parser.error(f"--study {study}: no {FRAMEWORK}/gym_rem and modular_er in it (--study is the root of the "
-                     f"study's repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})")
+        parser.error(
+            f"--study {study}: no {FRAMEWORK}/gym_rem and modular_er in it (--study is the root of the "
+            f"study's repository, EtorArza/co-optimization-two-phase at {STUDY_COMMIT[:7]})"
+        )
     return (study / FRAMEWORK).resolve()
 
 
@@ -114,7 +116,10 @@ def reference(framework: Path, bodies: list[Design], episodes: list[dict]) -> di
         request = {"study": str(framework), "out": str(out), "bodies": bodies, "episodes": episodes}
         subprocess.run(
             [sys.executable, str(HERE / "rem3d_reference" / "study_env.py")],
-            input=json.dumps(request), text=True, check=True, stdout=subprocess.DEVNULL,  # its stderr: the terminal's
+            input=json.dumps(request),
+            text=True,
+            check=True,
+            stdout=subprocess.DEVNULL,  # its stderr: the terminal's
         )
         return json.loads(out.read_text())
 
@@ -127,8 +132,12 @@ def main() -> None:
     parser.add_argument("--full", type=int, default=4)
     parser.add_argument("--full-length", type=int, default=Rem3DProblem.default_length)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--study", type=Path, required=True,
-                        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})")
+    parser.add_argument(
+        "--study",
+        type=Path,
+        required=True,
+        help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})",
+    )
     args = parser.parse_args()
     framework = study_folder(parser, args.study)
     problem = Rem3DProblem()
@@ -151,21 +160,28 @@ def main() -> None:
         results = [same_body(coopt_body(problem, d), r) for d, r in zip(bodies[chunk], ref["bodies"][chunk])]
         matched = sum(ok for ok, _ in results)
         gaps = [gap for _, gap in results if np.isfinite(gap)]
-        print(f"bodies, {label}: {matched}/{len(results)} match to {TOLERANCE * 100:g} cm "
-              f"(largest link gap among same-shaped bodies {max(gaps, default=0.0):.2e} m; "
-              f"{len(results) - len(gaps)} differ in links or joints)")
+        print(
+            f"bodies, {label}: {matched}/{len(results)} match to {TOLERANCE * 100:g} cm "
+            f"(largest link gap among same-shaped bodies {max(gaps, default=0.0):.2e} m; "
+            f"{len(results) - len(gaps)} differ in links or joints)"
+        )
 
     start = time.process_time()
     ours = [problem.episode(e["design"], np.array(e["params"]), e["length"], seed=0).fitness for e in episodes]
     seconds = time.process_time() - start
     theirs = [r["fitness"] for r in ref["episodes"]]
-    for label, chunk in ((f"{args.length} steps", slice(0, args.pairs)), (f"{args.full_length} steps", slice(args.pairs, None))):
+    for label, chunk in (
+        (f"{args.length} steps", slice(0, args.pairs)),
+        (f"{args.full_length} steps", slice(args.pairs, None)),
+    ):
         a, b = np.array(ours[chunk]), np.array(theirs[chunk])
         if len(a) == 0:
             continue
         rho = spearmanr(a, b).statistic if len(a) > 2 else float("nan")
-        print(f"fitness, {label}: {len(a)} pairs, Spearman {rho:.4f}, bit-identical {int(np.sum(a == b))}, "
-              f"largest |difference| {np.max(np.abs(a - b)):.3g}")
+        print(
+            f"fitness, {label}: {len(a)} pairs, Spearman {rho:.4f}, bit-identical {int(np.sum(a == b))}, "
+            f"largest |difference| {np.max(np.abs(a - b)):.3g}"
+        )
     steps = sum(e["length"] for e in episodes)
     print(f"episode CPU time: coopt {seconds:.1f} s, study {ref['seconds']:.1f} s ({steps} steps each)")
 

@@ -27,9 +27,9 @@ import pyarrow.parquet as pq  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from coopt.services.analysis.report import write_report  # noqa: E402
 from coopt.services.analysis.statistics import LOG_NAME  # noqa: E402
 from coopt.services.storage.evaluation_log import COLUMNS, SCHEMA  # noqa: E402
-from coopt.services.analysis.report import write_report  # noqa: E402
 
 STUDY_CONFIGURATIONS = (
     ("single_phase", 1.0),
@@ -44,7 +44,9 @@ STUDY_CONFIGURATIONS = (
 )
 
 
-def _configuration(strategy: str, budget: float, seeds: int, designs: int, total: int, rng: np.random.Generator) -> pd.DataFrame:
+def _configuration(
+    strategy: str, budget: float, seeds: int, designs: int, total: int, rng: np.random.Generator
+) -> pd.DataFrame:
     """All runs of one configuration, vectorised over seeds x design slots.
 
     Slot 2i is design i's search row, slot 2i+1 its retrain row; slots that
@@ -84,7 +86,9 @@ def _configuration(strategy: str, budget: float, seeds: int, designs: int, total
     return _derive(rows.drop(columns=["slot", "quality"]), strategy, budget, total)
 
 
-def _final_retrain(rows: pd.DataFrame, retrain_cost: np.ndarray, retrain_fit: np.ndarray, quality: np.ndarray) -> pd.DataFrame:
+def _final_retrain(
+    rows: pd.DataFrame, retrain_cost: np.ndarray, retrain_fit: np.ndarray, quality: np.ndarray
+) -> pd.DataFrame:
     """retrain_end's one retrain row per run: the best-by-search design, last."""
     best = rows.loc[rows.groupby("run")["fitness"].idxmax(), ["run", "design_id"]]
     run, design = best["run"].to_numpy(), best["design_id"].to_numpy()

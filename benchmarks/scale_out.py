@@ -50,8 +50,13 @@ def measure(address: str, total_steps: int) -> dict:
         done = drive(ExperimentEngine(experiment, store), ray_address=address)
         steps = sum(store.balance(run.run_id).used_total for run in experiment.runs)
     nodes = len({w.node_id for w in done.workers})
-    return {"steps": steps, "seconds": done.seconds, "steps_per_s": steps / done.seconds,
-            "nodes": nodes, "workers": len(done.workers)}
+    return {
+        "steps": steps,
+        "seconds": done.seconds,
+        "steps_per_s": steps / done.seconds,
+        "nodes": nodes,
+        "workers": len(done.workers),
+    }
 
 
 def on_cluster(nodes: int, total_steps: int) -> dict:
@@ -63,7 +68,10 @@ def on_cluster(nodes: int, total_steps: int) -> dict:
         cluster.wait_for_cpus(nodes)
         out = subprocess.run(
             [sys.executable, __file__, "--measure", cluster.address, "--total-steps", str(total_steps)],
-            capture_output=True, text=True, check=True, env=cluster.env,
+            capture_output=True,
+            text=True,
+            check=True,
+            env=cluster.env,
         ).stdout
     return json.loads(out.strip().splitlines()[-1])
 

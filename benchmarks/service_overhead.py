@@ -99,8 +99,22 @@ def through_run(spec: dict, work: Path) -> Pass:
     env = {**os.environ, "RAY_AUTH_MODE": "disabled", "MPLBACKEND": "Agg"}
     stop = threading.Event()
     process = subprocess.Popen(
-        [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--workers", str(WORKERS), "--quiet"],
-        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "coopt.services.cli",
+            "run",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            str(WORKERS),
+            "--quiet",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         first, end = dispatch_window(out / spec["name"] / "state.sqlite", stop)
@@ -137,7 +151,11 @@ async def load(port: int, experiment_id: str, requests: int, pause_s: float) -> 
                 writer.write(request)
                 head = await reader.readuntil(b"\r\n\r\n")
                 assert head.startswith(b"HTTP/1.1 200"), head
-                length = next(int(line.split(b":")[1]) for line in head.split(b"\r\n") if line.lower().startswith(b"content-length"))
+                length = next(
+                    int(line.split(b":")[1])
+                    for line in head.split(b"\r\n")
+                    if line.lower().startswith(b"content-length")
+                )
                 await reader.readexactly(length)
                 latencies.append(time.perf_counter() - start)
                 await asyncio.sleep(pause_s)
@@ -229,7 +247,11 @@ def main() -> None:
         (f"GET /experiments/{{id}} p50, {CLIENTS} clients back to back (ms)", f"{p50:.1f}", ""),
         (f"GET /experiments/{{id}} p99, {CLIENTS} clients back to back (ms)", f"{p99:.1f}", "< 50"),
         (f"GET /experiments/{{id}} p50, {CLIENTS} clients polling every {POLL_PAUSE_S:g} s (ms)", f"{poll50:.1f}", ""),
-        (f"GET /experiments/{{id}} p99, {CLIENTS} clients polling every {POLL_PAUSE_S:g} s (ms)", f"{poll99:.1f}", "< 50"),
+        (
+            f"GET /experiments/{{id}} p99, {CLIENTS} clients polling every {POLL_PAUSE_S:g} s (ms)",
+            f"{poll99:.1f}",
+            "< 50",
+        ),
         ("  requests timed / experiment still running", f"{len(saturating) + len(polling)} / {still_running}", ""),
         ("coordinator peak RSS (MB)", f"{peak[0] / 2**20:.0f}", "< 300"),
         ("kill -9 -> restarted coordinator answers (s)", f"{healthy:.1f}", ""),

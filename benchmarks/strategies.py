@@ -64,7 +64,7 @@ def stored_log(folder: Path) -> pd.DataFrame:
     conn = open_read_only(folder / "state.sqlite")
     try:
         frame = evaluations_table(conn).to_pandas()
-        finished = {run_id for run_id, in conn.execute("SELECT run_id FROM runs WHERE status = 'finished'")}
+        finished = {run_id for (run_id,) in conn.execute("SELECT run_id FROM runs WHERE status = 'finished'")}
     finally:
         conn.close()
     print(f"{folder.name}: still running; {len(finished)} finished runs", file=sys.stderr)
@@ -118,12 +118,16 @@ def table(frame: pd.DataFrame, *, points: int, resamples: int) -> pd.DataFrame:
 
 def markdown(frame: pd.DataFrame) -> str:
     """A Markdown table (numbers to 4 significant digits), without pandas' optional tabulate."""
+
     def cell(value) -> str:
         return f"{value:.4g}" if isinstance(value, float) else str(value)
 
     header = [frame.index.name, *frame.columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(cell(v) for v in (label, *row)) + " |" for label, row in zip(frame.index, frame.itertuples(index=False))]
+    lines += [
+        "| " + " | ".join(cell(v) for v in (label, *row)) + " |"
+        for label, row in zip(frame.index, frame.itertuples(index=False))
+    ]
     return "\n".join(lines)
 
 
@@ -140,7 +144,9 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=200)
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument(
-        "--report-only", action="store_true", help="tables of what is stored under --out (finished runs of experiments still going), running nothing"
+        "--report-only",
+        action="store_true",
+        help="tables of what is stored under --out (finished runs of experiments still going), running nothing",
     )
     args = parser.parse_args()
 

@@ -226,9 +226,21 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
     trainer = Trainer("baseline")
     start, sampled = time.process_time(), 0
     for r in sample:
-        task = Task(r["task_id"], r["run_id"], experiment.spec.problem, experiment.problem_params,
-                    experiment.learner, experiment.learner_params, r["phase"], r["design_id"],
-                    json.loads(r["design"]), r["quantity"], r["length"], r["steps"], 0)
+        task = Task(
+            r["task_id"],
+            r["run_id"],
+            experiment.spec.problem,
+            experiment.problem_params,
+            experiment.learner,
+            experiment.learner_params,
+            r["phase"],
+            r["design_id"],
+            json.loads(r["design"]),
+            r["quantity"],
+            r["length"],
+            r["steps"],
+            0,
+        )
         sampled += list(trainer.train(task))[-1].steps
     single = sampled / (time.process_time() - start)
 

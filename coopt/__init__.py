@@ -27,7 +27,14 @@ from typing import TYPE_CHECKING, Any
 
 from coopt.services.client.client import ClientError
 from coopt.services.client.client import CooptClient as Client
-from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, build_problem, load_spec_file, validate
+from coopt.services.experiment.spec import (
+    Experiment,
+    ExperimentSpec,
+    SpecError,
+    build_problem,
+    load_spec_file,
+    validate,
+)
 
 if TYPE_CHECKING:
     import gymnasium as gym

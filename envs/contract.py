@@ -159,4 +159,3 @@ def _is_optional_text(value: object) -> bool:
 
 def _is_text_mapping(value: object) -> bool:
     return isinstance(value, Mapping) and all(isinstance(k, str) for k in value)
-

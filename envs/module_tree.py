@@ -34,9 +34,7 @@ def count_modules(design: Design) -> int:
     return 1 + sum(count_modules(child) for child in design["children"].values())
 
 
-def validate_tree(
-    design: Any, max_modules: int, max_depth: int, validate_module: Callable[[Any, str], None]
-) -> None:
+def validate_tree(design: Any, max_modules: int, max_depth: int, validate_module: Callable[[Any, str], None]) -> None:
     """Raise :class:`InvalidDesign` naming the first broken rule and where it is.
 
     ``validate_module(module, path)`` checks one module (and that it has a

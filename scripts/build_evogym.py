@@ -134,17 +134,21 @@ def ensure_apt_packages() -> None:
 def dpkg_installed(package: str) -> bool:
     if shutil.which("dpkg-query") is None:
         return False
-    done = subprocess.run(
-        ["dpkg-query", "-W", "-f=${Status}", package], capture_output=True, text=True, check=False
-    )
+    done = subprocess.run(["dpkg-query", "-W", "-f=${Status}", package], capture_output=True, text=True, check=False)
     return done.returncode == 0 and done.stdout.strip() == "install ok installed"
 
 
 def download_sdist(work: Path) -> Path:
     # evogym declares Python < 3.11, so pip must be told to fetch it anyway.
     pip(
-        "download", "--no-deps", "--no-binary", ":all:", "--ignore-requires-python",
-        "--dest", str(work), f"evogym=={UPSTREAM_VERSION}",
+        "download",
+        "--no-deps",
+        "--no-binary",
+        ":all:",
+        "--ignore-requires-python",
+        "--dest",
+        str(work),
+        f"evogym=={UPSTREAM_VERSION}",
     )
     sdist = work / f"evogym-{UPSTREAM_VERSION}.tar.gz"
     if not sdist.exists():
@@ -204,7 +208,9 @@ def replace(path: Path, old: str, new: str) -> None:
 def check_import() -> None:
     done = subprocess.run(
         [sys.executable, "-c", "import evogym.envs, gymnasium; gymnasium.spec('Walker-v0')"],
-        capture_output=True, text=True, check=False,
+        capture_output=True,
+        text=True,
+        check=False,
     )
     if done.returncode != 0:
         raise BuildError(

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from coopt.services.client.client import DEFAULT_URL, ClientError, CooptClient
-from coopt.services.server.schemas import Limits
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, Experiment, SpecError, load_spec_file
+from coopt.services.server.schemas import Limits
 from coopt.services.storage.writer_lock import FolderLocked
 from coopt.workers.errors import RayClusterError, RayClusterLost
 
@@ -87,7 +87,9 @@ def _parser() -> argparse.ArgumentParser:
 
     limits = Limits()
     serve = sub.add_parser("serve", help="run the coordinator: REST API, dashboard, all experiments of --data")
-    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need COOPT_TOKEN)")
+    serve.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1; others need COOPT_TOKEN)"
+    )
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--data", type=Path, default=Path("runs"), help="experiments folder (default: runs/)")
     serve.add_argument("--workers", type=_positive, default=None, help="trainer actors (default: all CPUs)")
@@ -188,7 +190,11 @@ def _report(args: argparse.Namespace) -> int:
     from coopt.services.analysis.report import ReportError, write_report
 
     formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
-    given = {name: value for name, value in (("confidence", args.confidence), ("coverage", args.coverage)) if value is not None}
+    given = {
+        name: value
+        for name, value in (("confidence", args.confidence), ("coverage", args.coverage))
+        if value is not None
+    }
     for name, value in given.items():
         if not 0.0 < value <= 1.0:
             raise SpecError(f"--{name}: must be in (0, 1]")
@@ -240,7 +246,10 @@ def _serve(args: argparse.Namespace) -> int:
     stop = SignalStop()
     uvicorn.run(
         create_app(coordinator, token, allow_module_plugins=args.allow_module_plugins),
-        host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3,
+        host=args.host,
+        port=args.port,
+        log_level="warning",
+        timeout_graceful_shutdown=3,
     )
     by = f" by {signal.Signals(stop.signum).name}" if stop.signum is not None else ""
     print(f"coopt: stopped{by}; running experiments resume on the next start", flush=True)

@@ -108,7 +108,9 @@ class Strategy:
             else:
                 n = int(fraction * length)
             if q < 1 or n < 1:
-                raise ValueError(f"budget_per_design {self.budget_per_design:g} leaves {self.knob} at 0 for {self.label}")
+                raise ValueError(
+                    f"budget_per_design {self.budget_per_design:g} leaves {self.knob} at 0 for {self.label}"
+                )
             result.append((q, n))
         return result
 

@@ -157,8 +157,11 @@ def _node_id() -> str:
 def gated(spec: dict[str, Any], gate: Gate) -> dict[str, Any]:
     """A gym-rem 2D ``spec`` whose episodes pass ``gate`` (everything else, and so every row, the same)."""
     assert spec["problem"] == "rem2d", spec["problem"]
-    return {**spec, "problem": "tests.gate:GatedRem2D",
-            "problem_params": {**spec.get("problem_params", {}), "gate": str(gate.folder)}}
+    return {
+        **spec,
+        "problem": "tests.gate:GatedRem2D",
+        "problem_params": {**spec.get("problem_params", {}), "gate": str(gate.folder)},
+    }
 
 
 def episodes(spec: dict[str, Any]) -> int:

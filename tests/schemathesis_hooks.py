@@ -27,4 +27,6 @@ class RefusedOnlyByNamedRules:
             return
         detail = response.json()["detail"]
         if not any(rule.match(detail) for rule in self.rules.values()):
-            raise AssertionError(f"a schema-valid spec was refused by a rule tests/schemathesis.toml does not name: {detail}")
+            raise AssertionError(
+                f"a schema-valid spec was refused by a rule tests/schemathesis.toml does not name: {detail}"
+            )

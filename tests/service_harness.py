@@ -88,9 +88,20 @@ class Server:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def start(self, timeout_s: float = 300.0) -> "Server":
-        command = [sys.executable, "-m", "coopt.services.cli", "serve", "--host", self.host, "--port", str(self.port),
-                   "--data", str(self.data), *self.args]
+    def start(self, timeout_s: float = 300.0) -> Server:
+        command = [
+            sys.executable,
+            "-m",
+            "coopt.services.cli",
+            "serve",
+            "--host",
+            self.host,
+            "--port",
+            str(self.port),
+            "--data",
+            str(self.data),
+            *self.args,
+        ]
         with open(self.log, "ab") as log:
             self.process = subprocess.Popen(
                 command, cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
@@ -154,7 +165,9 @@ class Server:
     def events(self, experiment_id: str, last_event_id: str | None = None) -> Iterator[tuple[str, str | None, dict]]:
         """``(kind, id, data)`` of the SSE stream until the server ends it."""
         headers = {"Last-Event-ID": last_event_id} if last_event_id else {}
-        with self.http.stream("GET", f"/experiments/{experiment_id}/events", headers=headers, timeout=120.0) as response:
+        with self.http.stream(
+            "GET", f"/experiments/{experiment_id}/events", headers=headers, timeout=120.0
+        ) as response:
             assert response.status_code == 200, response.read()
             kind, event_id, data = None, None, []
             for line in response.iter_lines():

@@ -68,7 +68,12 @@ def hand_log() -> pd.DataFrame:
     return pd.concat(
         [
             # single_phase @ 0.5: best 1,3,3,5 at steps 150..600 / best 2,2,4 at 250..750
-            run_rows("single_phase", 0.5, 1, [(S, 0, 150, 1.0, 2), (S, 1, 150, 3.0, 3), (S, 2, 150, 2.0, 4), (S, 3, 150, 5.0, 5)]),
+            run_rows(
+                "single_phase",
+                0.5,
+                1,
+                [(S, 0, 150, 1.0, 2), (S, 1, 150, 3.0, 3), (S, 2, 150, 2.0, 4), (S, 3, 150, 5.0, 5)],
+            ),
             run_rows("single_phase", 0.5, 2, [(S, 0, 250, 2.0, 1), (S, 1, 250, 1.0, 2), (S, 2, 250, 4.0, 3)]),
             # retrain_every_new_best @ 0.5, seed 1: retrains d0 (5), d2 (4, not best), d3 (7)
             run_rows(
@@ -90,10 +95,21 @@ def hand_log() -> pd.DataFrame:
                 "retrain_every_new_best",
                 0.5,
                 2,
-                [(S, 0, 100, 1.0, 2), (R, 0, 200, 3.0, 2), (S, 1, 100, 2.0, 4), (R, 1, 200, 6.0, 4), (S, 2, 100, 0.0, 8)],
+                [
+                    (S, 0, 100, 1.0, 2),
+                    (R, 0, 200, 3.0, 2),
+                    (S, 1, 100, 2.0, 4),
+                    (R, 1, 200, 6.0, 4),
+                    (S, 2, 100, 0.0, 8),
+                ],
             ),
             # retrain_end @ 0.5, seed 1: best by search d1, retrained once at the end (8)
-            run_rows("retrain_end", 0.5, 1, [(S, 0, 100, 1.0, 1), (S, 1, 100, 4.0, 2), (S, 2, 100, 2.0, 3), (R, 1, 400, 8.0, 2)]),
+            run_rows(
+                "retrain_end",
+                0.5,
+                1,
+                [(S, 0, 100, 1.0, 1), (S, 1, 100, 4.0, 2), (S, 2, 100, 2.0, 3), (R, 1, 400, 8.0, 2)],
+            ),
         ],
         ignore_index=True,
     )

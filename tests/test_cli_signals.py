@@ -24,9 +24,9 @@ import pytest
 import yaml
 
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.workers.ray_session import RECORD, Recorded
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, Server, rows, spec
-from coopt.workers.ray_session import RECORD, Recorded
 
 # pymunk: the stop is under test, not the physics, and it is 4x faster than Box2D
 SPEC = spec("signals", problem_params={"quantity": 6, "length": 100, "engine": "pymunk"})
@@ -43,7 +43,12 @@ def start_run(tmp_path: Path, out: Path, gate: Gate) -> subprocess.Popen:
     env.update(HOME=str(tmp_path), MPLCONFIGDIR=matplotlib.get_configdir(), MPLBACKEND="Agg")
     return subprocess.Popen(
         [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--workers", "2", "--quiet"],
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
 
 
@@ -124,7 +129,9 @@ def test_sigterm_stops_coopt_serve_gracefully_and_a_restart_resumes(uninterrupte
     try:
         assert server.submit(gated(SPEC, gate)).status_code == 201
         gate.hold_until(
-            lambda: server.status("signals")["evaluations"] > 0, step=6, limit=LIMIT,
+            lambda: server.status("signals")["evaluations"] > 0,
+            step=6,
+            limit=LIMIT,
             alive=lambda: server.status("signals")["status"] == "running",
         )
         server.process.send_signal(signal.SIGTERM)

@@ -9,7 +9,6 @@ the machine's speed.
 
 from __future__ import annotations
 
-import os
 import sqlite3
 import subprocess
 import sys
@@ -21,8 +20,8 @@ import pytest
 import yaml
 
 from coopt.services.storage.evaluation_log import TIMING_COLUMNS
-from tests.gate import Gate, episodes, gated
 from coopt.workers.local_cluster import LocalCluster
+from tests.gate import Gate, episodes, gated
 
 SPEC = {
     "name": "cluster",
@@ -45,8 +44,22 @@ def start_run(address: str, tmp_path, env: dict[str, str], gate: Gate):
     spec = tmp_path / "spec.yaml"
     spec.write_text(yaml.safe_dump(gated(SPEC, gate)))
     return subprocess.Popen(
-        [sys.executable, "-m", "coopt.services.cli", "run", str(spec), "--out", str(tmp_path), "--ray-address", address, "--quiet"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "coopt.services.cli",
+            "run",
+            str(spec),
+            "--out",
+            str(tmp_path),
+            "--ray-address",
+            address,
+            "--quiet",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
 
 
@@ -92,6 +105,7 @@ def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_nod
     with LocalCluster() as cluster:
         proc = start_run(cluster.address, tmp_path, cluster.env, gate)
         try:
+
             def hold_until(reached):
                 return gate.hold_until(reached, step=12, limit=episodes(SPEC) // 2, alive=lambda: proc.poll() is None)
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from tests.fakes import VectorProblem
 from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
 from coopt.workers.learners.cmaes import CMAES
+from tests.fakes import VectorProblem
 
 
 def train(quantity: int, seed: int, length: int = 10):
@@ -38,7 +38,10 @@ def test_improves_a_small_rem2d_design_over_its_first_generation():
     problem = Rem2DProblem()
     genes = {"angle": 1.5708, "amplitude": 0.5, "phase": 0.0, "frequency": 0.05, "offset": 0.0}
     design = {
-        "shape": "rectangle", "width": 0.8, "height": 0.5, **genes,
+        "shape": "rectangle",
+        "width": 0.8,
+        "height": 0.5,
+        **genes,
         "children": {
             "left": {"shape": "rectangle", "width": 0.6, "height": 0.5, **genes, "children": {}},
             "right": {"shape": "circle", "radius": 0.3, **genes, "children": {}},

@@ -28,8 +28,12 @@ COOPT = Path(sys.executable).with_name("coopt")
 def environment(*paths: Path) -> dict[str, str]:
     """This process's environment with coopt's code (and ``paths``) first on PYTHONPATH."""
     inherited = os.environ.get("PYTHONPATH", "")
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *map(str, paths), inherited]),
-            "RAY_AUTH_MODE": "disabled", "MPLBACKEND": "Agg"}
+    return {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), *map(str, paths), inherited]),
+        "RAY_AUTH_MODE": "disabled",
+        "MPLBACKEND": "Agg",
+    }
 
 
 @pytest.fixture(scope="module")
@@ -56,12 +60,21 @@ def test_the_template_keeps_the_contract_and_its_episodes_are_deterministic(walk
 
 def test_coopt_run_from_the_template_folder_runs_it_end_to_end(tmp_path):
     spec = yaml.safe_load((TEMPLATE / "walker.yaml").read_text())
-    spec.update(name="tiny-walker", total_steps=4_000, seeds=[1], problem_params={"quantity": 4, "length": 100},
-                search_params={"population": 4})
+    spec.update(
+        name="tiny-walker",
+        total_steps=4_000,
+        seeds=[1],
+        problem_params={"quantity": 4, "length": 100},
+        search_params={"population": 4},
+    )
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(spec))
     done = subprocess.run(
         [str(COOPT), "run", str(tmp_path / "tiny.yaml"), "--out", str(tmp_path / "runs"), "--workers", "1", "--quiet"],
-        cwd=TEMPLATE, env=environment(), capture_output=True, text=True, timeout=300,
+        cwd=TEMPLATE,
+        env=environment(),
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
     folder = tmp_path / "runs" / "tiny-walker"
@@ -78,9 +91,22 @@ def test_the_installed_template_is_found_by_its_entry_point(tmp_path):
     source, target = tmp_path / "source", tmp_path / "site"
     shutil.copytree(TEMPLATE, source)  # pip builds in the source folder; keep the repository clean
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--no-index",
-         "--target", str(target), str(source)],
-        check=True, capture_output=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(target),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
     )
     # a fresh process, as a worker is: only the installed package makes `planar_walker` resolvable
     probe = textwrap.dedent(
@@ -104,9 +130,20 @@ def test_the_installed_template_is_found_by_its_entry_point(tmp_path):
                           "failed": result.failed}))
         """
     )
-    done = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, env=environment(target),
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", probe],
+        cwd=tmp_path,
+        env=environment(target),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     answer = json.loads(done.stdout.strip().splitlines()[-1])
     assert Path(answer["file"]).parent == target
-    assert (answer["learner"], answer["search"], answer["steps"], answer["failed"]) == ("cmaes", "tournament_ga", 180, False)
+    assert (answer["learner"], answer["search"], answer["steps"], answer["failed"]) == (
+        "cmaes",
+        "tournament_ga",
+        180,
+        False,
+    )

@@ -13,8 +13,14 @@ from tests.service_harness import TINY, Server, spec, wait_for
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 # Several configurations x two seeds, whose episodes pass a gate (tests/gate.py): the test
 # holds the run at each moment it looks at, so the run is still running then, whatever
@@ -86,12 +92,17 @@ def record_failures(page) -> list[str]:
             failures.append(f"{request.url} {request.failure}")
 
     page.on("requestfailed", failed)
-    page.on("response", lambda response: failures.append(f"{response.url} {response.status}") if response.status >= 400 else None)
+    page.on(
+        "response",
+        lambda response: failures.append(f"{response.url} {response.status}") if response.status >= 400 else None,
+    )
     return failures
 
 
 def figures_loaded(page) -> int:
-    return page.evaluate("() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length")
+    return page.evaluate(
+        "() => [...document.querySelectorAll('#figures img')].filter((i) => i.complete && i.naturalWidth > 0).length"
+    )
 
 
 class HeldFigures:
@@ -134,10 +145,14 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
         page.wait_for_selector("#no-experiments", state="visible")
         page.wait_for_load_state("networkidle")
         assert failures == []  # nothing on the page 404s (the icon included)
-        assert server.submit(gated("watched", gate, total_steps=TOTAL_STEPS, strategies=CONFIGURATIONS)).status_code == 201
+        assert (
+            server.submit(gated("watched", gate, total_steps=TOTAL_STEPS, strategies=CONFIGURATIONS)).status_code == 201
+        )
 
         def hold_until(reached) -> None:
-            gate.hold_until(reached, step=2, limit=EPISODES // 2, alive=lambda: server.status("watched")["status"] == "running")
+            gate.hold_until(
+                reached, step=2, limit=EPISODES // 2, alive=lambda: server.status("watched")["status"] == "running"
+            )
 
         def legend() -> list:
             return page.evaluate(LEGEND)
@@ -146,7 +161,8 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
             """Every configuration is in the legend, and those with a curve while running have a few points of it."""
             entries = legend()
             return [text for text, _, _ in entries] == LABELS and all(
-                points >= 3 for text, _, points in entries if not text.startswith("retrain_end"))
+                points >= 3 for text, _, points in entries if not text.startswith("retrain_end")
+            )
 
         hold_until(curves_drawn)
         progress = page.locator('progress[data-id="watched"]')
@@ -176,7 +192,9 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
             if text.startswith("retrain_end"):
                 assert points == 0  # listed, with no curve yet
             else:
-                wait_for(lambda: page.evaluate(PIXELS, colour) > 10, 10, f"{text}'s line drawn in its legend entry's colour")
+                wait_for(
+                    lambda: page.evaluate(PIXELS, colour) > 10, 10, f"{text}'s line drawn in its legend entry's colour"
+                )
             assert [page.evaluate(PIXELS, entries[i][1]) for i in others] == [0] * len(others), text
             for i in others:
                 buttons.nth(i).click()
@@ -190,10 +208,15 @@ def test_dashboard_shows_progress_curves_legend_figures_workers_and_rows_live_an
         wait_for(lambda: figures_loaded(page) == 4, 180, "the four figures to be shown")  # drawn by a child process
         assert page.locator("#figures .placeholder").count() == 0
 
-        wait_for(lambda: page.locator("#workers tbody tr.worker").count() == 2, 30, "the two workers to be listed")  # polled
+        wait_for(
+            lambda: page.locator("#workers tbody tr.worker").count() == 2, 30, "the two workers to be listed"
+        )  # polled
         assert page.locator("#workers tbody tr.node").count() == 1  # actors grouped by their Ray node
         assert page.locator("#latest tbody tr").count() > 0
-        assert page.locator(".links a", has_text="parquet").first.get_attribute("href") == "/experiments/watched/evaluations.parquet"
+        assert (
+            page.locator(".links a", has_text="parquet").first.get_attribute("href")
+            == "/experiments/watched/evaluations.parquet"
+        )
         page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000
         with page.expect_response(lambda r: r.url.endswith("/watched/cancel")) as cancelled:
@@ -222,8 +245,10 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
         button.wait_for(timeout=60_000)
 
         def sends_the_token(request) -> bool:
-            return request.method == "POST" and request.url.endswith("/guarded/cancel") and (
-                request.headers.get("authorization") == f"Bearer {token}"
+            return (
+                request.method == "POST"
+                and request.url.endswith("/guarded/cancel")
+                and (request.headers.get("authorization") == f"Bearer {token}")
             )
 
         with page.expect_response(lambda response: sends_the_token(response.request), timeout=30_000):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.fakes import VectorProblem
 from coopt.workers.actor import Trainer
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
 from coopt.workers.learners.de import DifferentialEvolution
 from coopt.workers.protocol import Result, Task
+from tests.fakes import VectorProblem
 
 
 def train(quantity: int, seed: int, length: int = 10, popsize: int | None = None):
@@ -50,10 +50,25 @@ def test_popsize_is_checked():
 
 def test_trains_a_rem3d_snake_through_the_trainer():
     """Spec name -> learner, rem3d episodes, exact charge, same result twice."""
-    snake = {"module": "servo", "rotation": 0, "children": {"front": {"module": "servo", "rotation": 1, "children": {}}}}
+    snake = {
+        "module": "servo",
+        "rotation": 0,
+        "children": {"front": {"module": "servo", "rotation": 1, "children": {}}},
+    }
     task = Task(
-        task_id="t", run_id="r", problem="rem3d", problem_params={}, learner="de", learner_params={"popsize": 4},
-        phase="search", design_id=0, design=snake, quantity=6, length=240, allowance=6 * 240, seed=11,
+        task_id="t",
+        run_id="r",
+        problem="rem3d",
+        problem_params={},
+        learner="de",
+        learner_params={"popsize": 4},
+        phase="search",
+        design_id=0,
+        design=snake,
+        quantity=6,
+        length=240,
+        allowance=6 * 240,
+        seed=11,
     )
     results = [list(Trainer("w").train(task))[-1] for _ in range(2)]
     for result in results:
@@ -62,4 +77,6 @@ def test_trains_a_rem3d_snake_through_the_trainer():
         assert len(result.controller["params"]) == 8 and result.fitness > 0.0
     assert results[0].fitness == results[1].fitness
     assert results[0].controller == results[1].controller
-    assert np.all((np.asarray(results[0].controller["params"]) >= 0) & (np.asarray(results[0].controller["params"]) <= 1))
+    assert np.all(
+        (np.asarray(results[0].controller["params"]) >= 0) & (np.asarray(results[0].controller["params"]) <= 1)
+    )

@@ -65,7 +65,9 @@ def test_the_cluster_launcher_config_is_valid_for_ray_and_uses_the_image_and_the
     jsonschema.validate(config, schema)
     assert config["docker"]["image"] == COMPOSE["x-image"]["image"]
     assert "--env-file=/etc/coopt/ray.env" in config["docker"]["run_options"]
-    assert all("ray stop" not in command for command in config["head_start_ray_commands"] + config["worker_start_ray_commands"])
+    assert all(
+        "ray stop" not in command for command in config["head_start_ray_commands"] + config["worker_start_ray_commands"]
+    )
 
 
 def test_every_role_joins_the_ray_cluster_with_one_shared_token():
@@ -80,7 +82,12 @@ def local(argv: list[str], ray_port: int, api_port: int, data: Path) -> list[str
     out = []
     for arg in argv:
         arg = arg.replace("ray-head:6379", f"127.0.0.1:{ray_port}").replace("127.0.0.1:6379", f"127.0.0.1:{ray_port}")
-        arg = {"--port=6379": f"--port={ray_port}", "0.0.0.0": "127.0.0.1", "8000": str(api_port), "/data": str(data)}.get(arg, arg)
+        arg = {
+            "--port=6379": f"--port={ray_port}",
+            "0.0.0.0": "127.0.0.1",
+            "8000": str(api_port),
+            "/data": str(data),
+        }.get(arg, arg)
         arg = arg.replace("127.0.0.1:8000", f"127.0.0.1:{api_port}")
         out.append(arg)
     program = BIN / out[0]
@@ -90,10 +97,16 @@ def local(argv: list[str], ray_port: int, api_port: int, data: Path) -> list[str
 def ray_ports() -> list[str]:
     """Ports a second Ray on one machine must not share with the first."""
     low = 12000 + 200 * (os.getpid() % 80)
-    return [f"--node-manager-port={free_port()}", f"--object-manager-port={free_port()}",
-            f"--dashboard-agent-listen-port={free_port()}", f"--dashboard-agent-grpc-port={free_port()}",
-            f"--metrics-export-port={free_port()}", f"--runtime-env-agent-port={free_port()}",
-            f"--min-worker-port={low}", f"--max-worker-port={low + 199}"]
+    return [
+        f"--node-manager-port={free_port()}",
+        f"--object-manager-port={free_port()}",
+        f"--dashboard-agent-listen-port={free_port()}",
+        f"--dashboard-agent-grpc-port={free_port()}",
+        f"--metrics-export-port={free_port()}",
+        f"--runtime-env-agent-port={free_port()}",
+        f"--min-worker-port={low}",
+        f"--max-worker-port={low + 199}",
+    ]
 
 
 def kill_tree(proc: subprocess.Popen) -> None:
@@ -137,8 +150,11 @@ def test_the_compose_roles_run_outside_docker(tmp_path):
     started: list[subprocess.Popen] = []
 
     def start(argv):
-        started.append(subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                        start_new_session=True))
+        started.append(
+            subprocess.Popen(
+                argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+            )
+        )
 
     try:
         start([*head, *temp, *ray_ports()])
@@ -149,15 +165,24 @@ def test_the_compose_roles_run_outside_docker(tmp_path):
         api_check = local(SERVICES["coordinator"]["healthcheck"]["test"][1:], ray_port, api_port, tmp_path)
         wait_for(lambda: passes(api_check, env), "the coordinator health check")
         url = f"http://127.0.0.1:{api_port}"
-        spec = {"name": "compose", "problem": "rem2d", "total_steps": 3000, "seeds": 1,
-                "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
-                "problem_params": {"quantity": 4, "length": 100}, "search_params": {"population": 4}}
+        spec = {
+            "name": "compose",
+            "problem": "rem2d",
+            "total_steps": 3000,
+            "seeds": 1,
+            "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
+            "problem_params": {"quantity": 4, "length": 100},
+            "search_params": {"population": 4},
+        }
         # the first submission imports the problem's simulators in the coordinator: allow for a slow machine
         assert httpx.post(f"{url}/experiments", json=spec, timeout=60).status_code == 401  # the token guards changes
         headers = {"Authorization": "Bearer compose-secret"}
         assert httpx.post(f"{url}/experiments", json=spec, headers=headers, timeout=60).status_code == 201
-        wait_for(lambda: httpx.get(f"{url}/experiments/compose").json()["status"] == "finished", "the experiment",
-                 timeout=600)  # bounds a broken run only
+        wait_for(
+            lambda: httpx.get(f"{url}/experiments/compose").json()["status"] == "finished",
+            "the experiment",
+            timeout=600,
+        )  # bounds a broken run only
         workers = httpx.get(f"{url}/workers").json()
         assert workers and all(w["node_id"] for w in workers)  # trainers live on the worker node (head has 0 CPUs)
     finally:

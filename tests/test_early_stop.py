@@ -15,12 +15,12 @@ from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler, median_reference
 from coopt.strategies.search.tournament_ga import TournamentGA
-from tests.fakes import VectorProblem
-from tests.service_harness import TINY
-from tests.test_successive_halving import design_with_params, fake_train, simulate, summary
 from coopt.workers.actor import Trainer
 from coopt.workers.learners import make_learner
 from coopt.workers.protocol import Task, below_reference, extrapolated_final, stop_predicate
+from tests.fakes import VectorProblem
+from tests.service_harness import TINY
+from tests.test_successive_halving import design_with_params, simulate, summary
 
 FULL = Allowance(40, 100, 4000)
 
@@ -45,7 +45,9 @@ def test_a_training_is_stopped_strictly_below_the_reference_in_force_at_its_step
     assert below_reference(reference, 300, 2.9) and not below_reference([], 300, -9.0)
 
 
-def scheduler(name: str, total: int, early_stop="median", seed: int = 1, search=Allowance(10, 100, 1000)) -> RunScheduler:
+def scheduler(
+    name: str, total: int, early_stop="median", seed: int = 1, search=Allowance(10, 100, 1000)
+) -> RunScheduler:
     strategy = Strategy(name, 0.25, early_stop=early_stop)
     designs = TournamentGA(VectorProblem(), np.random.default_rng(seed), population=6, tournament_size=2)
     return RunScheduler(strategy, designs, total, search, FULL, seed)
@@ -84,7 +86,9 @@ def test_a_curve_is_extrapolated_linearly_in_log_steps_over_its_recent_half():
 
 
 def test_the_curve_rule_stops_at_the_first_point_whose_extrapolation_ends_below_the_reference():
-    task = Task("t", "r", "p", {}, "l", {}, "search", 0, {}, 10, 100, 1600, 0, stop_final=(1600, 2.0 * np.log(1600) + 0.01))
+    task = Task(
+        "t", "r", "p", {}, "l", {}, "search", 0, {}, 10, 100, 1600, 0, stop_final=(1600, 2.0 * np.log(1600) + 0.01)
+    )
     stop = stop_predicate(task)
     assert [stop(s, 2.0 * np.log(s)) for s in (100, 200, 300)] == [False, False, True]
     assert stop_predicate(Task("t", "r", "p", {}, "l", {}, "search", 0, {}, 10, 100, 1600, 0)) is None
@@ -146,8 +150,22 @@ def test_the_worker_stops_a_cmaes_training_whose_curve_cannot_reach_the_referenc
     design = design_with_params(problem)
     charge = problem.episode_charge(60)
     allowance = 20 * charge
-    task = Task("t", "r", "rem2d", {}, "cmaes", {"popsize": 4}, "search", 0, design, 20, 60, allowance, 3,
-                stop_final=(allowance, 1e9))
+    task = Task(
+        "t",
+        "r",
+        "rem2d",
+        {},
+        "cmaes",
+        {"popsize": 4},
+        "search",
+        0,
+        design,
+        20,
+        60,
+        allowance,
+        3,
+        stop_final=(allowance, 1e9),
+    )
     result = list(Trainer("w").train(task))[-1]
     # the first point the rule can judge: 3 episodes, at least 10% of the allowance
     assert result.stopped_early and result.steps == 3 * charge and result.curve is None
@@ -158,10 +176,17 @@ def test_the_worker_stops_a_cmaes_training_whose_curve_cannot_reach_the_referenc
 @pytest.mark.parametrize(
     "changes, message",
     [
-        ({"strategies": [{"name": "retrain_end", "budget_per_design": 0.5, "early_stop": "mean"}]}, "strategies.0.early_stop"),
         (
-            {"problem": "robogrammar", "problem_params": {}, "search_params": {},
-             "strategies": [{"name": "single_phase", "budget_per_design": 1.0, "early_stop": "median"}]},
+            {"strategies": [{"name": "retrain_end", "budget_per_design": 0.5, "early_stop": "mean"}]},
+            "strategies.0.early_stop",
+        ),
+        (
+            {
+                "problem": "robogrammar",
+                "problem_params": {},
+                "search_params": {},
+                "strategies": [{"name": "single_phase", "budget_per_design": 1.0, "early_stop": "median"}],
+            },
             "strategies.0.early_stop: learner mppi cannot stop a training early",
         ),
     ],

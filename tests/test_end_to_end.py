@@ -14,12 +14,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from coopt.services.experiment.engine import ExperimentEngine
-from coopt.services.storage.evaluation_log import COLUMNS, TIMING_COLUMNS
 from coopt.services.experiment.runner import run_experiment
 from coopt.services.experiment.spec import validate
+from coopt.services.storage.evaluation_log import COLUMNS, TIMING_COLUMNS
 from coopt.services.storage.store import ExperimentStore
-from tests.service_harness import TINY
 from coopt.workers.actor import Trainer
+from tests.service_harness import TINY
 
 SPEC = TINY  # two strategies (one retraining) x two seeds, shared with the service tests
 
@@ -74,8 +74,12 @@ def test_queued_dispatch_writes_the_rows_of_one_task_at_a_time_in_process(one_wo
 def test_log_has_every_column_and_matches_the_ledger(one_worker):
     frame = pq.read_table(one_worker / "evaluations.parquet").to_pandas()
     assert list(frame.columns) == COLUMNS
-    assert set(frame.run_id) == {"single_phase-1-s1", "single_phase-1-s2",
-                                 "retrain_every_new_best-0.5-s1", "retrain_every_new_best-0.5-s2"}
+    assert set(frame.run_id) == {
+        "single_phase-1-s1",
+        "single_phase-1-s2",
+        "retrain_every_new_best-0.5-s1",
+        "retrain_every_new_best-0.5-s2",
+    }
     conn = sqlite3.connect(one_worker / "state.sqlite")
     for run_id, group in frame.groupby("run_id"):
         used = conn.execute("SELECT SUM(used) FROM ledger WHERE run_id = ?", (run_id,)).fetchone()[0]
@@ -142,10 +146,22 @@ def coopt(*args, cwd):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("name: x\nproblem: nope\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n", "problem: unknown problem"),
-        ("name: x\nproblem: rem2d\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n", "total_steps:"),
-        ("name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 2}]\n", "strategies.0.budget_per_design"),
-        ("name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\nwat: 1\n", "wat: unknown field"),
+        (
+            "name: x\nproblem: nope\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n",
+            "problem: unknown problem",
+        ),
+        (
+            "name: x\nproblem: rem2d\ntotal_steps: 10\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\n",
+            "total_steps:",
+        ),
+        (
+            "name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 2}]\n",
+            "strategies.0.budget_per_design",
+        ),
+        (
+            "name: x\nproblem: rem2d\ntotal_steps: 100000\nseeds: 1\nstrategies: [{name: single_phase, budget_per_design: 1}]\nwat: 1\n",
+            "wat: unknown field",
+        ),
         ("name: x\nproblem: rem2d\ntotal_steps: [\n", "spec: not valid YAML"),
     ],
 )

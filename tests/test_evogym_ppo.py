@@ -30,7 +30,15 @@ from coopt.envs.base import InvalidDesign
 from coopt.envs.evogym.problem import EvogymProblem
 from coopt.workers.actor import Trainer
 from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
-from coopt.workers.learners.ppo import PPO, _Actor, _Normaliser, _restore, _TimeLimitIsTerminal, _update_with_row, replay
+from coopt.workers.learners.ppo import (
+    PPO,
+    _Actor,
+    _Normaliser,
+    _restore,
+    _TimeLimitIsTerminal,
+    _update_with_row,
+    replay,
+)
 from coopt.workers.protocol import Task
 
 PROBLEM = EvogymProblem()
@@ -276,8 +284,19 @@ def test_a_bad_body_is_an_error_naming_the_rule_before_any_step():
     with pytest.raises(InvalidDesign, match="body is not connected"):
         next(PPO().train(PROBLEM, disconnected, 1, 16, seed=0))
     task = Task(
-        task_id="t", run_id="r", problem="evogym", problem_params={}, learner="ppo", learner_params={},
-        phase="search", design_id=0, design={"body": [[9] * 5] * 5}, quantity=1, length=16, allowance=516, seed=0,
+        task_id="t",
+        run_id="r",
+        problem="evogym",
+        problem_params={},
+        learner="ppo",
+        learner_params={},
+        phase="search",
+        design_id=0,
+        design={"body": [[9] * 5] * 5},
+        quantity=1,
+        length=16,
+        allowance=516,
+        seed=0,
     )
     (result,) = list(Trainer("w").train(task))
     assert result.failed and result.steps == 0
@@ -286,9 +305,15 @@ def test_a_bad_body_is_an_error_naming_the_rule_before_any_step():
 
 @pytest.mark.parametrize(
     "params, message",
-    [({"clip_range": 0}, "clip_range"), ({"eval_interval": 0}, "eval_interval"), ({"gamma": 1.5}, "gamma"),
-     ({"normalize_reward": "yes"}, "normalize_reward"), ({"lr_decay_updates": 0}, "lr_decay_updates"),
-     ({"lr_decay_updates": 7.5}, "lr_decay_updates"), ({"lr_decay_updates": True}, "lr_decay_updates")],
+    [
+        ({"clip_range": 0}, "clip_range"),
+        ({"eval_interval": 0}, "eval_interval"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"normalize_reward": "yes"}, "normalize_reward"),
+        ({"lr_decay_updates": 0}, "lr_decay_updates"),
+        ({"lr_decay_updates": 7.5}, "lr_decay_updates"),
+        ({"lr_decay_updates": True}, "lr_decay_updates"),
+    ],
 )
 def test_learner_params_are_checked_by_name(params, message):
     with pytest.raises(ValueError, match=f"learner_params.{message}"):

@@ -28,7 +28,9 @@ TOTAL = 2300  # the quarter-budget single-phase run fits 4 designs of (1 + 1) x 
 def test_quick_evogym_example_runs_through_ray(ray_session, tmp_path):
     spec = parse_spec_text(EXAMPLE.read_text())
     validate(spec)  # the example itself is a valid spec
-    spec.update(total_steps=TOTAL, seeds=1, problem_params={"quantity": 4, "length": 32}, search_params={"population": 3})
+    spec.update(
+        total_steps=TOTAL, seeds=1, problem_params={"quantity": 4, "length": 32}, search_params={"population": 3}
+    )
     experiment = validate(spec)
     assert (experiment.learner, experiment.search) == ("ppo", "evogym_ga")
 

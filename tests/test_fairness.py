@@ -19,7 +19,11 @@ class Item:
 def test_alike_items_come_round_robin():
     items = [Item(n, 0) for n in "abc"]
     assert ["".join(i.name for i in fewest_in_flight_first(items, turn)) for turn in range(4)] == [
-        "abc", "bca", "cab", "abc"]
+        "abc",
+        "bca",
+        "cab",
+        "abc",
+    ]
 
 
 def test_the_one_with_fewest_in_flight_comes_first_whatever_the_turn():

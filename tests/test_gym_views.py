@@ -46,8 +46,13 @@ def play(env, actions):
 
 @pytest.mark.parametrize(
     "problem, params",
-    [("rem2d", {"length": 40}), ("rem2d", {"length": 40, "engine": "pymunk"}), ("rem3d", {"length": 30}),
-     ("robogrammar", {"length": 8}), ("evogym", {})],
+    [
+        ("rem2d", {"length": 40}),
+        ("rem2d", {"length": 40, "engine": "pymunk"}),
+        ("rem3d", {"length": 30}),
+        ("robogrammar", {"length": 8}),
+        ("evogym", {}),
+    ],
 )
 def test_check_env_passes_for_every_problem(problem, params):
     instance = make_problem(problem, {k: v for k, v in params.items() if k != "length"})

@@ -9,10 +9,10 @@ import pytest
 
 from coopt.envs.robogrammar import designs
 from coopt.envs.robogrammar.problem import RoboGrammarProblem
-from tests.fakes import VectorProblem
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
 from coopt.workers.learners.mppi import MPPI
+from tests.fakes import VectorProblem
 
 WALKER = {"rules": designs.SHORT_LEGS}
 
@@ -78,7 +78,9 @@ def test_a_robot_without_joints_is_simulated_passively(problem):
     block = {"rules": ["make_robot", "make_body_without_legs", "end_head", "end_tail"]}
     outcome = train(problem, MPPI(first_samples=4, horizon=2), quantity=2, length=3, design=block)[-1]
     assert outcome.controller["inputs"] == [[], [], []] and outcome.steps == 6
-    assert problem.replay(block, np.array(outcome.controller["inputs"])).fitness == outcome.fitness == pytest.approx(4.0)
+    assert (
+        problem.replay(block, np.array(outcome.controller["inputs"])).fitness == outcome.fitness == pytest.approx(4.0)
+    )
 
 
 def test_results_above_the_bound_are_flagged_and_scored_with_the_penalty():

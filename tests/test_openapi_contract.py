@@ -39,8 +39,19 @@ def test_the_server_keeps_every_promise_of_its_openapi_document(tmp_path, token,
     data = tmp_path / "data"
     open_store(validate(spec("left")), data).close()  # what a `coopt run` stopped early leaves: incomplete
     env = {"COOPT_TOKEN": token} if token else None
-    server = Server(data, "--workers", "1", "--max-experiments", "1", "--max-seeds", "2",
-                    "--max-total-steps", "20000", *flags, env=env).start()
+    server = Server(
+        data,
+        "--workers",
+        "1",
+        "--max-experiments",
+        "1",
+        "--max-seeds",
+        "2",
+        "--max-total-steps",
+        "20000",
+        *flags,
+        env=env,
+    ).start()
     try:
         command = [
             sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",

@@ -12,10 +12,10 @@ from coopt.envs.registry import PROBLEMS
 from coopt.envs.rem2d.problem import Rem2DProblem
 from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.search import SEARCHES
-from tests.plugin_cases import SmallGA
 from coopt.workers.actor import Trainer
 from coopt.workers.learners import LEARNERS, make_learner
 from coopt.workers.learners.cmaes import CMAES
+from tests.plugin_cases import SmallGA
 
 GOOD = {
     "name": "plug",
@@ -81,7 +81,9 @@ def test_entry_points_register_names_for_all_three_kinds(installed):
 
 
 def test_built_in_names_win_and_a_name_two_packages_claim_is_refused(installed):
-    installed("shadow", "[coopt.problems]\nrem2d = tests.plugin_cases:NoDefaults\nwalker = tests.plugin_cases:TextLength\n")
+    installed(
+        "shadow", "[coopt.problems]\nrem2d = tests.plugin_cases:NoDefaults\nwalker = tests.plugin_cases:TextLength\n"
+    )
     installed("other", "[coopt.problems]\nwalker = tests.plugin_cases:NumpyDesign\n")
     assert PROBLEMS.load("rem2d") is Rem2DProblem
     with pytest.raises(PluginError, match="'walker' is registered in 'coopt.problems' by several packages"):
@@ -94,28 +96,48 @@ CASES = "tests.plugin_cases"
 @pytest.mark.parametrize(
     "changes, message",
     [
-        ({"problem": f"{CASES}:NumpyDesign"},
-         f"problem: {CASES}:NumpyDesign.sample_design returned a design that is not JSON (Object of type float32"),
-        ({"problem": f"{CASES}:Float64Design"},
-         f"problem: {CASES}:Float64Design.sample_design returned a design that JSON does not give back unchanged:"
-         " design['weight'] is np.float64(1.5) (numpy.float64), JSON gives back 1.5 (float)"),
-        ({"problem": f"{CASES}:TupleDesign"},
-         f"problem: {CASES}:TupleDesign.sample_design returned a design that JSON does not give back unchanged:"
-         " design['span'] is (1, 2) (tuple), JSON gives back [1, 2] (list)"),
-        ({"problem": f"{CASES}:TextLength"},
-         f"problem: {CASES}:TextLength.default_length must be a positive int, got '424' (str)"),
-        ({"problem": f"{CASES}:NoEpisode"},
-         f"problem: {CASES}:NoEpisode does not implement complexity, episode, mutate, n_params, sample_design, validate"),
-        ({"problem": f"{CASES}:BrokenMutation"},
-         f"problem: {CASES}:BrokenMutation.mutate raised RuntimeError: mutation not written yet"),
+        (
+            {"problem": f"{CASES}:NumpyDesign"},
+            f"problem: {CASES}:NumpyDesign.sample_design returned a design that is not JSON (Object of type float32",
+        ),
+        (
+            {"problem": f"{CASES}:Float64Design"},
+            f"problem: {CASES}:Float64Design.sample_design returned a design that JSON does not give back unchanged:"
+            " design['weight'] is np.float64(1.5) (numpy.float64), JSON gives back 1.5 (float)",
+        ),
+        (
+            {"problem": f"{CASES}:TupleDesign"},
+            f"problem: {CASES}:TupleDesign.sample_design returned a design that JSON does not give back unchanged:"
+            " design['span'] is (1, 2) (tuple), JSON gives back [1, 2] (list)",
+        ),
+        (
+            {"problem": f"{CASES}:TextLength"},
+            f"problem: {CASES}:TextLength.default_length must be a positive int, got '424' (str)",
+        ),
+        (
+            {"problem": f"{CASES}:NoEpisode"},
+            f"problem: {CASES}:NoEpisode does not implement complexity, episode, mutate, n_params, sample_design, validate",
+        ),
+        (
+            {"problem": f"{CASES}:BrokenMutation"},
+            f"problem: {CASES}:BrokenMutation.mutate raised RuntimeError: mutation not written yet",
+        ),
         ({"problem": f"{CASES}:Missing"}, f"problem: {CASES}:Missing: module '{CASES}' has no attribute 'Missing'"),
-        ({"problem": "no_such_module:Problem"}, "problem: no_such_module:Problem: cannot import module 'no_such_module'"),
+        (
+            {"problem": "no_such_module:Problem"},
+            "problem: no_such_module:Problem: cannot import module 'no_such_module'",
+        ),
         ({"problem": "coopt.workers.learners.cmaes:CMAES"}, "problem: coopt.workers.learners.cmaes:CMAES is <class"),
         ({"problem": "walker9"}, "problem: unknown problem 'walker9'; known: evogym, rem2d, rem3d, robogrammar"),
         ({"problem": f"{CASES}:NoDefaults"}, f"learner: problem {CASES}:NoDefaults has no default_learner"),
-        ({"problem": f"{CASES}:NoDefaults", "learner": "cmaes"}, f"search: problem {CASES}:NoDefaults has no default_search"),
-        ({"learner": f"{CASES}:FloatAllowance"},
-         f"learner: {CASES}:FloatAllowance.allowance must return a positive int of steps, got 400.0"),
+        (
+            {"problem": f"{CASES}:NoDefaults", "learner": "cmaes"},
+            f"search: problem {CASES}:NoDefaults has no default_search",
+        ),
+        (
+            {"learner": f"{CASES}:FloatAllowance"},
+            f"learner: {CASES}:FloatAllowance.allowance must return a positive int of steps, got 400.0",
+        ),
         ({"learner": "mppi"}, "learner: mppi cannot train problem rem2d: it lacks rollout_model"),
         ({"search": f"{CASES}:NotASearch"}, f"search: {CASES}:NotASearch is <class"),
         ({"search": "annealing"}, "search: unknown search 'annealing'; known: evogym_ga, mcts, tournament_ga"),

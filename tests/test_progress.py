@@ -9,8 +9,15 @@ from coopt.services.client.progress import ProgressBar
 
 
 def row(steps: int, fitness: float, **changes) -> dict:
-    return {"steps": steps, "fitness": fitness, "phase": "search", "strategy": "single_phase",
-            "budget_per_design": 1.0, "rung_budget": 1.0, **changes}
+    return {
+        "steps": steps,
+        "fitness": fitness,
+        "phase": "search",
+        "strategy": "single_phase",
+        "budget_per_design": 1.0,
+        "rung_budget": 1.0,
+        **changes,
+    }
 
 
 def test_a_log_file_gets_a_line_at_most_every_interval_not_a_redraw_per_task():

@@ -11,13 +11,13 @@ import pytest
 import yaml
 
 import coopt
-from coopt.services.experiment import runner
 from coopt.envs.base import Design
 from coopt.envs.registry import make_problem
 from coopt.envs.rem2d import design as rem2d_design
 from coopt.envs.rem2d.controller import joint_targets, waves
 from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.services.experiment import runner
 from tests.service_harness import TINY
 
 SPEC = {**TINY, "name": "api", "seeds": [1]}

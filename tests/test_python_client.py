@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 import coopt
-from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 from tests.service_harness import TINY, Server
 
 SPEC = {**TINY, "name": "client", "seeds": [1]}
@@ -37,6 +37,8 @@ def test_a_broken_plug_in_is_refused_at_submission(server):
         with pytest.raises(coopt.ClientError) as err:
             client.submit({**SPEC, "name": "broken", "problem": "tests.plugin_cases:NumpyDesign"})
         assert err.value.status_code == 422
-        assert str(err.value).startswith("problem: tests.plugin_cases:NumpyDesign.sample_design returned a design that is not JSON")
+        assert str(err.value).startswith(
+            "problem: tests.plugin_cases:NumpyDesign.sample_design returned a design that is not JSON"
+        )
         with pytest.raises(coopt.ClientError, match="id: "):
             client.status("broken")

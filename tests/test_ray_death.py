@@ -25,9 +25,9 @@ import yaml
 
 from coopt.services.experiment.runner import run_experiment
 from coopt.services.experiment.spec import validate
+from coopt.workers.local_cluster import LocalCluster
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, rows, spec
-from coopt.workers.local_cluster import LocalCluster
 
 SPEC = spec("raydeath", seeds=[1], total_steps=12_000)  # 2 runs, ~22 rows
 
@@ -48,7 +48,10 @@ def start_run(out, *args: str, env: dict[str, str] | None = None) -> tuple[subpr
     log = open(out / "run.log", "ab")
     return subprocess.Popen(
         [sys.executable, "-m", "coopt.services.cli", "run", str(path), "--out", str(out), "--quiet", *args],
-        cwd=ROOT, env=env or {**os.environ, "RAY_AUTH_MODE": "disabled"}, stdout=log, stderr=subprocess.STDOUT,
+        cwd=ROOT,
+        env=env or {**os.environ, "RAY_AUTH_MODE": "disabled"},
+        stdout=log,
+        stderr=subprocess.STDOUT,
         start_new_session=True,
     ), gate
 
@@ -63,8 +66,9 @@ def committed(out) -> int:
 
 def hold_at_rows(out, proc, gate: Gate, count: int) -> None:
     """Let the run go until ``count`` rows are committed, then hold it there (tasks in flight, waiting)."""
-    gate.hold_until(lambda: committed(out) >= count, step=6, limit=episodes(SPEC) // 2,
-                    alive=lambda: proc.poll() is None)
+    gate.hold_until(
+        lambda: committed(out) >= count, step=6, limit=episodes(SPEC) // 2, alive=lambda: proc.poll() is None
+    )
 
 
 def end(proc) -> None:

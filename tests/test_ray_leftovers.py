@@ -16,9 +16,9 @@ import subprocess
 import psutil
 
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.workers.ray_session import RECORD, Recorded, end_leftovers
 from tests.gate import Gate, gated
 from tests.service_harness import Server, spec, wait_for
-from coopt.workers.ray_session import RECORD, Recorded, end_leftovers
 
 
 def sleeper() -> subprocess.Popen:
@@ -26,8 +26,9 @@ def sleeper() -> subprocess.Popen:
 
 
 def write_record(path, owner: Recorded, processes: list[Recorded]) -> None:
-    path.write_text(json.dumps({"owner": owner.__dict__, "session": "test",
-                                "processes": [p.__dict__ for p in processes]}))
+    path.write_text(
+        json.dumps({"owner": owner.__dict__, "session": "test", "processes": [p.__dict__ for p in processes]})
+    )
 
 
 def alive(proc: subprocess.Popen) -> bool:

@@ -31,6 +31,15 @@ def test_a_published_error_is_one_log_line_and_the_state_dump_is_dropped(caplog,
 
 def test_worker_output_still_goes_to_ray(capsys):
     route_cluster_messages()
-    ray_worker.print_to_stdstream({"lines": ["hello from a worker"], "pid": 4242, "is_err": False, "ip": "1.2.3.4",
-                                   "task_name": "t", "actor_name": ""}, ignore_prefix=False)
+    ray_worker.print_to_stdstream(
+        {
+            "lines": ["hello from a worker"],
+            "pid": 4242,
+            "is_err": False,
+            "ip": "1.2.3.4",
+            "task_name": "t",
+            "actor_name": "",
+        },
+        ignore_prefix=False,
+    )
     assert "hello from a worker" in capsys.readouterr().out

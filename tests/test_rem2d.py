@@ -17,8 +17,7 @@ from pymunk._chipmunk_cffi import lib as chipmunk
 
 from coopt.envs.base import InvalidDesign
 from coopt.envs.module_tree import count_modules
-from coopt.envs.rem2d import Rem2DProblem
-from coopt.envs.rem2d import native
+from coopt.envs.rem2d import Rem2DProblem, native
 from coopt.envs.rem2d.controller import N_PARAMS, joint_targets, waves
 from coopt.envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
 from coopt.envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, instability, run_episode
@@ -224,7 +223,11 @@ def test_fast_loop_matches_public_pymunk_api():
 def reference_drive(world: World, targets: np.ndarray, gain: float) -> list[float]:
     """World.drive as a Python loop over Chipmunk's functions, as it was before drive.c: the reference."""
     step, space = chipmunk.cpSpaceStep, world.space._space
-    get_angle, set_rate, get_position = chipmunk.cpBodyGetAngle, chipmunk.cpSimpleMotorSetRate, chipmunk.cpBodyGetPosition
+    get_angle, set_rate, get_position = (
+        chipmunk.cpBodyGetAngle,
+        chipmunk.cpSimpleMotorSetRate,
+        chipmunk.cpBodyGetPosition,
+    )
     bodies = [body._body for body in world.bodies]
     joints = [
         (motor._constraint, parent, j + 1, rest)
@@ -310,12 +313,17 @@ def test_compiled_drive_is_the_python_loop_to_the_last_bit(problem, design, para
         return np.concatenate([world.body_states().ravel(), [body.angle for body in world.bodies]]).tobytes()
 
     assert (np.float64(fast.fitness).tobytes(), fast.steps, fast.unstable) == (
-        np.float64(slow.fitness).tobytes(), slow.steps, slow.unstable
+        np.float64(slow.fitness).tobytes(),
+        slow.steps,
+        slow.unstable,
     )
     assert state(compiled) == state(reference)
-    ended = {"failed": fast.unstable is not None, "full": fast.steps == length and fast.unstable is None,
-             "behind": fast.steps < length and fast.fitness < EXIT_X and fast.unstable is None,
-             "exit": fast.steps < length and fast.fitness > EXIT_X and fast.unstable is None}
+    ended = {
+        "failed": fast.unstable is not None,
+        "full": fast.steps == length and fast.unstable is None,
+        "behind": fast.steps < length and fast.fitness < EXIT_X and fast.unstable is None,
+        "exit": fast.steps < length and fast.fitness > EXIT_X and fast.unstable is None,
+    }
     assert ended[end], fast  # each case takes the path it is named for
 
 

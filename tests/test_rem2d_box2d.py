@@ -137,7 +137,10 @@ def test_a_bad_engine_is_refused_naming_the_field():
         with pytest.raises(ValueError, match=r"problem_params\.engine must be 'box2d' or 'pymunk'"):
             Rem2DProblem(engine=bad)
     spec = {
-        "name": "t", "problem": "rem2d", "total_steps": 100_000, "seeds": 1,
+        "name": "t",
+        "problem": "rem2d",
+        "total_steps": 100_000,
+        "seeds": 1,
         "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
         "problem_params": {"engine": "ode"},
     }

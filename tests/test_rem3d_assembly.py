@@ -29,22 +29,41 @@ def positions(design) -> list[tuple[float, ...]]:
 
 
 def axes(design) -> list[tuple[int, ...]]:
-    return [tuple(np.abs(np.rint(link.world_rotation[:, 2])).astype(int)) for link in assemble(design).links if link.revolute]
+    return [
+        tuple(np.abs(np.rint(link.world_rotation[:, 2])).astype(int))
+        for link in assemble(design).links
+        if link.revolute
+    ]
 
 
 def test_sites_are_the_studys_connections_in_its_order():
     # rect.py:54-60 x_plus, y_plus, x_minus, y_minus, z_plus; servo.py:152-156 z_plus, z_minus, x_plus
     assert {kind: tuple(sites) for kind, sites in SITE_DIRECTIONS.items()} == SITES
-    assert [tuple(v) for v in SITE_DIRECTIONS["rect"].values()] == [(1, 0, 0), (0, 1, 0), (-1, 0, 0), (0, -1, 0), (0, 0, 1)]
+    assert [tuple(v) for v in SITE_DIRECTIONS["rect"].values()] == [
+        (1, 0, 0),
+        (0, 1, 0),
+        (-1, 0, 0),
+        (0, -1, 0),
+        (0, 0, 1),
+    ]
     assert [tuple(v) for v in SITE_DIRECTIONS["servo"].values()] == [(0, 0, 1), (0, 0, -1), (1, 0, 0)]
 
 
 def test_root_cube_has_four_sides_and_top_and_turns_about_the_vertical():
     h = round(HEIGHT, 9)
-    design = module("rect", front=module("rect"), left=module("rect"), back=module("rect"), right=module("rect"), top=module("rect"))
+    design = module(
+        "rect", front=module("rect"), left=module("rect"), back=module("rect"), right=module("rect"), top=module("rect")
+    )
     assert assemble(design).pruned == 0
     s = round(SPACING, 9)
-    assert positions(design) == [(0.0, 0.0, h), (s, 0.0, h), (0.0, s, h), (-s, 0.0, h), (0.0, -s, h), (0.0, 0.0, round(HEIGHT + SPACING, 9))]
+    assert positions(design) == [
+        (0.0, 0.0, h),
+        (s, 0.0, h),
+        (0.0, s, h),
+        (-s, 0.0, h),
+        (0.0, -s, h),
+        (0.0, 0.0, round(HEIGHT + SPACING, 9)),
+    ]
     # rect.py:70-72: the root turns about (0, 0, -1); a quarter turn takes its front to -y
     assert positions(module("rect", 1, front=module("rect")))[-1] == (0.0, -s, h)
 
@@ -87,7 +106,11 @@ def test_a_module_below_the_plane_is_removed_with_its_subtree():
 def test_a_module_overlapping_an_earlier_one_is_removed_with_its_subtree():
     # Breadth first: root, A (front), C (left), then B (A's left) and D (C's front) both at
     # (0.061, 0.061): D and its child are left out, B stays.
-    design = module("rect", front=module("rect", left=module("rect")), left=module("rect", front=module("rect", top=module("servo"))))
+    design = module(
+        "rect",
+        front=module("rect", left=module("rect")),
+        left=module("rect", front=module("rect", top=module("servo"))),
+    )
     assembly = assemble(design)
     assert assembly.pruned == 2
     assert assembly.body == module("rect", front=module("rect", left=module("rect")), left=module("rect"))
@@ -131,7 +154,9 @@ def test_pybullet_body_matches_the_assembly():
         rotation = np.reshape(pb.getMatrixFromQuaternion(quaternion), (3, 3))
         np.testing.assert_allclose(rotation, link.world_rotation, atol=1e-9)
     # body.py:151-165 sets friction on lid 0..n-1: the links get the URDFs' 0.9, the base keeps 0.5
-    frictions = [pb.getDynamicsInfo(robot.body, j, physicsClientId=robot.client)[1] for j in range(-1, len(assembly.links) - 1)]
+    frictions = [
+        pb.getDynamicsInfo(robot.body, j, physicsClientId=robot.client)[1] for j in range(-1, len(assembly.links) - 1)
+    ]
     assert frictions == [0.5] + [0.9] * (len(assembly.links) - 1)
 
 

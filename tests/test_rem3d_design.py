@@ -36,7 +36,7 @@ def test_samples_are_valid_json_trees_within_the_limits():
     problem = Rem3DProblem()
     rng = np.random.default_rng(0)
     designs = [problem.sample_design(rng) for _ in range(300)]
-    sizes = [count_modules(d) for d in designs]
+    assert max(count_modules(d) for d in designs) <= MAX_MODULES
     for design in designs:
         problem.validate(design)
         assert json.loads(json.dumps(design)) == design
@@ -78,7 +78,10 @@ def test_breadth_first_order_numbers_modules_level_by_level():
         (module("rect", True), "bad rotation at root: True"),
         ({"module": "rect", "children": {}}, "root lacks ['rotation']"),
         ({**module("rect"), "size": 1}, "root has unknown keys ['size']"),
-        (module("servo", left=module("rect")), "bad site name 'left' at root; a servo has sites ['top', 'bottom', 'front']"),
+        (
+            module("servo", left=module("rect")),
+            "bad site name 'left' at root; a servo has sites ['top', 'bottom', 'front']",
+        ),
         (module("rect", front=module("rect", top=module("rect", 7))), "bad rotation at root.front.top: 7"),
         (chain(MAX_DEPTH + 2), "too deep"),
     ],
@@ -89,8 +92,10 @@ def test_validate_names_the_broken_rule_and_where(design, message):
 
 
 def test_twenty_module_limit():
-    arms = {site: module("rect", front=module("rect"), left=module("rect"), right=module("rect"))
-            for site in ("front", "left", "back", "right", "top")}
+    arms = {
+        site: module("rect", front=module("rect"), left=module("rect"), right=module("rect"))
+        for site in ("front", "left", "back", "right", "top")
+    }
     over = module("rect", **arms)  # 1 + 5 + 15 = 21 modules
     with pytest.raises(InvalidDesign, match=f"too many modules: more than {MAX_MODULES}"):
         Rem3DProblem().validate(over)
@@ -162,7 +167,11 @@ def test_crossover_cuts_and_donates_only_non_root_modules_above_the_depth_limit(
     # direct.py:187-192: both lists keep modules with depth < max_depth (4) and skip index 0, the root;
     # the graft is pruned to the depth limit afterwards (direct.py:32-45, modular_er/ea/single.py:109).
     a = chain(MAX_DEPTH + 1)  # rects at depths 0..4
-    b = module("servo", 3, front=module("servo", 1, front=module("servo", 2, front=module("servo", 1, front=module("servo", 1)))))
+    b = module(
+        "servo",
+        3,
+        front=module("servo", 1, front=module("servo", 2, front=module("servo", 1, front=module("servo", 1)))),
+    )
     rng = np.random.default_rng(9)
     cut_depths, depths = set(), set()
     for _ in range(400):

@@ -13,7 +13,7 @@ import pytest
 
 from coopt.envs.rem3d.assembly import SERVO_LIMIT, SERVO_MAX_VELOCITY
 from coopt.envs.rem3d.controller import joint_targets
-from coopt.envs.rem3d.episode import CHECK_INTERVAL, run_episode
+from coopt.envs.rem3d.episode import run_episode
 from coopt.envs.rem3d.problem import Rem3DProblem
 from coopt.envs.rem3d.world import DT
 
@@ -113,7 +113,11 @@ def test_servo_speed_is_capped(problem):
     speeds = []
     for row in targets:
         pb.setJointMotorControlArray(
-            robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=row.tolist(), forces=[1.8, 1.8],
+            robot.body,
+            robot.joints,
+            pb.POSITION_CONTROL,
+            targetPositions=row.tolist(),
+            forces=[1.8, 1.8],
             physicsClientId=robot.client,
         )
         pb.stepSimulation(physicsClientId=robot.client)
@@ -126,7 +130,11 @@ def test_a_genome_without_servos_costs_nothing(problem):
     design = module("rect", front=module("rect"), top=module("rect"))
     assert problem.n_params(design) == 0
     assert problem.episode(design, np.zeros(0), 4800, seed=0).__dict__ == {
-        "fitness": 0.0, "steps": 0, "physics_steps": 0, "failed": False, "reason": None,
+        "fitness": 0.0,
+        "steps": 0,
+        "physics_steps": 0,
+        "failed": False,
+        "reason": None,
     }
 
 
@@ -149,7 +157,11 @@ def test_fitness_is_progress_after_the_first_step(problem):
     distances = []
     for row in rows:
         pb.setJointMotorControlArray(
-            robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=row.tolist(), forces=[1.8, 1.8],
+            robot.body,
+            robot.joints,
+            pb.POSITION_CONTROL,
+            targetPositions=row.tolist(),
+            forces=[1.8, 1.8],
             physicsClientId=robot.client,
         )
         pb.stepSimulation(physicsClientId=robot.client)
@@ -199,7 +211,11 @@ def test_self_collision_stops_a_servo_swinging_into_its_own_body(problem):
         robot = problem.build_robot(design)
         for _ in range(240):
             pb.setJointMotorControlArray(
-                robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=[SERVO_LIMIT], forces=[1.8],
+                robot.body,
+                robot.joints,
+                pb.POSITION_CONTROL,
+                targetPositions=[SERVO_LIMIT],
+                forces=[1.8],
                 physicsClientId=robot.client,
             )
             pb.stepSimulation(physicsClientId=robot.client)

@@ -23,11 +23,19 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quick-rem3d.yaml"
 def test_quick_rem3d_example_runs_through_ray(tmp_path):
     spec = parse_spec_text(EXAMPLE.read_text())
     validate(spec)  # the example itself is a valid spec
-    spec.update(total_steps=6000, seeds=1, problem_params={"quantity": 4, "length": 240}, search_params={"population": 4, "select_initial": False})
+    spec.update(
+        total_steps=6000,
+        seeds=1,
+        problem_params={"quantity": 4, "length": 240},
+        search_params={"population": 4, "select_initial": False},
+    )
     experiment = validate(spec)
     assert (experiment.learner, experiment.search) == ("de", "tournament_ga")  # the study's TwoPointsDE
     assert experiment.search_params == {
-        "population": 4, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False
+        "population": 4,
+        "tournament_size": 2,
+        "crossover_rate": 0.05,
+        "select_initial": False,
     }
 
     folder = run_experiment(experiment, tmp_path, workers=2, progress=False)

@@ -11,10 +11,10 @@ from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
-from tests.fakes import VectorProblem
-from tests.service_harness import TINY
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import TrainingOutcome
+from tests.fakes import VectorProblem
+from tests.service_harness import TINY
 
 FULL = Allowance(40, 100, 4000)
 

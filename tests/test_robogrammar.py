@@ -159,13 +159,15 @@ def test_a_rule_may_not_remove_a_node_that_other_edges_still_touch():
 
 def brute_force_matches(pattern, target):
     """Every injective mapping, in lexicographic order, that respects labels and edges."""
+
     def has_edge(tail, head, label):
         return any(e.tail == tail and e.head == head and (not label or e.attrs.label == label) for e in target.edges)
 
     for mapping in permutations(range(len(target.nodes)), len(pattern.nodes)):
-        if all(not n.attrs.require_label or target.nodes[j].attrs.label == n.attrs.require_label
-               for n, j in zip(pattern.nodes, mapping)) and all(
-                has_edge(mapping[e.tail], mapping[e.head], e.attrs.require_label) for e in pattern.edges):
+        if all(
+            not n.attrs.require_label or target.nodes[j].attrs.label == n.attrs.require_label
+            for n, j in zip(pattern.nodes, mapping)
+        ) and all(has_edge(mapping[e.tail], mapping[e.head], e.attrs.require_label) for e in pattern.edges):
             yield mapping
 
 
@@ -222,9 +224,14 @@ def test_invalid_rule_sequences_name_the_rule(problem, rules, message):
 
 def test_a_self_colliding_design_names_the_colliding_links(problem):
     folded = (
-        ["make_robot", "append_body", "append_body"] + ["make_body_with_legs"] * 3 + ["append_limb_link"] * 3
-        + ["end_limb"] * 3 + ["make_normal_limb_link"] * 6 + ["end_head", "end_tail"]
-        + ["make_roll_body_joint"] * 2 + ["make_swing_limb_joint", "make_acute_lift_limb_joint"] * 3
+        ["make_robot", "append_body", "append_body"]
+        + ["make_body_with_legs"] * 3
+        + ["append_limb_link"] * 3
+        + ["end_limb"] * 3
+        + ["make_normal_limb_link"] * 6
+        + ["end_head", "end_tail"]
+        + ["make_roll_body_joint"] * 2
+        + ["make_swing_limb_joint", "make_acute_lift_limb_joint"] * 3
     )
     with pytest.raises(InvalidDesign, match=r"self-collides.*links 15:limb_link and 16:limb_link overlap by 50\.0 mm"):
         problem.validate({"rules": folded})

@@ -24,8 +24,10 @@ def tiny_spec() -> dict:
         name="tiny-robogrammar",
         total_steps=64,
         seeds=[1],
-        strategies=[{"name": "single_phase", "budget_per_design": 1.0},
-                    {"name": "retrain_every_new_best", "budget_per_design": 0.5}],
+        strategies=[
+            {"name": "single_phase", "budget_per_design": 1.0},
+            {"name": "retrain_every_new_best", "budget_per_design": 0.5},
+        ],
         problem_params={"quantity": 4, "length": 4},
         learner_params={"first_samples": 8, "horizon": 4},
     )

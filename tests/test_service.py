@@ -21,8 +21,20 @@ from tests.service_harness import ROOT, TINY, Server, check_ledger, rows, spec, 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     data = tmp_path_factory.mktemp("service") / "data"
-    running = Server(data, "--workers", "2", ALLOW_MODULE_PLUGINS, "--max-experiments", "2", "--max-seeds", "5",
-                     "--max-total-steps", "10000000", "--max-body-bytes", "20000").start()
+    running = Server(
+        data,
+        "--workers",
+        "2",
+        ALLOW_MODULE_PLUGINS,
+        "--max-experiments",
+        "2",
+        "--max-seeds",
+        "5",
+        "--max-total-steps",
+        "10000000",
+        "--max-body-bytes",
+        "20000",
+    ).start()
     yield running
     running.stop()
 
@@ -30,7 +42,9 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def finished(server):
     """TINY submitted as YAML, followed over SSE to its end: (status, events)."""
-    response = server.http.post("/experiments", content=yaml.safe_dump(TINY), headers={"Content-Type": "application/yaml"})
+    response = server.http.post(
+        "/experiments", content=yaml.safe_dump(TINY), headers={"Content-Type": "application/yaml"}
+    )
     assert response.status_code == 201, response.text
     assert response.json()["id"] == "tiny" and response.headers["location"] == "/experiments/tiny"
     events = list(server.events("tiny"))
@@ -44,7 +58,7 @@ def test_submit_then_events_tell_the_whole_run_and_end_with_its_status(finished)
     assert kinds[-1] == "status" and events[-1][2]["status"] == "finished"
     assert kinds.count("run_finished") == len(status["runs"]) == 4
     assert kinds.count("evaluation") == status["evaluations"]
-    for kind, event_id, data in events:
+    for kind, event_id, _ in events:
         assert (event_id is not None) == (kind in ("evaluation", "new_best", "run_finished", "status"))
     new_bests = [d for k, _, d in events if k == "new_best"]
     assert all(d["quality"] and d["is_new_best"] for d in new_bests)
@@ -87,7 +101,10 @@ def test_experiments_share_the_workers_and_cancel_leaves_nothing_half_written(se
         return gate.hold_until(reached, step=6, limit=episodes(long) // 2, alive=lambda: True)
 
     hold_until(lambda: server.status("long")["evaluations"] >= 4)
-    assert server.submit(spec("short", seeds=[3], strategies=[TINY["strategies"][0]], total_steps=3_000)).status_code == 201
+    assert (
+        server.submit(spec("short", seeds=[3], strategies=[TINY["strategies"][0]], total_steps=3_000)).status_code
+        == 201
+    )
 
     third = server.submit(spec("third"))
     assert third.status_code == 429 and third.json()["detail"].startswith("max_experiments:")
@@ -124,7 +141,10 @@ def test_delete_refuses_a_running_experiment_and_frees_the_name_of_a_stopped_one
     assert server.submit(again).status_code == 201
     running = server.http.delete("/experiments/again")
     assert running.status_code == 409, running.text
-    assert running.json()["detail"] == "status: experiment 'again' is running; cancel it first, only a stopped one can be deleted"
+    assert (
+        running.json()["detail"]
+        == "status: experiment 'again' is running; cancel it first, only a stopped one can be deleted"
+    )
     gate.open()
     server.wait_status("again", "finished")
 
@@ -152,7 +172,11 @@ def test_workers_are_listed_with_how_busy_they_are(server, finished):
     "body, code, field",
     [
         (spec("bad-problem", problem="nope"), 422, "problem:"),
-        (spec("bad-budget", strategies=[{"name": "single_phase", "budget_per_design": 2}]), 422, "strategies.0.budget_per_design:"),
+        (
+            spec("bad-budget", strategies=[{"name": "single_phase", "budget_per_design": 2}]),
+            422,
+            "strategies.0.budget_per_design:",
+        ),
         (spec("bad-key", wat=1), 422, "wat: unknown field"),
         (spec("many-seeds", seeds=6), 422, "seeds:"),
         (spec("many-seeds-listed", seeds=[1, 2, 3, 4, 5, 6]), 422, "seeds:"),
@@ -199,7 +223,9 @@ def test_unknown_experiments_are_404(server, method, path):
 
 
 def coopt(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "coopt.services.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180)
+    return subprocess.run(
+        [sys.executable, "-m", "coopt.services.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180
+    )
 
 
 def test_cli_submit_waits_with_a_progress_bar_and_status_reports(server, tmp_path):

@@ -31,13 +31,17 @@ def uninterrupted(ray_session, tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")
     gate = Gate(out / "gate")
     gate.open()
-    return {s["name"]: rows(run_experiment(validate(gated(s, gate)), out, workers=1, progress=False)
-                            / "evaluations.parquet")
-            for s in (CRASH, ONE_RUN)}
+    return {
+        s["name"]: rows(
+            run_experiment(validate(gated(s, gate)), out, workers=1, progress=False) / "evaluations.parquet"
+        )
+        for s in (CRASH, ONE_RUN)
+    }
 
 
 def hold_at_a_third(server: Server, gate: Gate, name: str, expected: int) -> dict:
     """Let experiment ``name`` go until a third of its ``expected`` rows are in, then hold it there."""
+
     def reached() -> dict | None:
         status = server.status(name)
         return status if status["evaluations"] >= expected // 3 else None

@@ -12,7 +12,10 @@ GOOD = {
     "problem": "rem2d",
     "total_steps": 100_000,
     "seeds": 2,
-    "strategies": [{"name": "single_phase", "budget_per_design": 1.0}, {"name": "retrain_end", "budget_per_design": 0.25}],
+    "strategies": [
+        {"name": "single_phase", "budget_per_design": 1.0},
+        {"name": "retrain_end", "budget_per_design": 0.25},
+    ],
     "problem_params": {"quantity": 8, "length": 100},
     "search_params": {"population": 6},
 }
@@ -25,7 +28,10 @@ def with_(**changes):
 def test_a_good_spec_resolves_runs_and_allowances():
     experiment = validate(GOOD)
     assert [r.run_id for r in experiment.runs] == [
-        "single_phase-1-s1", "single_phase-1-s2", "retrain_end-0.25-s1", "retrain_end-0.25-s2"
+        "single_phase-1-s1",
+        "single_phase-1-s2",
+        "retrain_end-0.25-s1",
+        "retrain_end-0.25-s2",
     ]
     end = experiment.runs[2]
     # gym-rem 2D charges the study's length + 1 env steps per episode
@@ -42,7 +48,10 @@ def test_a_good_spec_resolves_runs_and_allowances():
         (with_(strategies=[{"name": "retrain_sometimes", "budget_per_design": 0.5}]), "strategies.0.name"),
         (with_(strategies=[{"name": "single_phase", "budget_per_design": 1.5}]), "strategies.0.budget_per_design"),
         (with_(strategies=[{"name": "single_phase", "budget_per_design": 0}]), "strategies.0.budget_per_design"),
-        (with_(strategies=[{"name": "single_phase", "budget_per_design": 0.05}]), "strategies.0.budget_per_design: budget_per_design 0.05 leaves quantity at 0"),
+        (
+            with_(strategies=[{"name": "single_phase", "budget_per_design": 0.05}]),
+            "strategies.0.budget_per_design: budget_per_design 0.05 leaves quantity at 0",
+        ),
         (with_(total_steps=900), "total_steps: 900 is smaller than one design's budget"),
         (with_(total_steps=-5), "total_steps"),
         (with_(seeds=0), "seeds"),
@@ -53,11 +62,17 @@ def test_a_good_spec_resolves_runs_and_allowances():
         (with_(problem_params={"gravity": 3}), "problem_params"),
         (with_(search_params={"population": 1}), "search_params.population"),
         (with_(search_params={"elitism": True}), "search_params"),
-        (with_(search_params={"population": 10**12}), "search_params.population: 1000000000000 is more than 100,000 designs per generation"),
+        (
+            with_(search_params={"population": 10**12}),
+            "search_params.population: 1000000000000 is more than 100,000 designs per generation",
+        ),
         (with_(learner="sgd"), "learner: unknown learner 'sgd'"),
         (with_(strategies=[]), "strategies"),
         (with_(name="../etc"), "name"),
-        (with_(strategies=[{"name": "single_phase", "budget_per_design": 1.0}] * 2), "strategies.1: single_phase @ 1 is listed twice"),
+        (
+            with_(strategies=[{"name": "single_phase", "budget_per_design": 1.0}] * 2),
+            "strategies.1: single_phase @ 1 is listed twice",
+        ),
     ],
 )
 def test_bad_specs_name_the_field(spec, field):

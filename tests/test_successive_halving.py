@@ -15,12 +15,12 @@ from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Allowance, Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
-from tests.fakes import VectorProblem
-from tests.test_retrain_seed import RecordingRem2D
-from tests.test_strategies import simulate as simulate_run
-from tests.service_harness import TINY
 from coopt.workers.learners import make_learner
 from coopt.workers.protocol import stop_predicate
+from tests.fakes import VectorProblem
+from tests.service_harness import TINY
+from tests.test_retrain_seed import RecordingRem2D
+from tests.test_strategies import simulate as simulate_run
 
 QUANTITY, LENGTH = 40, 100
 
@@ -40,7 +40,9 @@ def fake_train(task) -> FakeResult:
     with an early-stopping rule it reports progress every 4 episodes and stops where the worker's
     rule (``stop_predicate``) says so."""
     genes = float(np.sum(task.design["genes"]))
-    scores = genes * (1 - 1 / (2 + np.arange(task.quantity))) + np.random.default_rng(task.seed).normal(0, 0.1, task.quantity)
+    scores = genes * (1 - 1 / (2 + np.arange(task.quantity))) + np.random.default_rng(task.seed).normal(
+        0, 0.1, task.quantity
+    )
     start = len(task.resume["scores"]) if task.resume else 0
     end, curve, stopped = task.quantity, None, False
     stop = stop_predicate(task)
@@ -56,7 +58,16 @@ def fake_train(task) -> FakeResult:
     )
 
 
-def sh_scheduler(budget: float, total: int, *, eta: int = 3, resumes: bool = True, early_stop=None, seed: int = 1, population: int = 8):
+def sh_scheduler(
+    budget: float,
+    total: int,
+    *,
+    eta: int = 3,
+    resumes: bool = True,
+    early_stop=None,
+    seed: int = 1,
+    population: int = 8,
+):
     strategy = Strategy("successive_halving", budget, eta=eta, early_stop=early_stop)
     rungs = [Allowance(q, n, q * n) for q, n in strategy.rungs(QUANTITY, LENGTH)]
     search = TournamentGA(VectorProblem(), np.random.default_rng(seed), population=population, tournament_size=2)
@@ -69,24 +80,43 @@ def simulate(s: RunScheduler, workers: int = 1, order_seed: int = 0, train=fake_
 
 
 def summary(committed):
-    return [(c.task.key, c.task.allowance, c.task.stop_below, c.result.fitness, c.steps_total, c.best_fitness) for c in committed]
+    return [
+        (c.task.key, c.task.allowance, c.task.stop_below, c.result.fitness, c.steps_total, c.best_fitness)
+        for c in committed
+    ]
 
 
 def test_rungs_grow_by_eta_up_to_the_full_budget():
     assert Strategy("successive_halving", 0.1).rung_fractions() == [0.1, 0.3, 0.9, 1.0]
     assert Strategy("successive_halving", 0.25, eta=3).rungs(64, 424) == [(16, 424), (48, 424), (64, 424)]
-    assert Strategy("successive_halving", 0.25, knob="length", eta=2).rungs(64, 424) == [(64, 106), (64, 212), (64, 424)]
+    assert Strategy("successive_halving", 0.25, knob="length", eta=2).rungs(64, 424) == [
+        (64, 106),
+        (64, 212),
+        (64, 424),
+    ]
     assert Strategy("retrain_end", 0.25).rung_fractions() == [0.25]
 
 
 @pytest.mark.parametrize(
     "strategy, message",
     [
-        ({"name": "successive_halving", "budget_per_design": 0.25, "eta": 1}, "strategies.0.eta: Input should be greater than or equal to 2"),
+        (
+            {"name": "successive_halving", "budget_per_design": 0.25, "eta": 1},
+            "strategies.0.eta: Input should be greater than or equal to 2",
+        ),
         ({"name": "successive_halving", "budget_per_design": 0.25, "eta": 2.5}, "strategies.0.eta"),
-        ({"name": "retrain_end", "budget_per_design": 0.25, "eta": 3}, "strategies.0.eta: eta is only for successive_halving"),
-        ({"name": "successive_halving", "budget_per_design": 0.1}, "strategies.0.budget_per_design: budget_per_design 0.1 leaves quantity at 0"),
-        ({"name": "successive_halving", "budget_per_design": 1.0}, "strategies.0.budget_per_design: budget_per_design must be below 1"),
+        (
+            {"name": "retrain_end", "budget_per_design": 0.25, "eta": 3},
+            "strategies.0.eta: eta is only for successive_halving",
+        ),
+        (
+            {"name": "successive_halving", "budget_per_design": 0.1},
+            "strategies.0.budget_per_design: budget_per_design 0.1 leaves quantity at 0",
+        ),
+        (
+            {"name": "successive_halving", "budget_per_design": 1.0},
+            "strategies.0.budget_per_design: budget_per_design must be below 1",
+        ),
     ],
 )
 def test_bad_successive_halving_specs_name_the_field(strategy, message):
@@ -95,13 +125,20 @@ def test_bad_successive_halving_specs_name_the_field(strategy, message):
 
 
 def test_spec_resolves_rungs_and_charges_resumed_promotions_only_their_new_steps():
-    experiment = validate({**TINY, "problem_params": {"quantity": 12, "length": 100},
-                           "strategies": [{"name": "successive_halving", "budget_per_design": 0.25, "eta": 4}]})
+    experiment = validate(
+        {
+            **TINY,
+            "problem_params": {"quantity": 12, "length": 100},
+            "strategies": [{"name": "successive_halving", "budget_per_design": 0.25, "eta": 4}],
+        }
+    )
     run = experiment.runs[0]
     assert [(r.quantity, r.length) for r in run.rung_allowances] == [(3, 100), (12, 100)]
     assert run.resumes and run.search_allowance == run.rung_allowances[0]
     assert run.retrain_allowance == run.rung_allowances[-1]
-    on_length = validate({**TINY, "knob": "length", "strategies": [{"name": "successive_halving", "budget_per_design": 0.5}]})
+    on_length = validate(
+        {**TINY, "knob": "length", "strategies": [{"name": "successive_halving", "budget_per_design": 0.5}]}
+    )
     assert not on_length.runs[0].resumes  # a longer episode cannot continue a shorter one's optimiser
 
 
@@ -165,7 +202,9 @@ def test_the_search_is_told_rung_zero_fitness():
     workers=st.integers(2, 6),
     order_seed=st.integers(0, 1000),
 )
-def test_any_number_of_workers_and_finishing_order_gives_the_same_run(budget, eta, resumes, early_stop, total, workers, order_seed):
+def test_any_number_of_workers_and_finishing_order_gives_the_same_run(
+    budget, eta, resumes, early_stop, total, workers, order_seed
+):
     def make():
         return sh_scheduler(budget, total, eta=eta, resumes=resumes, early_stop=early_stop)
 
@@ -195,8 +234,6 @@ def test_unresumed_promotions_restart_with_the_search_seed_and_are_charged_in_fu
 def design_with_params(problem, minimum=8):
     rng = np.random.default_rng(11)
     return next(d for d in (problem.sample_design(rng) for _ in range(50)) if problem.n_params(d) >= minimum)
-
-
 
 
 def train(learner_name, design, quantity, seed=5, resume=None):
@@ -259,14 +296,19 @@ def test_end_to_end_on_one_and_two_workers(beyond_runs):
     from coopt.services.storage.evaluation_log import TIMING_COLUMNS
 
     folders = beyond_runs
-    one, two = (pq.read_table(f / "evaluations.parquet").to_pandas().drop(columns=list(TIMING_COLUMNS)) for f in folders)
+    one, two = (
+        pq.read_table(f / "evaluations.parquet").to_pandas().drop(columns=list(TIMING_COLUMNS)) for f in folders
+    )
     pd.testing.assert_frame_equal(one, two)
     conn = sqlite3.connect(folders[0] / "state.sqlite")
     for run_id, group in one.groupby("run_id"):
         used = conn.execute("SELECT SUM(used) FROM ledger WHERE run_id = ?", (run_id,)).fetchone()[0]
         assert used == group.steps.sum() == group.steps_total.iloc[-1] <= BEYOND["total_steps"]
     halving = one[one.strategy == "successive_halving"]
-    assert set(halving.rung) == {0, 1, 2} and (halving.phase == halving.rung.map({0: "search", 1: "retrain", 2: "retrain"})).all()
+    assert (
+        set(halving.rung) == {0, 1, 2}
+        and (halving.phase == halving.rung.map({0: "search", 1: "retrain", 2: "retrain"})).all()
+    )
     assert list(halving.groupby("rung").quantity.first()) == [4, 8, 16]
     promoted = halving[halving.rung > 0]
     assert (promoted.steps == 4 * 61 * 2 ** (promoted.rung - 1)).all()  # charged their new episodes only

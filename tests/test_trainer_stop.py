@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from coopt.envs.rem2d.problem import Rem2DProblem
-from tests.test_successive_halving import design_with_params
 from coopt.workers.actor import Trainer
 from coopt.workers.protocol import Progress, Result, Task
+from tests.test_successive_halving import design_with_params
 
 PROBLEM = Rem2DProblem(engine="pymunk")
 CHARGE = PROBLEM.episode_charge(60)
@@ -14,9 +14,19 @@ DESIGN = design_with_params(PROBLEM)
 
 def task(task_id: str, quantity: int = 12) -> Task:
     return Task(
-        task_id=task_id, run_id="r", problem="rem2d", problem_params={"engine": "pymunk"}, learner="cmaes",
-        learner_params={"popsize": 4}, phase="search", design_id=0, design=DESIGN, quantity=quantity, length=60,
-        allowance=quantity * CHARGE, seed=3,
+        task_id=task_id,
+        run_id="r",
+        problem="rem2d",
+        problem_params={"engine": "pymunk"},
+        learner="cmaes",
+        learner_params={"popsize": 4},
+        phase="search",
+        design_id=0,
+        design=DESIGN,
+        quantity=quantity,
+        length=60,
+        allowance=quantity * CHARGE,
+        seed=3,
     )
 
 

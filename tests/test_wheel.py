@@ -22,22 +22,44 @@ import yaml
 
 from tests.service_harness import ROOT, spec
 
-SPEC = spec("wheel", seeds=[1], strategies=[{"name": "single_phase", "budget_per_design": 1.0}], total_steps=2_000,
-            problem_params={"quantity": 4, "length": 100, "engine": "pymunk"})
+SPEC = spec(
+    "wheel",
+    seeds=[1],
+    strategies=[{"name": "single_phase", "budget_per_design": 1.0}],
+    total_steps=2_000,
+    problem_params={"quantity": 4, "length": 100, "engine": "pymunk"},
+)
 
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-                    "-w", str(out), str(ROOT)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            str(out),
+            str(ROOT),
+        ],
+        check=True,
+        capture_output=True,
+    )
     (built,) = out.glob("coopt-*.whl")
     return built
 
 
 def test_the_wheel_holds_one_top_level_package_coopt_with_its_data(wheel):
     names = zipfile.ZipFile(wheel).namelist()
-    assert {n.split("/")[0] for n in names} == {"coopt", f"{wheel.name.split('-')[0]}-{wheel.name.split('-')[1]}.dist-info"}
+    assert {n.split("/")[0] for n in names} == {
+        "coopt",
+        f"{wheel.name.split('-')[0]}-{wheel.name.split('-')[1]}.dist-info",
+    }
     packaged = {n.rsplit("/", 1)[0] for n in names if n.endswith("/__init__.py")}
     for folder in ("services", "workers", "envs", "strategies"):
         for init in (ROOT / folder).rglob("__init__.py"):
@@ -51,21 +73,45 @@ def test_the_installed_wheel_runs_a_spec_outside_the_checkout(wheel, tmp_path):
     env_dir = tmp_path / "venv"
     subprocess.run([sys._base_executable, "-m", "venv", "--without-pip", str(env_dir)], check=True)
     python = env_dir / "bin" / "python"
-    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                               check=True, capture_output=True, text=True).stdout.strip())
+    site = Path(
+        subprocess.run(
+            [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    )
     borrowed = [p for p in sys.path if p.endswith("site-packages")]  # this venv's third-party packages
     (site / "borrowed.pth").write_text("\n".join(borrowed) + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps",
-                    str(wheel)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps", str(wheel)],
+        check=True,
+        capture_output=True,
+    )
     work = tmp_path / "elsewhere"
     work.mkdir()
     (work / "spec.yaml").write_text(yaml.safe_dump(SPEC))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"RAY_AUTH_MODE": "disabled"}
-    done = subprocess.run([str(env_dir / "bin" / "coopt"), "run", "spec.yaml", "--out", "runs", "--quiet"],
-                          cwd=work, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [str(env_dir / "bin" / "coopt"), "run", "spec.yaml", "--out", "runs", "--quiet"],
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
-    where = subprocess.run([str(python), "-c", "import coopt.envs.rem2d.native as n, coopt.services; "
-                            "print(n.__file__); print(coopt.services.__file__)"],
-                           cwd=work, env=env, check=True, capture_output=True, text=True).stdout.split()
+    where = subprocess.run(
+        [
+            str(python),
+            "-c",
+            "import coopt.envs.rem2d.native as n, coopt.services; print(n.__file__); print(coopt.services.__file__)",
+        ],
+        cwd=work,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
     assert all(path.startswith(str(site)) for path in where), where
     assert pq.read_table(work / "runs" / "wheel" / "evaluations.parquet").num_rows > 0

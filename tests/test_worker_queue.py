@@ -16,11 +16,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from coopt.envs.rem2d.problem import Rem2DProblem
-from tests.gate import Gate
-from tests.test_successive_halving import design_with_params
 from coopt.workers.actor import Trainer
 from coopt.workers.pool import LONG_TASK_S, MAX_DEPTH, QUEUE_S, WorkerPool, free_slots, queue_depth
 from coopt.workers.protocol import Result, Task
+from tests.gate import Gate
+from tests.test_successive_halving import design_with_params
 
 PROBLEM = Rem2DProblem(engine="pymunk")
 DESIGN = design_with_params(PROBLEM)
@@ -28,9 +28,19 @@ DESIGN = design_with_params(PROBLEM)
 
 def task(task_id: str, quantity: int = 1, length: int = 10) -> Task:
     return Task(
-        task_id=task_id, run_id="r", problem="rem2d", problem_params={"engine": "pymunk"}, learner="cmaes",
-        learner_params={"popsize": 4}, phase="search", design_id=0, design=DESIGN, quantity=quantity,
-        length=length, allowance=quantity * PROBLEM.episode_charge(length), seed=3,
+        task_id=task_id,
+        run_id="r",
+        problem="rem2d",
+        problem_params={"engine": "pymunk"},
+        learner="cmaes",
+        learner_params={"popsize": 4},
+        phase="search",
+        design_id=0,
+        design=DESIGN,
+        quantity=quantity,
+        length=length,
+        allowance=quantity * PROBLEM.episode_charge(length),
+        seed=3,
     )
 
 
@@ -62,7 +72,9 @@ def test_withdrawn_tasks_are_skipped_and_begun_ones_cannot_be_withdrawn():
 def long_task(task_id: str, gate: Gate) -> Task:
     """A task that lasts until ``gate`` opens: short tasks end before it, whatever the machine."""
     short = task(task_id, quantity=4)
-    return replace(short, problem="tests.gate:GatedRem2D", problem_params={**short.problem_params, "gate": str(gate.folder)})
+    return replace(
+        short, problem="tests.gate:GatedRem2D", problem_params={**short.problem_params, "gate": str(gate.folder)}
+    )
 
 
 def drain(pool: WorkerPool, until, timeout_s: float = 120.0) -> list[Result]:

@@ -29,8 +29,15 @@ ENV = {**os.environ, "RAY_AUTH_MODE": "disabled", "MPLBACKEND": "Agg"}
 
 
 def coopt(*args: str, **popen: object) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "coopt.services.cli", *args], cwd=ROOT, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    return subprocess.Popen(
+        [sys.executable, "-m", "coopt.services.cli", *args],
+        cwd=ROOT,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **popen,
+    )
 
 
 def frozen_writer(experiment: dict, out: Path, tmp_path: Path) -> subprocess.Popen:
@@ -56,8 +63,11 @@ def kill_9(writer: subprocess.Popen) -> None:
 
 
 def snapshot(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_a_second_coopt_run_is_refused_at_once_writes_nothing_and_kill_9_frees_the_lock(tmp_path):

@@ -102,8 +102,8 @@ class Trainer:
         curve = [] if task.stop_below is not None else None  # the median rule's next references need it
         rule = stop_predicate(task)
         if learner.stoppable:
-            options["stop"] = lambda p: self._stopped(task.task_id) or (
-                rule is not None and rule(p.steps, p.best_fitness)
+            options["stop"] = lambda p: (
+                self._stopped(task.task_id) or (rule is not None and rule(p.steps, p.best_fitness))
             )
         outcome = None
         training = learner.train(problem, task.design, task.quantity, task.length, task.seed, **options)

@@ -91,8 +91,9 @@ class LocalCluster:
         self.port = free_port()
         self.address = f"127.0.0.1:{self.port}"
         self.nodes: list[Node] = []
-        self._start(["--head", f"--port={self.port}", f"--temp-dir={self.temp_dir}",
-                     "--include-dashboard=false"], head_cpus)
+        self._start(
+            ["--head", f"--port={self.port}", f"--temp-dir={self.temp_dir}", "--include-dashboard=false"], head_cpus
+        )
 
     @property
     def env(self) -> dict[str, str]:
@@ -106,7 +107,13 @@ class LocalCluster:
         # Worker ports come from below the ephemeral range, where free_port() never lands.
         low = random.randrange(12000, 30000, 200)
         node_manager_port, *others = free_ports(6)
-        components = ("object-manager", "dashboard-agent-listen", "dashboard-agent-grpc", "metrics-export", "runtime-env-agent")
+        components = (
+            "object-manager",
+            "dashboard-agent-listen",
+            "dashboard-agent-grpc",
+            "metrics-export",
+            "runtime-env-agent",
+        )
         ports = [
             f"--node-manager-port={node_manager_port}",
             *(f"--{component}-port={port}" for component, port in zip(components, others)),
@@ -115,14 +122,21 @@ class LocalCluster:
         ]
         proc = subprocess.Popen(
             [RAY, "start", *role, f"--num-cpus={cpus}", "--disable-usage-stats", *ports],
-            env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
         )
         out, _ = proc.communicate(timeout=120)
         if proc.returncode != 0:
             raise RuntimeError(f"ray start failed:\n{out}")
         flag = f"--node_manager_port={node_manager_port}"
-        raylets = [p.pid for p in psutil.process_iter(["name", "cmdline"])
-                   if p.info["name"] == "raylet" and flag in (p.info["cmdline"] or [])]
+        raylets = [
+            p.pid
+            for p in psutil.process_iter(["name", "cmdline"])
+            if p.info["name"] == "raylet" and flag in (p.info["cmdline"] or [])
+        ]
         if len(raylets) != 1:
             raise RuntimeError(f"expected one raylet with {flag}, found {len(raylets)}")
         node = Node(pgid=proc.pid, raylet_pid=raylets[0])
@@ -134,7 +148,10 @@ class LocalCluster:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             status = subprocess.run(
-                [RAY, "status", f"--address={self.address}"], capture_output=True, text=True, env=self.env,
+                [RAY, "status", f"--address={self.address}"],
+                capture_output=True,
+                text=True,
+                env=self.env,
             ).stdout
             if f"/{cpus}.0 CPU" in status:
                 return
@@ -146,7 +163,7 @@ class LocalCluster:
             node.kill()
         self.nodes.clear()
 
-    def __enter__(self) -> "LocalCluster":
+    def __enter__(self) -> LocalCluster:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -267,8 +267,12 @@ class WorkerPool:
                 return messages
             for call, err in lost:
                 if call.worker in self._actors:
-                    log.warning("worker %s lost tasks %s (%s); re-running them", call.worker,
-                                ", ".join(t.task_id for t in call.tasks), type(err).__name__)
+                    log.warning(
+                        "worker %s lost tasks %s (%s); re-running them",
+                        call.worker,
+                        ", ".join(t.task_id for t in call.tasks),
+                        type(err).__name__,
+                    )
                     self._retire(call.worker)
         return messages
 

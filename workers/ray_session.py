@@ -74,7 +74,7 @@ class Recorded:
     started: float
 
     @classmethod
-    def of(cls, proc: psutil.Process) -> "Recorded":
+    def of(cls, proc: psutil.Process) -> Recorded:
         return cls(proc.pid, proc.create_time())
 
     def find(self) -> psutil.Process | None:
@@ -299,7 +299,7 @@ def check_cluster(address: str) -> None:
     from ray._raylet import GcsClient  # Ray's GCS client, as ray.init itself uses it
 
     try:
-        GcsClient(address=address).cluster_id
+        _ = GcsClient(address=address).cluster_id  # asking for it makes the client connect
     except ray.exceptions.AuthenticationError:
         raise RayClusterError(
             f"--ray-address {address}: the Ray cluster refused this process's token; set RAY_AUTH_MODE=token "

@@ -27,7 +27,7 @@ def _stub_drawing_modules() -> None:
     cv2 = types.ModuleType("cv2")
     cv2.log = None
     pyplot = types.ModuleType("matplotlib.pyplot")
-    pyplot.get_cmap = lambda name: (lambda value: (0.0, 0.0, 0.0, 1.0))
+    pyplot.get_cmap = lambda name: lambda value: (0.0, 0.0, 0.0, 1.0)
     matplotlib = types.ModuleType("matplotlib")
     matplotlib.pyplot = pyplot
     sys.modules.update({"cv2": cv2, "matplotlib": matplotlib, "matplotlib.pyplot": pyplot})
@@ -114,8 +114,9 @@ def main() -> None:
                 fitness = reward
             if stop or done:
                 break
-        results.append({"fitness": fitness if math.isfinite(fitness) else None, "steps": steps,
-                        "joints": len(env.robot.joints)})
+        results.append(
+            {"fitness": fitness if math.isfinite(fitness) else None, "steps": steps, "joints": len(env.robot.joints)}
+        )
     seconds = time.perf_counter() - start
     json.dump({"terrain": terrain, "results": results, "seconds": seconds}, sys.stdout)
 

@@ -54,8 +54,13 @@ def _stub_modules() -> None:
     matplotlib.pyplot = types.ModuleType("matplotlib.pyplot")
     sys.modules.update(
         {
-            "gym": gym, "gym.spaces": spaces, "gym.envs": envs, "gym.envs.registration": registration,
-            "nevergrad": nevergrad, "matplotlib": matplotlib, "matplotlib.animation": matplotlib.animation,
+            "gym": gym,
+            "gym.spaces": spaces,
+            "gym.envs": envs,
+            "gym.envs.registration": registration,
+            "nevergrad": nevergrad,
+            "matplotlib": matplotlib,
+            "matplotlib.animation": matplotlib.animation,
             "matplotlib.pyplot": matplotlib.pyplot,
         }
     )

@@ -11,10 +11,10 @@ Nothing here renders: evogym's viewer needs a display (GLFW), workers have none.
 
 from __future__ import annotations
 
+import evogym.envs  # noqa: F401  (registers Walker-v0 with gymnasium)
 import gymnasium as gym
 import numpy as np
 
-import evogym.envs  # noqa: F401  (registers Walker-v0 with gymnasium)
 from coopt.envs.evogym.design import connections
 
 ENV_ID = "Walker-v0"

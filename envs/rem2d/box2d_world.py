@@ -96,8 +96,14 @@ class Box2DWorld:
         """The root's x, y, angle, vx, vy, angular velocity, then every joint's angle, then their speeds."""
         root = self.bodies[0]
         return np.array(
-            [*root.position, root.angle, *root.linearVelocity, root.angularVelocity,
-             *(joint.angle for joint in self.joints), *(joint.speed for joint in self.joints)],
+            [
+                *root.position,
+                root.angle,
+                *root.linearVelocity,
+                root.angularVelocity,
+                *(joint.angle for joint in self.joints),
+                *(joint.speed for joint in self.joints),
+            ],
             dtype=float,
         )
 
@@ -129,18 +135,22 @@ def build_box2d_world(design: Design, terrain: Terrain, max_motor_torque: float 
     for index, placement in enumerate(placements):
         if placement.parent < 0 or not placement.expressed:
             continue
-        joints.append(world.CreateJoint(revoluteJointDef(
-            bodyA=body_of[placement.parent],
-            bodyB=body_of[index],
-            localAnchorA=placement.anchor_parent,
-            localAnchorB=placement.anchor_child,
-            enableMotor=True,
-            enableLimit=True,
-            maxMotorTorque=max_motor_torque,
-            motorSpeed=0.0,
-            lowerAngle=-JOINT_LIMIT,
-            upperAngle=JOINT_LIMIT,
-        )))
+        joints.append(
+            world.CreateJoint(
+                revoluteJointDef(
+                    bodyA=body_of[placement.parent],
+                    bodyB=body_of[index],
+                    localAnchorA=placement.anchor_parent,
+                    localAnchorB=placement.anchor_child,
+                    enableMotor=True,
+                    enableLimit=True,
+                    maxMotorTorque=max_motor_torque,
+                    motorSpeed=0.0,
+                    lowerAngle=-JOINT_LIMIT,
+                    upperAngle=JOINT_LIMIT,
+                )
+            )
+        )
         parents.append(index_of[placement.parent])
         joint_modules.append(index)
     return Box2DWorld(world, bodies, joints, parents, joint_modules)
@@ -159,4 +169,3 @@ def _module_fixture(placement: Placement) -> fixtureDef:
         categoryBits=MODULE_CATEGORY,
         maskBits=MODULE_MASK,
     )
-

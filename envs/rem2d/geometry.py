@@ -177,11 +177,15 @@ def _anchor_parent(site: tuple[float, float], orientation: float, parent: Pose) 
     """The site in the parent's frame, as upstream's ``create_joint`` computes it (module_utility.py:9-12)."""
     (x, y), angle = parent
     distance = _distance(site, (x, y))
-    return math.cos(orientation - angle + math.pi / 2) * distance, math.sin(orientation - angle + math.pi / 2) * distance
+    return math.cos(orientation - angle + math.pi / 2) * distance, math.sin(
+        orientation - angle + math.pi / 2
+    ) * distance
 
 
 def _anchor_child(site: tuple[float, float], orientation: float, child: Pose) -> tuple[float, float]:
     """The site in the child's frame (module_utility.py:14-17): straight below its centre."""
     (x, y), angle = child
     distance = _distance(site, (x, y))
-    return math.cos(angle - orientation - math.pi / 2) * distance, math.sin(angle - orientation - math.pi / 2) * distance
+    return math.cos(angle - orientation - math.pi / 2) * distance, math.sin(
+        angle - orientation - math.pi / 2
+    ) * distance

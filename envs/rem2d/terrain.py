@@ -20,9 +20,8 @@ bit for bit; the study's is seed 4.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 import hashlib
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np

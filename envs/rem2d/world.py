@@ -160,9 +160,19 @@ class World:
         bodies, motors, parents, rests = self._robot_arrays
         self._robot = _ffi.new(
             "Rem2DRobot *",
-            {**_CHIPMUNK_FUNCTIONS, "space": _chipmunk_ffi.cast("void *", self.space._space),
-             "bodies": bodies, "n_bodies": len(self.bodies), "motors": motors, "parents": parents,
-             "rests": rests, "n_joints": len(self.motors), "dt": DT, "x_low": 0.0, "x_high": EXIT_X},
+            {
+                **_CHIPMUNK_FUNCTIONS,
+                "space": _chipmunk_ffi.cast("void *", self.space._space),
+                "bodies": bodies,
+                "n_bodies": len(self.bodies),
+                "motors": motors,
+                "parents": parents,
+                "rests": rests,
+                "n_joints": len(self.motors),
+                "dt": DT,
+                "x_low": 0.0,
+                "x_high": EXIT_X,
+            },
         )
 
     def drive(self, targets: np.ndarray, gain: float) -> list[float]:
@@ -196,9 +206,14 @@ class World:
         root = self.bodies[0]
         pairs = [(self.bodies[parent], self.bodies[j + 1]) for j, parent in enumerate(self.parents)]
         return np.array(
-            [*root.position, root.angle, *root.velocity, root.angular_velocity,
-             *(child.angle - parent.angle - rest for (parent, child), rest in zip(pairs, self.rests)),
-             *(child.angular_velocity - parent.angular_velocity for parent, child in pairs)],
+            [
+                *root.position,
+                root.angle,
+                *root.velocity,
+                root.angular_velocity,
+                *(child.angle - parent.angle - rest for (parent, child), rest in zip(pairs, self.rests)),
+                *(child.angular_velocity - parent.angular_velocity for parent, child in pairs),
+            ],
             dtype=float,
         )
 

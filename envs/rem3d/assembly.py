@@ -249,7 +249,9 @@ def spawn_boxes(kind: str, centre: np.ndarray, orientation: np.ndarray) -> list[
     turned = np.abs(np.rint(orientation))
     boxes = [(centre, turned @ np.asarray(SHAPES[MODULE_LINKS[kind][-1]].half_extents))]
     if kind == "servo":
-        boxes.append((centre - JOINT_OFFSET * orientation[:, 0], turned @ np.asarray(SHAPES["servo_plate"].half_extents)))
+        boxes.append(
+            (centre - JOINT_OFFSET * orientation[:, 0], turned @ np.asarray(SHAPES["servo_plate"].half_extents))
+        )
     return boxes
 
 
@@ -301,7 +303,9 @@ def assemble(design: Design) -> Assembly:
             anchor = parent.last_link
         links.append(_link(MODULE_LINKS[kind][0], anchor, position, rotation, False, links))
         if kind == "servo":  # body.py:48-50: the body at minus the URDF joint origin, unturned
-            links.append(_link("servo_body", len(links) - 1, np.array([JOINT_OFFSET, 0.0, 0.0]), np.identity(3), True, links))
+            links.append(
+                _link("servo_body", len(links) - 1, np.array([JOINT_OFFSET, 0.0, 0.0]), np.identity(3), True, links)
+            )
             kept_rows.append(row_of[id(module)])
         kept = _Kept(kind, orientation, centre, len(links) - 1, node)
         if root is None:
@@ -318,7 +322,9 @@ def assemble(design: Design) -> Assembly:
 _PLANE = (np.zeros(3), np.asarray(PLANE_HALF_EXTENTS))
 
 
-def _link(shape: str, parent: int, position: np.ndarray, rotation: np.ndarray, revolute: bool, links: list[Link]) -> Link:
+def _link(
+    shape: str, parent: int, position: np.ndarray, rotation: np.ndarray, revolute: bool, links: list[Link]
+) -> Link:
     """A link placed in its parent's frame, with its world placement worked out."""
     if parent < 0:
         world_position, world_rotation = position, rotation

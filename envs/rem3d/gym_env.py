@@ -34,7 +34,9 @@ from coopt.envs.rem3d.world import BulletWorld
 class Rem3DEnv(DesignEnv):
     def __init__(self, problem, design: Design, length: int) -> None:  # problem: Rem3DProblem
         if problem.assemble(design).controller_rows == 0:
-            raise ValueError("design: the genome has no servos, so there is nothing to control (the problem scores it 0)")
+            raise ValueError(
+                "design: the genome has no servos, so there is nothing to control (the problem scores it 0)"
+            )
         self._assembly = problem.assemble(design)
         self._world = BulletWorld()  # its own pybullet client, so envs and the problem's episodes never share one
         self._robot = self._world.build(self._assembly)
@@ -50,8 +52,12 @@ class Rem3DEnv(DesignEnv):
         robot = self._robot
         if robot.joints:
             pb.setJointMotorControlArray(
-                robot.body, robot.joints, pb.POSITION_CONTROL, targetPositions=action.tolist(),
-                forces=[SERVO_FORCE] * len(robot.joints), physicsClientId=robot.client,
+                robot.body,
+                robot.joints,
+                pb.POSITION_CONTROL,
+                targetPositions=action.tolist(),
+                forces=[SERVO_FORCE] * len(robot.joints),
+                physicsClientId=robot.client,
             )
         pb.stepSimulation(physicsClientId=robot.client)
         unstable = None

@@ -164,5 +164,7 @@ class Rem3DProblem(ParametricProblem):
         rows = params.reshape(assembly.controller_rows, PARAMS_PER_JOINT)[list(assembly.rows)]
         rollout = run_episode(robot, joint_targets(rows.ravel(), len(assembly.rows), length, DT, SERVO_LIMIT))
         if rollout.unstable is not None:
-            return EpisodeResult(self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable)
+            return EpisodeResult(
+                self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable
+            )
         return EpisodeResult(rollout.progress, rollout.steps, rollout.steps)

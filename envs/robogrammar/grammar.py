@@ -14,7 +14,7 @@ from functools import cache
 from importlib import resources
 
 from coopt.envs.robogrammar.dot import parse_dot
-from coopt.envs.robogrammar.graph import Graph, GrammarError, Node, NodeAttrs
+from coopt.envs.robogrammar.graph import GrammarError, Graph, Node, NodeAttrs
 from coopt.envs.robogrammar.rewrite import Rule, apply_rule, first_applicable_match, rule_from_dot
 
 GRAMMAR_FILE = "grammar_apr30.dot"

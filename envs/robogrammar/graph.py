@@ -83,8 +83,7 @@ class Graph:
             incoming[edge.head].append(repr(edge.attrs))
             outgoing[edge.tail].append(repr(edge.attrs))
         nodes = [
-            repr((node.name, node.attrs, sorted(incoming[i]), sorted(outgoing[i])))
-            for i, node in enumerate(self.nodes)
+            repr((node.name, node.attrs, sorted(incoming[i]), sorted(outgoing[i]))) for i, node in enumerate(self.nodes)
         ]
         edges = [repr((nodes[e.tail], nodes[e.head], e.attrs)) for e in self.edges]
         blob = repr((sorted(nodes), sorted(edges)))

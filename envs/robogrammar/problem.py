@@ -65,13 +65,22 @@ class RoboGrammarProblem(Problem):
     default_quantity = 64
     default_length = 128
     quantity_unit = "MPPI samples per control step"
-    step_unit = "MPPI sample x control step (a control step is `substeps` physics steps of 1/240 s; horizon not counted)"
+    step_unit = (
+        "MPPI sample x control step (a control step is `substeps` physics steps of 1/240 s; horizon not counted)"
+    )
     failure_fitness = -10.0
     default_learner = "mppi"
     default_search = "mcts"
 
-    def __init__(self, *, max_rules: int = 40, substeps: int = 16, result_bound: float = 10.0,
-                 above_bound: str = "penalty", sample_tries: int = 1000) -> None:
+    def __init__(
+        self,
+        *,
+        max_rules: int = 40,
+        substeps: int = 16,
+        result_bound: float = 10.0,
+        above_bound: str = "penalty",
+        sample_tries: int = 1000,
+    ) -> None:
         for name, value in (("max_rules", max_rules), ("substeps", substeps), ("sample_tries", sample_tries)):
             if isinstance(value, bool) or not isinstance(value, int):
                 raise TypeError(f"{name} must be an int, got {value!r}")
@@ -181,8 +190,14 @@ class RoboGrammarProblem(Problem):
         """The design as a MuJoCo model at rest on the floor, with the task's objective."""
         self.validate(design)
         model = build_model(self.robot(design))
-        return RolloutModel(model, initial_state(model), self.substeps, self.result_bound, self.failure_fitness,
-                            keep_above_bound=self.above_bound == "keep")
+        return RolloutModel(
+            model,
+            initial_state(model),
+            self.substeps,
+            self.result_bound,
+            self.failure_fitness,
+            keep_above_bound=self.above_bound == "keep",
+        )
 
     def make_env(self, design: Design, length: int | None = None) -> RoboGrammarEnv:
         """A Gymnasium Env simulating ``design`` for ``length`` control steps (default 128): :mod:`.gym_env`."""

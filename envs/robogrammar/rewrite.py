@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 from coopt.envs.robogrammar.dot import DotGraph
 from coopt.envs.robogrammar.graph import (
     Edge,
-    Graph,
     GrammarError,
+    Graph,
     Node,
     NodeAttrs,
     copy_non_defaults,
@@ -78,9 +78,7 @@ def rule_from_dot(graph: DotGraph) -> Rule:
         in_l, in_r = m in left.edges, m in right.edges
         if in_l == in_r:
             raise GrammarError(f"{where}, line {dot_edge.line}: an edge must be in exactly one of L and R")
-        side, index, edges, ids = (
-            ("L", lhs_index, lhs_edges, lhs_ids) if in_l else ("R", rhs_index, rhs_edges, rhs_ids)
-        )
+        side, index, edges, ids = ("L", lhs_index, lhs_edges, lhs_ids) if in_l else ("R", rhs_index, rhs_edges, rhs_ids)
         if edge_attrs.id:
             if edge_attrs.id in ids:
                 raise GrammarError(f"{where}: edge id {edge_attrs.id!r} is used more than once in {side}")
@@ -89,8 +87,13 @@ def rule_from_dot(graph: DotGraph) -> Rule:
     common_edges = tuple((lhs_ids[i], rhs_ids[i]) for i in lhs_ids if i in rhs_ids)
     if not lhs_nodes:
         raise GrammarError(f"{where}: L must have at least one node")
-    return Rule(graph.name, Graph(tuple(lhs_nodes), tuple(lhs_edges)), Graph(tuple(rhs_nodes), tuple(rhs_edges)),
-                tuple(common), common_edges)
+    return Rule(
+        graph.name,
+        Graph(tuple(lhs_nodes), tuple(lhs_edges)),
+        Graph(tuple(rhs_nodes), tuple(rhs_edges)),
+        tuple(common),
+        common_edges,
+    )
 
 
 def find_matches(pattern: Graph, target: Graph) -> Iterator[Match]:

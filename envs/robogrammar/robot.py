@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from coopt.envs.robogrammar.geometry import Quaternion, Vector, quat_conj, quat_matrix, quat_mul, segment_distance
-from coopt.envs.robogrammar.graph import Graph, GrammarError
+from coopt.envs.robogrammar.graph import GrammarError, Graph
 
 BODY_RADIUS = 0.045  # how the study tells body segments from limb links
 BASE_ROTATION: Quaternion = (0.0, 0.0, 1.0, 0.0)  # 180 degrees about y

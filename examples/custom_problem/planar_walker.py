@@ -74,7 +74,11 @@ class PlanarWalker(ParametricProblem):
     def __init__(self, *, mutation_sigma: float = 0.05, leg_change_prob: float = 0.2) -> None:
         if isinstance(mutation_sigma, bool) or not isinstance(mutation_sigma, (int, float)) or mutation_sigma <= 0:
             raise ValueError(f"mutation_sigma must be a positive number, got {mutation_sigma!r}")
-        if isinstance(leg_change_prob, bool) or not isinstance(leg_change_prob, (int, float)) or not 0 <= leg_change_prob <= 1:
+        if (
+            isinstance(leg_change_prob, bool)
+            or not isinstance(leg_change_prob, (int, float))
+            or not 0 <= leg_change_prob <= 1
+        ):
             raise ValueError(f"leg_change_prob must be a probability in [0, 1], got {leg_change_prob!r}")
         self.mutation_sigma = float(mutation_sigma)
         self.leg_change_prob = float(leg_change_prob)
@@ -150,7 +154,9 @@ class PlanarWalker(ParametricProblem):
         return EpisodeResult(float(torso.position.x - start), length, length)
 
 
-def _build(design: Design) -> tuple[pymunk.Space, pymunk.Body, list[tuple[pymunk.SimpleMotor, pymunk.Body, pymunk.Body]]]:
+def _build(
+    design: Design,
+) -> tuple[pymunk.Space, pymunk.Body, list[tuple[pymunk.SimpleMotor, pymunk.Body, pymunk.Body]]]:
     """A fresh space: the ground and the robot standing on its legs, every motor with its two bodies."""
     space = pymunk.Space()
     space.gravity = (0.0, GRAVITY)

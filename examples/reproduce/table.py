@@ -69,9 +69,14 @@ def main(search_dir: str, fresh_dir: str) -> None:
         print(f"| {label} | " + " | ".join(cell(t, label) for t in tables.values()) + " |")
     for against in labels[:2]:
         # coopt's own: the executed retrain_end runs where there are some, else the reconstruction
-        print(f"| P(retrain end > {against}) | " + " | ".join(
-            cell(t, end if name.startswith("coopt") and end in t.index else rebuilt, against) for name, t in tables.items()
-        ) + " |")
+        print(
+            f"| P(retrain end > {against}) | "
+            + " | ".join(
+                cell(t, end if name.startswith("coopt") and end in t.index else rebuilt, against)
+                for name, t in tables.items()
+            )
+            + " |"
+        )
     runs = search.groupby("strategy")["run_id"].nunique().to_dict()
     print(f"\nruns per configuration: {runs}; total steps per run: {int(search['total_steps'].max()):,}")
 

@@ -74,8 +74,15 @@ class AsStudyError(ValueError):
 # ------------------------------------------------------------------ values
 
 
-def _per_seed(runs: pd.DataFrame, rows: pd.DataFrame, x: np.ndarray, value: np.ndarray, grid: np.ndarray,
-              *, first_of_equal_x: bool) -> np.ndarray:
+def _per_seed(
+    runs: pd.DataFrame,
+    rows: pd.DataFrame,
+    x: np.ndarray,
+    value: np.ndarray,
+    grid: np.ndarray,
+    *,
+    first_of_equal_x: bool,
+) -> np.ndarray:
     """``out[i, j]``: value of run ``runs.index[i]``'s last row with x < grid[j]."""
     events = pd.DataFrame({"run_id": rows["run_id"].to_numpy(), "x": x, "value": value})
     if first_of_equal_x:
@@ -94,8 +101,15 @@ def _runs_of(frame: pd.DataFrame, strategy: str) -> pd.DataFrame:
     return runs.sort_values(["budget_per_design", "seed"], ascending=[False, True])
 
 
-def _curve(label: str, strategy: str, budget: float, reconstructed: bool, runs: pd.DataFrame,
-           values: np.ndarray, grid: np.ndarray) -> Curve:
+def _curve(
+    label: str,
+    strategy: str,
+    budget: float,
+    reconstructed: bool,
+    runs: pd.DataFrame,
+    values: np.ndarray,
+    grid: np.ndarray,
+) -> Curve:
     present = (~np.isnan(values)).sum(axis=0)
     return Curve(
         label=label,
@@ -131,10 +145,19 @@ def quality_curves(frame: pd.DataFrame, *, points: int = POINTS) -> list[Curve]:
     single = _runs_of(frame, SINGLE_PHASE)
     search = frame[(frame["strategy"] == SINGLE_PHASE) & (frame["phase"] == "search")]
     for budget, runs in single.groupby("budget_per_design", sort=False):
-        values = _per_seed(runs, search, search["search_steps_total"].to_numpy(), search["best_fitness"].to_numpy(),
-                           grid, first_of_equal_x=True)
-        curves.append(_curve(statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
-                             runs, values, grid))
+        values = _per_seed(
+            runs,
+            search,
+            search["search_steps_total"].to_numpy(),
+            search["best_fitness"].to_numpy(),
+            grid,
+            first_of_equal_x=True,
+        )
+        curves.append(
+            _curve(
+                statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False, runs, values, grid
+            )
+        )
     every = frame[frame["strategy"] == EVERY_NEW_BEST]
     retrains = every[every["phase"] == "retrain"]
     x = _retrain_end_steps(every).to_numpy()
@@ -169,11 +192,23 @@ def every_new_best_minus_end(frame: pd.DataFrame, *, resamples: int, seed: int, 
     bands = []
     for budget, runs, rows in _experiment_2_budgets(frame):
         end_rows = rows[rows["search_steps_total"] < total]
-        end = _per_seed(runs, end_rows, _retrain_end_steps(end_rows).to_numpy(), end_rows["fitness"].to_numpy(),
-                        grid, first_of_equal_x=True)
+        end = _per_seed(
+            runs,
+            end_rows,
+            _retrain_end_steps(end_rows).to_numpy(),
+            end_rows["fitness"].to_numpy(),
+            grid,
+            first_of_equal_x=True,
+        )
         every_rows = rows[rows["steps_total"] < total]
-        every = _per_seed(runs, every_rows, every_rows["steps_total"].to_numpy(), every_rows["best_fitness"].to_numpy(),
-                          grid, first_of_equal_x=True)
+        every = _per_seed(
+            runs,
+            every_rows,
+            every_rows["steps_total"].to_numpy(),
+            every_rows["best_fitness"].to_numpy(),
+            grid,
+            first_of_equal_x=True,
+        )
         values = _study_seed_loop(runs, every - end)
         bands.append(_band(f"@ {budget:g}", grid, values, resamples=resamples, seed=seed))
     return bands
@@ -202,10 +237,19 @@ def complexity_curves(frame: pd.DataFrame, *, points: int = POINTS) -> list[Curv
     search = frame[(frame["strategy"] == SINGLE_PHASE) & (frame["phase"] == "search")]
     best = search[search["is_new_best"].astype(bool)]
     for budget, runs in _runs_of(frame, SINGLE_PHASE).groupby("budget_per_design", sort=False):
-        values = _per_seed(runs, best, best["search_steps_total"].to_numpy(),
-                           best["complexity"].astype(float).to_numpy(), grid, first_of_equal_x=False)
-        curves.append(_curve(statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False,
-                             runs, values, grid))
+        values = _per_seed(
+            runs,
+            best,
+            best["search_steps_total"].to_numpy(),
+            best["complexity"].astype(float).to_numpy(),
+            grid,
+            first_of_equal_x=False,
+        )
+        curves.append(
+            _curve(
+                statistics.configuration_label(SINGLE_PHASE, budget), SINGLE_PHASE, budget, False, runs, values, grid
+            )
+        )
     return curves
 
 

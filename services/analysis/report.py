@@ -48,8 +48,8 @@ from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from coopt.services.analysis import statistics  # noqa: E402
 from coopt.services.analysis import as_study as study  # noqa: E402
+from coopt.services.analysis import statistics  # noqa: E402
 from coopt.services.analysis.statistics import Band, Curve  # noqa: E402
 
 POINTS = 100
@@ -133,7 +133,9 @@ def _read_log(experiment_dir: Path) -> pd.DataFrame:
 
 def _analyse(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
     """Run every statistic of the report on one (filtered) frame."""
-    kept = frame if settings.short_run_fraction is None else statistics.drop_short_runs(frame, settings.short_run_fraction)
+    kept = (
+        frame if settings.short_run_fraction is None else statistics.drop_short_runs(frame, settings.short_run_fraction)
+    )
     dropped = sorted(set(frame["run_id"]) - set(kept["run_id"]))
     grid = {"points": POINTS, "coverage": settings.coverage}
     boot = {"confidence": settings.confidence, "resamples": settings.resamples, "seed": settings.seed}
@@ -212,7 +214,12 @@ def _finish(fig: Figure, ax: Axes, empty_reason: str | None, legend_title: str) 
 
 
 def _configuration_figure(
-    text: tuple[str, str], ylabel: str, bands: Sequence[Band], quality: Sequence[Curve], colours: dict, confidence: float
+    text: tuple[str, str],
+    ylabel: str,
+    bands: Sequence[Band],
+    quality: Sequence[Curve],
+    colours: dict,
+    confidence: float,
 ) -> Figure:
     """Bands styled by their configuration (colour) and strategy (line style)."""
     fig, ax = _figure(text[0], ylabel, text[1], confidence, quality[0].x[-1])
@@ -346,7 +353,9 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
         start = (rows["started_at"] - busy.start).to_numpy()
         width = (rows["finished_at"] - rows["started_at"]).to_numpy()
         # consecutive tasks alternate in shade, so back-to-back bars stay apart without a fake gap
-        colours = [palette(phases.index(phase) % 10, alpha=1.0 - 0.35 * (i % 2)) for i, phase in enumerate(rows["phase"])]
+        colours = [
+            palette(phases.index(phase) % 10, alpha=1.0 - 0.35 * (i % 2)) for i, phase in enumerate(rows["phase"])
+        ]
         ax.broken_barh(list(zip(start, width)), (row[worker] - 0.4, 0.8), facecolors=colours, linewidth=0)
     nodes = busy.table["node_id"].to_numpy()
     edges = [i for i in range(1, len(workers)) if nodes[i] != nodes[i - 1]]
@@ -356,11 +365,17 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
         ax.set_yticks(range(len(workers)), [f"{w} ({str(n)[:8]})" for w, n in zip(workers, nodes)], fontsize=7)
     else:
         bounds = [0, *edges, len(workers)]
-        ax.set_yticks([(a + b - 1) / 2 for a, b in zip(bounds, bounds[1:])], [f"node {str(nodes[a])[:8]}" for a in bounds[:-1]], fontsize=7)
+        ax.set_yticks(
+            [(a + b - 1) / 2 for a, b in zip(bounds, bounds[1:])],
+            [f"node {str(nodes[a])[:8]}" for a in bounds[:-1]],
+            fontsize=7,
+        )
     ax.set_ylim(len(workers) - 0.5, -0.5)
     ax.set_xlim(0.0, busy.span)
     handles = [Patch(color=palette(i % 10), label=phase) for i, phase in enumerate(phases)]
-    ax.legend(handles=handles, title="phase", fontsize=8, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(
+        handles=handles, title="phase", fontsize=8, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0)
+    )
     return fig
 
 
@@ -399,7 +414,16 @@ def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> lis
 
 def _final_table(table: pd.DataFrame) -> list[str]:
     """Per-configuration final quality and accounting; # numbers the configurations."""
-    header = ["#", "configuration", "runs", "final quality [band]", "at steps", "designs / run", "search steps / run", "retrain steps / run"]
+    header = [
+        "#",
+        "configuration",
+        "runs",
+        "final quality [band]",
+        "at steps",
+        "designs / run",
+        "search steps / run",
+        "retrain steps / run",
+    ]
     rows = [
         [
             str(number),
@@ -469,9 +493,7 @@ def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
 def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> list[str]:
     """What each figure shows in this experiment, including absent comparisons."""
     ext = "/".join(formats)
-    difference = (
-        ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
-    )
+    difference = ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
     p_best = ", ".join(b.label for b in result.p_best) if result.p_best else f"not drawn: {NO_P_BEST}"
     notes = [
         f"- `figures/best_so_far.{ext}`: best-so-far quality vs steps including retraining "
@@ -498,7 +520,13 @@ def _workers_table(busy: statistics.WorkerBusy) -> list[str]:
     ]
     if len(table) <= LABELLED_WORKERS:
         rows = [
-            [worker, str(row["node_id"])[:12], str(int(row["tasks"])), f"{row['busy_s']:,.1f}", f"{row['busy_fraction']:.3f}"]
+            [
+                worker,
+                str(row["node_id"])[:12],
+                str(int(row["tasks"])),
+                f"{row['busy_s']:,.1f}",
+                f"{row['busy_fraction']:.3f}",
+            ]
             for worker, row in table.iterrows()
         ]
         return lines + _markdown_table(["worker", "node", "tasks", "busy s", "busy fraction"], rows)
@@ -538,7 +566,7 @@ def _summary_markdown(
         *_final_table(result.table),
         "",
         "Quality is the best search fitness (single_phase) or the best retrained fitness (two-phase), "
-        "at x = total steps, or where a reconstruction ends (\"at steps\"). "
+        'at x = total steps, or where a reconstruction ends ("at steps"). '
         "Reconstructed configurations have no rows of their own, hence no accounting.",
         "",
         "## Probability of improvement on final values",

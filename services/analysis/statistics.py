@@ -137,7 +137,9 @@ def drop_short_runs(frame: pd.DataFrame, fraction: float = 0.95, *, per_configur
     final = frame.groupby("run_id", sort=False).agg(
         steps=("steps_total", "max"), strategy=("strategy", "first"), budget=("budget_per_design", "first")
     )
-    mean = final.groupby(["strategy", "budget"])["steps"].transform("mean") if per_configuration else final["steps"].mean()
+    mean = (
+        final.groupby(["strategy", "budget"])["steps"].transform("mean") if per_configuration else final["steps"].mean()
+    )
     return frame[frame["run_id"].isin(final.index[final["steps"] >= fraction * mean])]
 
 
@@ -210,9 +212,7 @@ def _curves_from_events(runs: pd.DataFrame, events: pd.DataFrame, grid: np.ndarr
     runs = _display_order(runs)
     codes = runs.index.get_indexer(events["run_id"])
     ours = codes >= 0
-    matrix = step_matrix(
-        codes[ours], events["x"].to_numpy()[ours], events["value"].to_numpy()[ours], len(runs), grid
-    )
+    matrix = step_matrix(codes[ours], events["x"].to_numpy()[ours], events["value"].to_numpy()[ours], len(runs), grid)
     curves = []
     for label, rows in runs.groupby("label", sort=False).indices.items():
         values = matrix[rows]
@@ -468,9 +468,7 @@ def bootstrap_difference(
 
 def band(curve: Curve, *, confidence: float = 0.95, resamples: int = 2000, seed: int = 0) -> Band:
     """A Curve's mean and bootstrap band at its kept points."""
-    mean, low, high = bootstrap_band(
-        curve.values[:, curve.kept], confidence=confidence, resamples=resamples, seed=seed
-    )
+    mean, low, high = bootstrap_band(curve.values[:, curve.kept], confidence=confidence, resamples=resamples, seed=seed)
     return Band(curve.label, curve.x[curve.kept], mean, low, high)
 
 
@@ -479,11 +477,7 @@ def band(curve: Curve, *, confidence: float = 0.95, resamples: int = 2000, seed:
 
 def _partner(new_best: Curve, candidates: Sequence[Curve]) -> Curve | None:
     """The retrain_end curve to compare with: reconstructed if present, else real."""
-    ends = [
-        c
-        for c in candidates
-        if c.strategy == RETRAIN_END and c.budget_per_design == new_best.budget_per_design
-    ]
+    ends = [c for c in candidates if c.strategy == RETRAIN_END and c.budget_per_design == new_best.budget_per_design]
     ends.sort(key=lambda c: not c.reconstructed)
     return ends[0] if ends else None
 
@@ -580,14 +574,18 @@ def probability_of_improvement(
 def _accounting(frame: pd.DataFrame) -> pd.DataFrame:
     """Per-configuration means over runs of designs evaluated and steps spent."""
     search = frame["phase"] == "search"
-    per_run = pd.DataFrame(
-        {
-            "run_id": frame["run_id"],
-            "designs": search.astype(int),
-            "search_steps": frame["steps"].where(search, 0),
-            "retrain_steps": frame["steps"].where(~search, 0),
-        }
-    ).groupby("run_id", sort=False).sum()
+    per_run = (
+        pd.DataFrame(
+            {
+                "run_id": frame["run_id"],
+                "designs": search.astype(int),
+                "search_steps": frame["steps"].where(search, 0),
+                "retrain_steps": frame["steps"].where(~search, 0),
+            }
+        )
+        .groupby("run_id", sort=False)
+        .sum()
+    )
     labels = _runs(frame)["label"]
     means = per_run.groupby(labels.reindex(per_run.index).to_numpy()).mean()
     return means.rename(

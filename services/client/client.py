@@ -43,7 +43,7 @@ class CooptClient:
     def close(self) -> None:
         self._http.close()
 
-    def __enter__(self) -> "CooptClient":
+    def __enter__(self) -> CooptClient:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -57,7 +57,9 @@ class CooptClient:
             text = json.dumps(dict(spec))  # JSON is YAML
         else:
             text = spec
-        return self._request("POST", "/experiments", content=text.encode(), headers={"Content-Type": "application/yaml"})
+        return self._request(
+            "POST", "/experiments", content=text.encode(), headers={"Content-Type": "application/yaml"}
+        )
 
     def experiments(self) -> list[dict[str, Any]]:
         return self._request("GET", "/experiments")
@@ -68,7 +70,7 @@ class CooptClient:
     def cancel(self, experiment_id: str) -> dict[str, Any]:
         return self._request("POST", f"/experiments/{experiment_id}/cancel")
 
-    def evaluations(self, experiment_id: str) -> "pd.DataFrame":
+    def evaluations(self, experiment_id: str) -> pd.DataFrame:
         """The experiment's evaluation log so far, as ``coopt.load`` reads a folder's."""
         import pandas as pd  # only this call needs it
 

@@ -64,8 +64,13 @@ class ProgressBar:
         self._terminal = notebook or self._stream.isatty()
         self._name, self._total = name, runs * steps_per_run
         self._budget = f"{runs:,} run{'' if runs == 1 else 's'} x {steps_per_run:,}"
-        options = {"total": self._total, "unit": "step", "unit_scale": True, "desc": f"{name} [{self._budget} steps]",
-                   "disable": not (enabled and self._terminal)}
+        options = {
+            "total": self._total,
+            "unit": "step",
+            "unit_scale": True,
+            "desc": f"{name} [{self._budget} steps]",
+            "disable": not (enabled and self._terminal),
+        }
         self._bar = auto_tqdm(**options) if notebook else tqdm(file=self._stream, **options)
         self._best: dict[str, float] = {}
         self._done = 0

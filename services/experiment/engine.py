@@ -233,7 +233,10 @@ class ExperimentEngine:
         run.finished = True
         self.store.set_run_status(run.config.run_id, "finished")
         self._outbox.append(
-            ("run_finished", {"run_id": run.config.run_id, "unused_steps": run.scheduler.unused_steps, "designs": run.designs})
+            (
+                "run_finished",
+                {"run_id": run.config.run_id, "unused_steps": run.scheduler.unused_steps, "designs": run.designs},
+            )
         )
 
     def _row(self, run: RunState, c: Committed) -> dict[str, Any]:

@@ -14,9 +14,9 @@ from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
+from coopt.services.client.progress import ProgressBar
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
-from coopt.services.client.progress import ProgressBar
 from coopt.services.experiment.spec import Experiment, SpecError
 from coopt.services.storage.store import ExperimentStore
 from coopt.workers.pool import WorkerPool
@@ -31,7 +31,9 @@ def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
     stored = store.get_meta("spec")
     if stored is None:
         store.set_meta("spec", experiment.spec_json())
-    elif json.loads(stored) != json.loads(experiment.spec_json()):  # as values: a re-saved spec's key order is no change
+    elif json.loads(stored) != json.loads(
+        experiment.spec_json()
+    ):  # as values: a re-saved spec's key order is no change
         store.close()
         raise SpecError(f"name: {folder} already holds experiment {experiment.name!r} with a different spec")
     return store
@@ -124,7 +126,9 @@ def run_experiment(
         store.export_parquet(folder / "evaluations.parquet")
     finally:
         store.close()
-    from coopt.services.analysis.report import write_report  # here, so the coordinator's open_store import stays free of matplotlib
+    from coopt.services.analysis.report import (
+        write_report,  # here, so the coordinator's open_store import stays free of matplotlib
+    )
 
     write_report(folder)
     return folder

@@ -124,7 +124,8 @@ class ExperimentSpec(BaseModel):
     model_config = ConfigDict(**STRICT, json_schema_extra={"examples": [EXAMPLE]})
     name: str = Field(pattern=NAME_PATTERN, description="the experiment's id and folder name")
     problem: str = Field(
-        pattern=PLUGIN_PATTERN, description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class"
+        pattern=PLUGIN_PATTERN,
+        description=f"built in ({', '.join(PROBLEMS.builtins)}), installed, or package.module:Class",
     )
     total_steps: integer(ge=1) = Field(description="steps per run, search and retrain together")  # type: ignore[valid-type]
     seeds: Seeds = Field(description="a count (seeds 1..n) or an explicit list of distinct seeds")
@@ -200,7 +201,9 @@ class PluginPolicy:
         if nullable:
             branches.append({"type": "null"})
         default = "default: the problem's; " if nullable else ""
-        classes = ", or package.module:Class" if self.classes else f" (package.module:Class only with {ALLOW_MODULE_PLUGINS})"
+        classes = (
+            ", or package.module:Class" if self.classes else f" (package.module:Class only with {ALLOW_MODULE_PLUGINS})"
+        )
         description = f"{default}a {field} name this server knows, built in or installed{classes}"
         kept = {key: model[key] for key in ("title", "default") if key in model}
         return {**kept, "description": description, **({"anyOf": branches} if len(branches) > 1 else branches[0])}
@@ -310,16 +313,16 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         except ValueError as err:
             message = str(err)
             name = message.split()[0]  # Strategy's messages start with the field they are about
-            raise SpecError(f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}") from None
+            raise SpecError(
+                f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}"
+            ) from None
         rungs = [Allowance(q, n, _allowance(learner, learner_name, problem, q, n)) for q, n in shapes]
         if strategy.early_stop and not learner.stoppable:
             raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
         reduced = rungs[0]
         resumes = strategy.successive_halving and learner.resumable and spec.knob == "quantity"
         if strategy.successive_halving:
-            one_design = rungs[0].steps + sum(
-                r.steps - (p.steps if resumes else 0) for p, r in zip(rungs, rungs[1:])
-            )
+            one_design = rungs[0].steps + sum(r.steps - (p.steps if resumes else 0) for p, r in zip(rungs, rungs[1:]))
         else:
             one_design = reduced.steps + (full.steps if strategy.retrains else 0)
         if spec.total_steps < one_design:
@@ -411,7 +414,9 @@ def _check_population(spec: ExperimentSpec) -> None:
     """A population beyond any sensible size is a typo, and would exhaust memory at the first ask."""
     population = spec.search_params.get("population")
     if isinstance(population, int) and population > MAX_POPULATION:
-        raise SpecError(f"search_params.population: {population} is more than {MAX_POPULATION:,} designs per generation")
+        raise SpecError(
+            f"search_params.population: {population} is more than {MAX_POPULATION:,} designs per generation"
+        )
 
 
 def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> None:
@@ -437,4 +442,3 @@ def describe(errors: list[dict[str, Any]]) -> str:
             message = f"unknown {e['loc'][-1]} {e['input']!r}; known: {e['ctx']['expected']}"
         lines.append(f"{field}: {message}")
     return "; ".join(lines)
-

@@ -56,6 +56,8 @@ from pydantic import ValidationError
 
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.experiment.runner import open_store
+from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
 from coopt.services.server.events import (
     EVENT_COLUMNS,
     StreamEvent,
@@ -63,15 +65,13 @@ from coopt.services.server.events import (
     finite_values,
     row_events,
 )
-from coopt.services.experiment.runner import open_store
+from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.schemas import (
     Health,
     Limits,
     Summary,
     WorkerStatus,
 )
-from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
-from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.status import FIGURES, render_status
 from coopt.services.storage.store import (
     ExperimentStore,
@@ -191,7 +191,9 @@ class Coordinator:
     def cancel(self, name: str, timeout_s: float = 30.0) -> bytes:
         record = self._record(name)
         if record.status not in ("running", "cancelled"):
-            raise ServiceError(409, f"status: experiment {name!r} is {record.status}; only a running one can be cancelled")
+            raise ServiceError(
+                409, f"status: experiment {name!r} is {record.status}; only a running one can be cancelled"
+            )
         done = threading.Event()
 
         def command() -> None:
@@ -212,7 +214,8 @@ class Coordinator:
             record = self._record(name)
             if record.status not in STOPPED:
                 raise ServiceError(
-                    409, f"status: experiment {name!r} is {record.status}; cancel it first, only a stopped one can be deleted"
+                    409,
+                    f"status: experiment {name!r} is {record.status}; cancel it first, only a stopped one can be deleted",
                 )
             try:
                 lock = writer_lock(record.folder / "state.sqlite")

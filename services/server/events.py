@@ -13,8 +13,26 @@ from coopt.services.client.progress import on_quality_curve, row_strategy
 SUBSCRIBER_BACKLOG = 10_000  # events a slow SSE client may lag behind before its stream is ended
 # What an evaluation event carries of a row (the big JSON columns stay in the Parquet).
 EVENT_COLUMNS = [
-    "run_id", "task_id", "strategy", "budget_per_design", "seed", "phase", "rung", "rung_budget", "design_id", "complexity",
-    "quantity", "length", "steps", "steps_total", "total_steps", "fitness", "best_fitness", "is_new_best", "failed", "stopped_early",
+    "run_id",
+    "task_id",
+    "strategy",
+    "budget_per_design",
+    "seed",
+    "phase",
+    "rung",
+    "rung_budget",
+    "design_id",
+    "complexity",
+    "quantity",
+    "length",
+    "steps",
+    "steps_total",
+    "total_steps",
+    "fitness",
+    "best_fitness",
+    "is_new_best",
+    "failed",
+    "stopped_early",
 ]
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from coopt.services.server.record import ExperimentRecord
-from coopt.services.storage.ledger import Balance
 from coopt.services.server.schemas import (
     ExperimentStatus,
     LedgerStatus,
@@ -11,6 +10,7 @@ from coopt.services.server.schemas import (
     PhaseSteps,
     RunStatus,
 )
+from coopt.services.storage.ledger import Balance
 from coopt.services.storage.store import RunSummary
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")

@@ -78,9 +78,7 @@ class StepLedger:
                 )
 
     def open_run(self, run_id: str, total_steps: int) -> None:
-        self.conn.execute(
-            "INSERT OR IGNORE INTO run_budget(run_id, total_steps) VALUES (?, ?)", (run_id, total_steps)
-        )
+        self.conn.execute("INSERT OR IGNORE INTO run_budget(run_id, total_steps) VALUES (?, ?)", (run_id, total_steps))
 
     def reserve(self, run_id: str, task_id: str, phase: str, steps: int) -> None:
         """Hold ``steps`` for a task; a task already reserved keeps its reservation."""
@@ -124,7 +122,9 @@ class StepLedger:
 
     def release(self, task_id: str) -> None:
         """Drop an unsettled reservation (a task that will never run)."""
-        row = self.conn.execute("SELECT run_id, reserved FROM ledger WHERE task_id = ? AND used IS NULL", (task_id,)).fetchone()
+        row = self.conn.execute(
+            "SELECT run_id, reserved FROM ledger WHERE task_id = ? AND used IS NULL", (task_id,)
+        ).fetchone()
         if row is not None:
             self.conn.execute("DELETE FROM ledger WHERE task_id = ?", (task_id,))
             self.conn.execute("UPDATE run_budget SET charged = charged - ? WHERE run_id = ?", (row[1], row[0]))

@@ -94,8 +94,9 @@ class _Iteration:
 class MCTS(Search):
     name = "mcts"
 
-    def __init__(self, problem: Problem, rng: np.random.Generator, max_tries: int = 1000,
-                 amaf_threshold: float = 10.0) -> None:
+    def __init__(
+        self, problem: Problem, rng: np.random.Generator, max_tries: int = 1000, amaf_threshold: float = 10.0
+    ) -> None:
         super().__init__(problem, rng)
         for method in ("start", "applicable_rules", "step", "design_of"):
             if not callable(getattr(problem, method, None)):

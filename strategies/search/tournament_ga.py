@@ -85,7 +85,10 @@ class TournamentGA(Search):
         for i in range(1, len(parents), 2):
             if self.rng.random() < self.crossover_rate:
                 a, b = parents[i - 1], parents[i]
-                parents[i - 1], parents[i] = self.problem.crossover(a, b, self.rng), self.problem.crossover(b, a, self.rng)
+                parents[i - 1], parents[i] = (
+                    self.problem.crossover(a, b, self.rng),
+                    self.problem.crossover(b, a, self.rng),
+                )
         return [self.problem.mutate(parent, self.rng) for parent in parents]
 
     def _tournament(self) -> Design:
