@@ -2,3 +2,5 @@
 
 Reads Parquet only; imports nothing of the service, so a log can be analysed anywhere.
 """
+
+LOG_NAME = "evaluations.parquet"  # an experiment's log in its folder, as coopt run and coopt serve write it

@@ -40,7 +40,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-LOG_NAME = "evaluations.parquet"
+from coopt.services.analysis import LOG_NAME
+
 SINGLE_PHASE = "single_phase"
 RETRAIN_END = "retrain_end"
 EVERY_NEW_BEST = "retrain_every_new_best"

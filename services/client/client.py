@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING, Any
 import httpx
 
 from coopt.services.client.progress import ProgressBar
+from coopt.services.server.schemas import TERMINAL_STATES
 
 if TYPE_CHECKING:
     import pandas as pd
 
 DEFAULT_URL = "http://127.0.0.1:8000"
-TERMINAL = ("finished", "cancelled", "failed")
 
 
 class ClientError(RuntimeError):
@@ -117,7 +117,7 @@ class CooptClient:
                 try:
                     for kind, data in self.events(experiment_id):
                         lost_since = None
-                        if kind == "status" and data["status"] in TERMINAL:
+                        if kind == "status" and data["status"] in TERMINAL_STATES:
                             return self.status(experiment_id)
                         bar.on_event(kind, data)
                 finally:

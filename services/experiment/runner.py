@@ -14,6 +14,7 @@ from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
+from coopt.services.analysis import LOG_NAME
 from coopt.services.client.progress import ProgressBar
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
@@ -123,7 +124,7 @@ def run_experiment(
             which = "its run is" if runs == 1 else f"all {runs} runs are"
             print(f"{experiment.name}: {which} finished in {folder}; nothing to run", file=sys.stderr)
         store.set_meta("status", "finished")
-        store.export_parquet(folder / "evaluations.parquet")
+        store.export_parquet(folder / LOG_NAME)
     finally:
         store.close()
     from coopt.services.analysis.report import (

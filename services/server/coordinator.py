@@ -54,6 +54,7 @@ from typing import Any
 import pyarrow.parquet as pq
 from pydantic import ValidationError
 
+from coopt.services.analysis import LOG_NAME
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.runner import open_store
@@ -67,6 +68,7 @@ from coopt.services.server.events import (
 )
 from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.schemas import (
+    TERMINAL_STATES,
     Health,
     Limits,
     Summary,
@@ -88,10 +90,9 @@ from coopt.workers.ray_session import RECORD, end_leftovers
 
 log = logging.getLogger(__name__)
 
-LOG_NAME = "evaluations.parquet"
 POLL_S = 0.1  # longest wait for worker messages or commands
 SNAPSHOT_EVERY_S = 0.25  # a running experiment's status is re-rendered at most this often
-TERMINAL = frozenset({"finished", "cancelled", "failed"})
+TERMINAL = frozenset(TERMINAL_STATES)
 STOPPED = TERMINAL | {"incomplete"}  # what may be deleted
 
 

@@ -13,7 +13,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 ExperimentState = Literal["running", "finished", "cancelled", "failed", "incomplete"]
-RunState = Literal["running", "finished", "cancelled", "failed", "incomplete"]
+RunState = ExperimentState
+TERMINAL_STATES = ("finished", "cancelled", "failed")  # an experiment or run in one of them never runs again
 PoolState = Literal["idle", "starting", "ready", "failed"]
 EventKind = Literal["task_started", "progress", "result", "evaluation", "new_best", "run_finished", "status"]
 

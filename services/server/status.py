@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.schemas import (
+    TERMINAL_STATES,
     ExperimentStatus,
     LedgerStatus,
     Links,
@@ -75,7 +76,7 @@ def links(name: str) -> Links:
 
 
 def _run_state(stored: str, experiment_state: str) -> str:
-    if stored in ("finished", "cancelled", "failed"):
+    if stored in TERMINAL_STATES:
         return stored
     return "running" if experiment_state == "running" else "incomplete"
 
