@@ -39,7 +39,7 @@ def test_report_without_timestamps_still_writes_the_timeline_saying_why(tmp_path
     frame = synthetic_log(seeds=2, designs=5, total_steps=5_000)
     write_log(frame.assign(started_at=float("nan"), finished_at=float("nan")), tmp_path)
     written = write_report(tmp_path, resamples=20)
-    assert (tmp_path / "figures" / "coopt.workers.png") in written
+    assert (tmp_path / "figures" / "workers.png") in written
     assert "Not measured: no started_at / finished_at in this log" in (tmp_path / "summary.md").read_text()
 
 
