@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-from coopt.envs.rem2d.problem import Rem2DProblem
 from coopt.workers.actor import Trainer
 from coopt.workers.protocol import Progress, Result, Task
-from tests.test_successive_halving import design_with_params
+from tests.test_worker_queue import PROBLEM
+from tests.test_worker_queue import task as queued_task
 
-PROBLEM = Rem2DProblem(engine="pymunk")
 CHARGE = PROBLEM.episode_charge(60)
-DESIGN = design_with_params(PROBLEM)
 
 
 def task(task_id: str, quantity: int = 12) -> Task:
-    return Task(
-        task_id=task_id,
-        run_id="r",
-        problem="rem2d",
-        problem_params={"engine": "pymunk"},
-        learner="cmaes",
-        learner_params={"popsize": 4},
-        phase="search",
-        design_id=0,
-        design=DESIGN,
-        quantity=quantity,
-        length=60,
-        allowance=quantity * CHARGE,
-        seed=3,
-    )
+    """A CMA-ES training of ``quantity`` episodes of 60 steps on gym-rem 2D (pymunk)."""
+    return queued_task(task_id, quantity, length=60)
 
 
 def test_a_stop_ends_the_running_task_after_its_current_episode():
