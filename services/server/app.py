@@ -28,7 +28,6 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Match
 
 from coopt.services.experiment.spec import PluginPolicy, describe
 from coopt.services.server import openapi
@@ -62,6 +61,7 @@ def create_app(coordinator: Coordinator, token: str | None = None, *, allow_modu
     )
     app.state.settings = settings
     _handle_errors(app)
+    routers = (service.router, experiments.router, results.router)
     app.include_router(service.router)
     app.mount("/static", StaticFiles(directory=service.STATIC), name="static")
     app.include_router(experiments.router)
@@ -70,6 +70,11 @@ def create_app(coordinator: Coordinator, token: str | None = None, *, allow_modu
     @app.options("/{path:path}", include_in_schema=False, status_code=204)
     async def options(request: Request) -> Response:
         return _allow(request, 204)
+
+    # Each path's methods, for Allow: the app's own routes (the docs) and the routers' (FastAPI keeps
+    # an included router whole, so the app's route list does not show the routes inside it).
+    routes = [*app.router.routes, *(route for router in routers for route in router.routes)]
+    app.state.methods = [(route.path_regex, route.methods) for route in routes if getattr(route, "methods", None)]
 
     app.openapi = lambda: openapi.document(app, settings)  # type: ignore[method-assign]
     return app
@@ -98,9 +103,9 @@ def _handle_errors(app: FastAPI) -> None:
 def _allowed_methods(request: Request) -> set[str]:
     """Every method some route has for this path (Starlette's 405 names only the first route's)."""
     methods: set[str] = set()
-    for route in request.app.router.routes:
-        if getattr(route, "methods", None) and route.matches(request.scope)[0] is not Match.NONE:
-            methods |= route.methods  # type: ignore[attr-defined]
+    for path, route_methods in request.app.state.methods:
+        if path.match(request.scope["path"]):
+            methods |= route_methods
     return methods - {"OPTIONS"}
 
 
