@@ -58,9 +58,10 @@ sys.path.insert(0, str(ROOT))
 
 from coopt.envs.base import Design  # noqa: E402
 from coopt.services.experiment.fairness import fewest_in_flight_first  # noqa: E402
-from coopt.strategies.run import PlannedTask, RunScheduler  # noqa: E402
+from coopt.strategies.run import RunScheduler  # noqa: E402
 from coopt.strategies.search.base import Search  # noqa: E402
 from coopt.strategies.search.evogym_ga import survivors  # noqa: E402
+from coopt.strategies.tasks import PlannedTask  # noqa: E402
 
 GOAL_HOURS, GOAL_CPUS, GOAL_EFFICIENCY = 8.0, 1152, 0.9
 

@@ -35,15 +35,6 @@ DEFAULT_ETA = 3
 
 
 @dataclass(frozen=True)
-class Allowance:
-    """What one training gets: quantity, episode length, and its step upper bound."""
-
-    quantity: int
-    length: int
-    steps: int
-
-
-@dataclass(frozen=True)
 class Strategy:
     name: str
     budget_per_design: float

@@ -65,58 +65,18 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Any, Literal
 
 import numpy as np
 
 from coopt.envs.base import Design
-from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.budget import Strategy
 from coopt.strategies.search.base import Search
+from coopt.strategies.tasks import RETRAIN, SEARCH, Allowance, Charged, Committed, PlannedTask
 
-SEARCH, RETRAIN = "search", "retrain"
 RetrainSeed = Literal["search", "fresh"]
 RETRAIN_SEEDS: tuple[RetrainSeed, ...] = ("search", "fresh")
 MEDIAN_MIN_SAMPLES = 3  # as Ray Tune's MedianStoppingRule(min_samples_required=3)
-
-
-class Charged(Protocol):
-    """What the scheduler needs of a result: its fitness and the steps it used (and,
-    when present, ``resume``: the learner's state to continue from, and ``curve``:
-    its progress points as (steps, best fitness so far))."""
-
-    fitness: float
-    steps: int
-
-
-@dataclass(frozen=True)
-class PlannedTask:
-    key: str
-    phase: str
-    design_id: int
-    design: Design
-    quantity: int
-    length: int
-    allowance: int
-    seed: int
-    rung: int = 0
-    rung_budget: float = 1.0  # this training's fraction of the full budget per design
-    resume: dict[str, Any] | None = None  # the learner state a promotion continues from
-    send_resume: bool = False  # this training may be promoted and continued: its result carries its state
-    stop_below: tuple[tuple[int, float], ...] | None = None  # early_stop: median's reference; None: off
-    stop_final: tuple[int, float] | None = None  # early_stop: curve's (horizon, reference); None: off
-
-
-@dataclass(frozen=True)
-class Committed:
-    """A result placed in canonical order, with the run's running totals."""
-
-    task: PlannedTask
-    result: Charged
-    search_steps_total: int
-    steps_total: int
-    best_fitness: float  # best so far at this row's phase and rung
-    is_new_best: bool
 
 
 def derive_seed(run_seed: int, *path: int) -> int:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.grid_plan import BatchShape, SimRun, seeds_for, simulate
-from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.budget import Strategy
 from coopt.strategies.run import RunScheduler
+from coopt.strategies.tasks import Allowance
 
 ALLOWANCE = Allowance(quantity=1, length=10, steps=10)
 

@@ -7,9 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.budget import Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
+from coopt.strategies.tasks import Allowance
 from tests.fakes import VectorProblem, fake_training
 
 FULL = Allowance(quantity=40, length=100, steps=4000)

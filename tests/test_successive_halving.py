@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 
 from coopt.envs.rem2d.problem import Rem2DProblem
 from coopt.services.experiment.spec import SpecError, validate
-from coopt.strategies.budget import Allowance, Strategy
+from coopt.strategies.budget import Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
+from coopt.strategies.tasks import Allowance
 from coopt.workers.learners import make_learner
 from coopt.workers.protocol import stop_predicate
 from tests.fakes import VectorProblem

@@ -35,8 +35,9 @@ from coopt.services.experiment.fairness import fewest_in_flight_first
 from coopt.services.experiment.spec import Experiment, RunConfig
 from coopt.services.storage.store import ExperimentStore
 from coopt.strategies.budget import counts_for_quality
-from coopt.strategies.run import Committed, PlannedTask, RunScheduler, derive_seed
+from coopt.strategies.run import RunScheduler, derive_seed
 from coopt.strategies.search import make_search
+from coopt.strategies.tasks import Committed, PlannedTask
 from coopt.workers.protocol import Progress, Result, Task
 
 log = logging.getLogger(__name__)

@@ -21,9 +21,10 @@ from coopt.envs.base import Problem
 from coopt.envs.contract import ContractError, check_problem, check_view
 from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
-from coopt.strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Allowance, Strategy
+from coopt.strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Strategy
 from coopt.strategies.run import RetrainSeed
 from coopt.strategies.search import SEARCHES, make_search
+from coopt.strategies.tasks import Allowance
 from coopt.workers.learners import LEARNERS, make_learner
 from coopt.workers.learners.base import Learner
 
