@@ -15,12 +15,8 @@
 
 Reduced values are ``int(fraction * default)``, as in the study.
 
-``early_stop: median`` (any strategy) stops a search training at its first
-progress point whose best-so-far is below the median of the run's earlier
-search trainings at the same step count; ``early_stop: curve`` at its first
-progress point whose curve, extrapolated to the full training, ends below the
-median final fitness of the run's earlier search trainings that ran in full
-(see ``strategies/run.py``).
+Any strategy may add an ``early_stop`` rule (``strategies/early_stop/``) to its search
+trainings.
 """
 
 from __future__ import annotations
@@ -28,9 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from coopt.strategies.early_stop import EARLY_STOPS
+
 Knob = Literal["quantity", "length"]
 STRATEGY_NAMES = ("single_phase", "retrain_end", "retrain_every_new_best", "successive_halving")
-EARLY_STOPS = ("median", "curve")
 DEFAULT_ETA = 3
 
 

@@ -42,23 +42,8 @@ and is charged in full. Rows of rung 0 are phase ``search``, higher rungs
 phase ``retrain``; the run's quality is the best fitness at the top rung (the
 full budget), as a retrain's is for the two-phase strategies.
 
-Early stopping (``early_stop: median``): a search task carries a reference
-``stop_below``: at step counts t, the median of the best-so-far curves of the
-search trainings of the run's *earlier batches* (every one of them committed
-before the batch was asked, so the reference does not depend on finishing
-order), where at least ``MEDIAN_MIN_SAMPLES`` of them have a value. The worker
-stops the training at its first progress point whose best-so-far is strictly
-below the reference at that point, and returns what it reached with the steps
-it used; the first batch records curves but is never stopped. Retrains and
-promotions are never stopped (they are the designs the search chose).
-
-``early_stop: curve`` (learning-curve extrapolation) works the same way with
-another reference: ``stop_final`` = (the search allowance, the median final
-fitness of the earlier batches' search trainings that were not stopped, once
-``MEDIAN_MIN_SAMPLES`` of them ran), and the worker stops a training whose
-best-so-far, extrapolated to the allowance (``coopt.workers.protocol.
-extrapolated_final``), falls below it: the median rule asks "is it behind the
-others at this point", the curve rule "will it end behind where they ended".
+Early stopping: a search task carries the reference of the run's early-stop rule
+(``strategies/early_stop/``), fixed when its batch was asked.
 """
 
 from __future__ import annotations
@@ -71,38 +56,18 @@ import numpy as np
 
 from coopt.envs.base import Design
 from coopt.strategies.budget import Strategy
+from coopt.strategies.early_stop import early_stop_rule
+from coopt.strategies.early_stop.base import NO_REFERENCE, StopReference
 from coopt.strategies.search.base import Search
 from coopt.strategies.tasks import RETRAIN, SEARCH, Allowance, Charged, Committed, PlannedTask
 
 RetrainSeed = Literal["search", "fresh"]
 RETRAIN_SEEDS: tuple[RetrainSeed, ...] = ("search", "fresh")
-MEDIAN_MIN_SAMPLES = 3  # as Ray Tune's MedianStoppingRule(min_samples_required=3)
 
 
 def derive_seed(run_seed: int, *path: int) -> int:
     """A task or search seed derived from the run's master seed (numpy SeedSequence)."""
     return int(np.random.SeedSequence(run_seed, spawn_key=path).generate_state(1)[0])
-
-
-def median_reference(
-    curves: Sequence[Sequence[Sequence[float]]], min_samples: int = MEDIAN_MIN_SAMPLES
-) -> tuple[tuple[int, float], ...]:
-    """The median stopping rule's reference: at each step count where any curve has a
-    point, the median of every curve's best-so-far there (a curve holds its last value
-    after its last point; a curve whose first point is later has no value yet), kept
-    where at least ``min_samples`` curves have a value."""
-    curves = [np.asarray(c, dtype=float) for c in curves if len(c)]
-    if len(curves) < min_samples:
-        return ()
-    points = np.unique(np.concatenate([c[:, 0] for c in curves]))
-    values = np.full((len(curves), len(points)), np.nan)
-    for i, c in enumerate(curves):
-        at = np.searchsorted(c[:, 0], points, side="right") - 1
-        values[i] = np.where(at >= 0, c[np.clip(at, 0, None), 1], np.nan)
-    counts = (~np.isnan(values)).sum(axis=0)
-    keep = counts >= min_samples
-    medians = np.nanmedian(values[:, keep], axis=0) if keep.any() else np.zeros(0)
-    return tuple((int(t), float(m)) for t, m in zip(points[keep], medians))
 
 
 class RunScheduler:
@@ -139,6 +104,7 @@ class RunScheduler:
             r.steps - (p.steps if resumes else 0) for p, r in zip(self._rungs, self._rungs[1:])
         ]
         self._chain = [sum(self._rung_cost[k + 1 :]) for k in range(len(self._rungs))]
+        self._early_stop = early_stop_rule(strategy.early_stop, search_allowance.steps)
         self._next_design_id = 0
         self._batch: list[Design] = []
         self._batch_start = 0
@@ -156,12 +122,6 @@ class RunScheduler:
         # successive halving: per rung, the committed (fitness, design id, design, resume state, eligible)
         self._rung_rows: list[list[tuple[float, int, Design, Any, bool]]] = [[] for _ in self._rungs]
         self._promoted: list[set[int]] = [set() for _ in self._rungs]
-        # early stopping: what committed search trainings tell (median: their curves; curve: the
-        # finals of those not stopped), and the current batch's reference
-        self._curves: list[Any] = []
-        self._finals: list[float] = []
-        self._stop_below: tuple[tuple[int, float], ...] | None = () if strategy.early_stop == "median" else None
-        self._stop_final: tuple[int, float] | None = None
 
     # ---- what the coordinator asks -------------------------------------------------
 
@@ -194,9 +154,7 @@ class RunScheduler:
             return None
         design_id = self._next_design_id
         self._next_design_id += 1
-        task = self._plan(
-            SEARCH, design_id, design, self.search_allowance, stop_below=self._stop_below, stop_final=self._stop_final
-        )
+        task = self._plan(SEARCH, design_id, design, self.search_allowance, reference=self._early_stop.reference)
         self._canonical.append(task.key)
         return task
 
@@ -224,11 +182,7 @@ class RunScheduler:
         self._batch = self.search.ask(self._search_steps / self.total_steps)
         self._batch_start = self._next_design_id
         self._batch_fitness = {}
-        # every earlier batch is committed: what it tells early stopping is final
-        if self._stop_below is not None:
-            self._stop_below = median_reference(self._curves)
-        if self.strategy.early_stop == "curve" and len(self._finals) >= MEDIAN_MIN_SAMPLES:
-            self._stop_final = (self.search_allowance.steps, float(np.median(self._finals)))
+        self._early_stop.new_batch()  # every earlier batch is committed: what it tells is final
         if not self._batch:
             self._search_over = True
             return None
@@ -279,8 +233,7 @@ class RunScheduler:
         *,
         rung: int = 0,
         resume: dict[str, Any] | None = None,
-        stop_below: tuple[tuple[int, float], ...] | None = None,
-        stop_final: tuple[int, float] | None = None,
+        reference: StopReference = NO_REFERENCE,
     ) -> PlannedTask:
         fractions = self.strategy.rung_fractions()
         task = PlannedTask(
@@ -296,8 +249,8 @@ class RunScheduler:
             rung_budget=fractions[rung] if phase == SEARCH or rung else 1.0,
             resume=resume,
             send_resume=self.resumes and rung + 1 < len(self._rungs),
-            stop_below=stop_below,
-            stop_final=stop_final,
+            stop_below=reference.stop_below,
+            stop_final=reference.stop_final,
         )
         self._planned[task.key] = task
         return task
@@ -316,10 +269,7 @@ class RunScheduler:
         if task.phase == SEARCH:
             self._search_steps += result.steps
             self._batch_fitness[task.design_id - self._batch_start] = result.fitness
-            if self._stop_below is not None:
-                self._curves.append(getattr(result, "curve", None) or [])
-            if self.strategy.early_stop == "curve" and not getattr(result, "stopped_early", False):
-                self._finals.append(result.fitness)
+            self._early_stop.observe(result)
         where = (task.phase, task.rung)
         is_new_best = result.fitness > self._best.get(where, -np.inf)
         if is_new_best:

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from coopt.envs.rem2d.problem import Rem2DProblem
 from coopt.services.experiment.spec import SpecError, validate
 from coopt.strategies.budget import Strategy
-from coopt.strategies.run import RunScheduler, median_reference
+from coopt.strategies.early_stop.median import median_reference
+from coopt.strategies.run import RunScheduler
 from coopt.strategies.search.tournament_ga import TournamentGA
 from coopt.strategies.tasks import Allowance
 from coopt.workers.actor import Trainer
