@@ -3,9 +3,10 @@
 The scheduler turns a search plus a strategy plus a total budget into tasks,
 and takes results back in any order. It commits results in *canonical order*
 (design order; a retrain or a promotion right after the row whose commit
-triggered it; the final retrain of ``retrain_end`` last), so every cumulative
-column, every "new best" and every decision is the same whatever the number
-of workers.
+triggered it; a final retrain last), so every cumulative column, every "new
+best" and every decision is the same whatever the number of workers. What a
+strategy does is its class's (``strategies/budget/``), what an early-stop rule
+does its class's (``strategies/early_stop/``): the scheduler only asks them.
 
 Budget decisions are exact: a search task is dispatched only when its whole
 allowance (plus the retrain or the promotions it may trigger) fits in what
@@ -22,28 +23,8 @@ it replays that training and continues it: the question is then "what does
 more budget add to this design's training". ``retrain_seed="fresh"`` derives
 an independent seed: a retrain is then a new training, and the question is
 "how good is this design when trained again", which exposes the winner's
-curse of picking the best of many noisy reduced-budget trainings.
-
-Successive halving (asynchronous, as ASHA, decided at commit time): each
-committed rung-k row joins its rung's list; the designs in the top
-``floor(n_k / eta)`` of that list (fitness, then design id) that were not
-promoted yet are promoted to rung k+1 (at most one per commit), and the
-promotion is placed in canonical order right after the row that triggered it.
-Since commits happen in canonical order, promotions do not depend on which
-task finished first. The search is told each design's *rung-0* fitness, so
-its selection compares every design at the same budget (a design's higher
-rungs would favour the designs already promoted). Promotions always use the
-design's search seed (whatever ``retrain_seed`` says): where the learner can
-resume (``resumes``: CMA-ES, DE and PPO on the quantity knob) a promotion continues
-the previous rung's training from the state in its result and is charged only
-its new steps; otherwise it trains again from the start with the search seed
-(which replays and continues the previous rung on a deterministic problem)
-and is charged in full. Rows of rung 0 are phase ``search``, higher rungs
-phase ``retrain``; the run's quality is the best fitness at the top rung (the
-full budget), as a retrain's is for the two-phase strategies.
-
-Early stopping: a search task carries the reference of the run's early-stop rule
-(``strategies/early_stop/``), fixed when its batch was asked.
+curse of picking the best of many noisy reduced-budget trainings. Promotions
+always use the design's search seed (whatever ``retrain_seed`` says).
 """
 
 from __future__ import annotations
@@ -96,14 +77,7 @@ class RunScheduler:
         self.seed = seed
         self.retrain_seed = retrain_seed
         self.resumes = resumes
-        self._rungs = list(rungs) if strategy.successive_halving else [search_allowance]
-        if strategy.successive_halving and (len(self._rungs) < 2 or self._rungs[0] != search_allowance):
-            raise ValueError("successive_halving needs its rungs, from the search allowance up")
-        # what a promotion to rung k costs, and the most that a task at rung k may still trigger
-        self._rung_cost = [self._rungs[0].steps] + [
-            r.steps - (p.steps if resumes else 0) for p, r in zip(self._rungs, self._rungs[1:])
-        ]
-        self._chain = [sum(self._rung_cost[k + 1 :]) for k in range(len(self._rungs))]
+        self._budget = strategy.for_run(search_allowance, retrain_allowance, rungs, resumes)
         self._early_stop = early_stop_rule(strategy.early_stop, search_allowance.steps)
         self._next_design_id = 0
         self._batch: list[Design] = []
@@ -119,9 +93,6 @@ class RunScheduler:
         self._search_steps = 0
         self._best: dict[tuple[str, int], float] = {}
         self._best_search_design: tuple[int, Design] | None = None
-        # successive halving: per rung, the committed (fitness, design id, design, resume state, eligible)
-        self._rung_rows: list[list[tuple[float, int, Design, Any, bool]]] = [[] for _ in self._rungs]
-        self._promoted: list[set[int]] = [set() for _ in self._rungs]
 
     # ---- what the coordinator asks -------------------------------------------------
 
@@ -147,7 +118,7 @@ class RunScheduler:
         if design is None:
             return self._maybe_final_retrain()
         upper, uncertain = self._charge_bound()
-        if upper + self.search_allowance.steps + self._may_trigger(SEARCH, 0) > self.total_steps:
+        if upper + self._budget.one_design > self.total_steps:
             if not uncertain:
                 self._search_over = True
                 return self._maybe_final_retrain()
@@ -188,26 +159,17 @@ class RunScheduler:
             return None
         return self._batch[0]
 
-    def _may_trigger(self, phase: str, rung: int) -> int:
-        """The most a task of ``phase`` at ``rung`` may still add to the run once it commits:
-        the promotions up to the top rung, or a search task's retrain."""
-        if self.strategy.successive_halving:
-            return self._chain[rung]
-        return self.retrain_allowance.steps if phase == SEARCH and self.strategy.retrains else 0
-
     def _charge_bound(self) -> tuple[int, bool]:
         """Upper bound of everything charged so far, and whether it is still uncertain."""
         upper = self._steps
         for task in self._planned.values():
-            upper += task.allowance
-            if self.strategy.successive_halving or self.strategy.retrains_every_new_best:
-                upper += self._may_trigger(task.phase, task.rung)  # retrain_end's one is added once, in next_task
+            upper += task.allowance + self._budget.may_add(task)
         return upper, bool(self._planned)
 
     def _maybe_final_retrain(self) -> PlannedTask | None:
-        """retrain_end: once every search result is in, retrain the best design."""
+        """Once every search result is in, retrain the best design (if the strategy ends so)."""
         if (
-            self.strategy.name != "retrain_end"
+            not self._budget.final_retrain
             or self._final_retrain_planned
             or self._best_search_design is None
             or any(t.phase == SEARCH for t in self._planned.values())
@@ -220,7 +182,7 @@ class RunScheduler:
         return task
 
     def _final_retrain_settled(self) -> bool:
-        if self.strategy.name != "retrain_end" or self._best_search_design is None:
+        if not self._budget.final_retrain or self._best_search_design is None:
             return True
         return self._final_retrain_planned and not self._planned
 
@@ -235,7 +197,6 @@ class RunScheduler:
         resume: dict[str, Any] | None = None,
         reference: StopReference = NO_REFERENCE,
     ) -> PlannedTask:
-        fractions = self.strategy.rung_fractions()
         task = PlannedTask(
             key=f"{phase}-{design_id}" if rung == 0 else f"rung{rung}-{design_id}",
             phase=phase,
@@ -246,9 +207,9 @@ class RunScheduler:
             allowance=allowance.steps,
             seed=self.task_seed(SEARCH if rung else phase, design_id),
             rung=rung,
-            rung_budget=fractions[rung] if phase == SEARCH or rung else 1.0,
+            rung_budget=self._budget.rung_budget(phase, rung),
             resume=resume,
-            send_resume=self.resumes and rung + 1 < len(self._rungs),
+            send_resume=self._budget.sends_resume(rung),
             stop_below=reference.stop_below,
             stop_final=reference.stop_final,
         )
@@ -276,12 +237,12 @@ class RunScheduler:
             self._best[where] = result.fitness
         if task.phase == SEARCH and is_new_best:
             self._best_search_design = (task.design_id, task.design)
-            if self.strategy.retrains_every_new_best:
-                retrain = self._plan(RETRAIN, task.design_id, task.design, self.retrain_allowance)
-                self._retrain_queue.append(retrain)
-                self._canonical.appendleft(retrain.key)
-        if self.strategy.successive_halving and task.rung + 1 < len(self._rungs):
-            self._promote(task, result)
+        triggered = [
+            self._plan(RETRAIN, t.design_id, t.design, t.allowance, rung=t.rung, resume=t.resume)
+            for t in self._budget.triggers(task, result, is_new_best)
+        ]
+        self._retrain_queue.extend(triggered)
+        self._canonical.extendleft(reversed([t.key for t in triggered]))
         return Committed(
             task=task,
             result=result,
@@ -290,33 +251,3 @@ class RunScheduler:
             best_fitness=self._best[where],
             is_new_best=is_new_best,
         )
-
-    def _promote(self, task: PlannedTask, result: Charged) -> None:
-        """Successive halving: promote the rung's top 1/eta not promoted yet (see the docstring).
-
-        A training stopped early is never promoted (it lost to the median, and resuming it
-        would need the steps it skipped), nor, when promotions resume, one whose result
-        carries no resumable state (a failed training): neither could be charged only the
-        new steps of its promotion. Both still count in the rung's size.
-        """
-        rung = task.rung
-        rows = self._rung_rows[rung]
-        eligible = not getattr(result, "stopped_early", False) and (
-            not self.resumes or getattr(result, "resume", None) is not None
-        )
-        rows.append((result.fitness, task.design_id, task.design, getattr(result, "resume", None), eligible))
-        top = sorted(rows, key=lambda r: (-r[0], r[1]))[: len(rows) // self.strategy.eta]
-        promotions = []
-        for _, design_id, design, state, eligible in top:
-            if design_id in self._promoted[rung]:
-                continue
-            self._promoted[rung].add(design_id)
-            if not eligible:
-                continue
-            full = self._rungs[rung + 1]
-            allowance = Allowance(full.quantity, full.length, self._rung_cost[rung + 1])
-            promotions.append(
-                self._plan(RETRAIN, design_id, design, allowance, rung=rung + 1, resume=state if self.resumes else None)
-            )
-        self._retrain_queue.extend(promotions)
-        self._canonical.extendleft(reversed([p.key for p in promotions]))

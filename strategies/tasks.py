@@ -48,6 +48,18 @@ class PlannedTask:
 
 
 @dataclass(frozen=True)
+class Triggered:
+    """A training a committed row triggers (phase retrain): a retrain at full budget (rung 0),
+    or a promotion to ``rung`` that may continue from the learner state ``resume``."""
+
+    design_id: int
+    design: Design
+    allowance: Allowance
+    rung: int = 0
+    resume: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
 class Committed:
     """A result placed in canonical order, with the run's running totals."""
 

@@ -321,8 +321,8 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
         if strategy.early_stop and not learner.stoppable:
             raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
         reduced = rungs[0]
-        resumes = strategy.successive_halving and learner.resumable and spec.knob == "quantity"
-        if strategy.successive_halving:
+        resumes = strategy.promotes and learner.resumable and spec.knob == "quantity"
+        if strategy.promotes:
             one_design = rungs[0].steps + sum(r.steps - (p.steps if resumes else 0) for p, r in zip(rungs, rungs[1:]))
         else:
             one_design = reduced.steps + (full.steps if strategy.retrains else 0)
@@ -340,7 +340,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
                     seed=seed,
                     search_allowance=reduced,
                     retrain_allowance=full,
-                    rung_allowances=tuple(rungs) if strategy.successive_halving else (),
+                    rung_allowances=tuple(rungs) if strategy.promotes else (),
                     resumes=resumes,
                 )
             )

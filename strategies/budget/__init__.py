@@ -1,0 +1,107 @@
+"""Budget strategies: how a run spends its total steps across designs, one module each
+(``single_phase``, ``retrain_end``, ``retrain_every_new_best``, ``successive_halving``);
+``STRATEGIES`` maps the spec's names to them, and :class:`Strategy` is one as a spec names it.
+
+Reduced values are ``int(fraction * default)``, as in the study. Any strategy may add an
+``early_stop`` rule (``strategies/early_stop/``) to its search trainings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from coopt.strategies.budget.base import BudgetStrategy
+from coopt.strategies.budget.retrain_end import RetrainEnd
+from coopt.strategies.budget.retrain_every_new_best import RetrainEveryNewBest
+from coopt.strategies.budget.single_phase import SinglePhase
+from coopt.strategies.budget.successive_halving import SuccessiveHalving
+from coopt.strategies.early_stop import EARLY_STOPS
+from coopt.strategies.tasks import Allowance
+
+Knob = Literal["quantity", "length"]
+STRATEGIES: Mapping[str, type[BudgetStrategy]] = {
+    "single_phase": SinglePhase,
+    "retrain_end": RetrainEnd,
+    "retrain_every_new_best": RetrainEveryNewBest,
+    "successive_halving": SuccessiveHalving,
+}
+STRATEGY_NAMES = tuple(STRATEGIES)
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """A budget strategy as a spec names it; what it does is its class's (``kind``)."""
+
+    name: str
+    budget_per_design: float
+    knob: Knob = "quantity"
+    eta: int | None = None  # successive_halving only; its DEFAULT_ETA when not given
+    early_stop: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.name not in STRATEGY_NAMES:
+            raise ValueError(f"unknown strategy {self.name!r}; known: {', '.join(STRATEGY_NAMES)}")
+        if not 0.0 < self.budget_per_design <= 1.0:
+            raise ValueError("budget_per_design must be in (0, 1]")
+        if self.knob not in ("quantity", "length"):
+            raise ValueError("knob must be 'quantity' or 'length'")
+        object.__setattr__(self, "eta", self.kind.checked_eta(self))
+        if self.early_stop is not None and self.early_stop not in EARLY_STOPS:
+            raise ValueError(f"early_stop must be one of {', '.join(EARLY_STOPS)}, not {self.early_stop!r}")
+
+    @property
+    def kind(self) -> type[BudgetStrategy]:
+        return STRATEGIES[self.name]
+
+    @property
+    def label(self) -> str:
+        return f"{self.name} @ {self.budget_per_design:g}"
+
+    @property
+    def retrains(self) -> bool:
+        """Whether the run's quality comes from full-budget trainings after the search ones."""
+        return self.kind.retrains
+
+    def rung_fractions(self) -> list[float]:
+        """Budget per design of each rung (one rung unless the strategy promotes)."""
+        return self.kind.rung_fractions(self)
+
+    @property
+    def promotes(self) -> bool:
+        """Whether designs climb rungs, each of its own allowance."""
+        return len(self.rung_fractions()) > 1
+
+    def rungs(self, quantity: int, length: int) -> list[tuple[int, int]]:
+        """(quantity, length) of each rung; raises if the knob rounds to zero."""
+        result = []
+        for fraction in self.rung_fractions():
+            q, n = quantity, length
+            if self.knob == "quantity":
+                q = int(fraction * quantity)
+            else:
+                n = int(fraction * length)
+            if q < 1 or n < 1:
+                raise ValueError(
+                    f"budget_per_design {self.budget_per_design:g} leaves {self.knob} at 0 for {self.label}"
+                )
+            result.append((q, n))
+        return result
+
+    def reduced(self, quantity: int, length: int) -> tuple[int, int]:
+        """(quantity, length) of a search task (rung 0); raises if the knob rounds to zero."""
+        return self.rungs(quantity, length)[0]
+
+    def for_run(
+        self, search: Allowance, retrain: Allowance, rungs: Sequence[Allowance] = (), resumes: bool = False
+    ) -> BudgetStrategy:
+        """This strategy's state for one run (see :class:`BudgetStrategy`)."""
+        return self.kind(self, search, retrain, rungs, resumes)
+
+
+def counts_for_quality(phase: str, rung_budget: float) -> bool:
+    """Whether a row's best is its run's best of that phase: every search row (rung 0),
+    and the retrain rows at the full budget (a successive-halving promotion to a lower
+    rung is neither the search's measure nor the run's quality)."""
+    return phase == "search" or rung_budget == 1.0
