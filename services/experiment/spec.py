@@ -21,7 +21,8 @@ from coopt.envs.base import Problem
 from coopt.envs.contract import ContractError, check_problem, check_view
 from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
-from coopt.strategies.budget import EARLY_STOPS, STRATEGY_NAMES, Strategy
+from coopt.strategies.budget import STRATEGY_NAMES, Strategy
+from coopt.strategies.early_stop import EARLY_STOPS
 from coopt.strategies.run import RetrainSeed
 from coopt.strategies.search import SEARCHES, make_search
 from coopt.strategies.tasks import Allowance
@@ -322,10 +323,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
             raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
         reduced = rungs[0]
         resumes = strategy.promotes and learner.resumable and spec.knob == "quantity"
-        if strategy.promotes:
-            one_design = rungs[0].steps + sum(r.steps - (p.steps if resumes else 0) for p, r in zip(rungs, rungs[1:]))
-        else:
-            one_design = reduced.steps + (full.steps if strategy.retrains else 0)
+        one_design = strategy.for_run(reduced, full, rungs, resumes).one_design
         if spec.total_steps < one_design:
             raise SpecError(
                 f"total_steps: {spec.total_steps} is smaller than one design's budget "
