@@ -118,6 +118,10 @@ def test_rungs_grow_by_eta_up_to_the_full_budget():
             {"name": "successive_halving", "budget_per_design": 1.0},
             "strategies.0.budget_per_design: budget_per_design must be below 1",
         ),
+        (  # its rung 0 would be rounded to the full budget (schemathesis found it: a 500 before)
+            {"name": "successive_halving", "budget_per_design": 0.9999999999999999},
+            "strategies.0.budget_per_design: budget_per_design must be below 1",
+        ),
     ],
 )
 def test_bad_successive_halving_specs_name_the_field(strategy, message):

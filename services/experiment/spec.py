@@ -67,7 +67,8 @@ def integer(**bounds: int) -> Any:
 # successive_halving's alone, and its budget_per_design is below 1 (its last rung is the full training).
 SUCCESSIVE_HALVING_ONLY = {
     "if": {"properties": {"name": {"const": "successive_halving"}}},
-    "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1.0}}},
+    # below 1 once rounded to 12 digits, as its rungs are (0.9999999999999999 would be a rung of 1)
+    "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1 - 5e-13}}},
     "else": {"properties": {"eta": {"type": "null"}}},
 }
 

@@ -60,7 +60,7 @@ class SuccessiveHalving(BudgetStrategy):
         eta = DEFAULT_ETA if strategy.eta is None else strategy.eta
         if isinstance(eta, bool) or not isinstance(eta, int) or eta < 2:
             raise ValueError("eta must be an integer of at least 2")
-        if strategy.budget_per_design >= 1.0:
+        if round(strategy.budget_per_design, 12) >= 1.0:  # as the rungs round it (rung_fractions)
             raise ValueError("budget_per_design must be below 1 for successive_halving (the last rung is 1)")
         return eta
 
