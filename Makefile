@@ -10,8 +10,10 @@ STAMP  := $(VENV)/.installed
 run: $(STAMP)
 	$(VENV)/bin/coopt run examples/quick-rem2d.yaml
 
+# Two test files at a time (pytest-xdist, one per CPU): most of a test's time is spent waiting
+# for a server, a Ray or a held run, and no test depends on the machine's speed.
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadfile
 
 # ruff's lint and format check (rules and their exceptions in pyproject.toml); CI runs it before the tests.
 lint: $(STAMP)
