@@ -11,6 +11,7 @@ folder outside the checkout, so nothing of the checkout can be imported.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -33,23 +34,16 @@ SPEC = spec(
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("wheel")
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--quiet",
-            "--no-deps",
-            "--no-build-isolation",
-            "-w",
-            str(out),
-            str(ROOT),
-        ],
-        check=True,
-        capture_output=True,
-    )
+    """The wheel of the checkout's tracked files, built in a copy: a checkout's own build/ folder
+    may hold files of an earlier layout, which setuptools would put in the wheel."""
+    source, out = tmp_path_factory.mktemp("source"), tmp_path_factory.mktemp("wheel")
+    tracked = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, check=True, capture_output=True, text=True)
+    for name in filter(None, tracked.stdout.split("\0")):
+        if (ROOT / name).is_file():
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
+    pip = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation", "-w", str(out)]
+    subprocess.run([*pip, str(source)], check=True, capture_output=True)
     (built,) = out.glob("coopt-*.whl")
     return built
 
@@ -65,7 +59,7 @@ def test_the_wheel_holds_one_top_level_package_coopt_with_its_data(wheel):
         for init in (ROOT / folder).rglob("__init__.py"):
             assert "coopt/" + str(init.parent.relative_to(ROOT)) in packaged, init
     assert any(n.startswith("coopt/envs/rem2d/_drive") and n.endswith(".so") for n in names)
-    assert "coopt/services/static/index.html" in names
+    assert "coopt/services/server/static/index.html" in names
     assert "coopt/envs/robogrammar/grammar_apr30.dot" in names
 
 
