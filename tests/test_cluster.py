@@ -106,14 +106,15 @@ def test_a_node_that_joins_takes_work_and_a_node_that_dies_loses_nothing(two_nod
         proc = start_run(cluster.address, tmp_path, cluster.env, gate)
         try:
 
-            def hold_until(reached):
-                return gate.hold_until(reached, step=12, limit=episodes(SPEC) // 2, alive=lambda: proc.poll() is None)
+            def hold_until(reached, step=12):
+                return gate.hold_until(reached, step=step, limit=episodes(SPEC) // 2, alive=lambda: proc.poll() is None)
 
             (head,) = hold_until(lambda: node_ids(state))  # the head node works alone
             second = cluster.add_node()
-            new = hold_until(lambda: node_ids(state) - {head})  # the new node took work ...
-            (joined,) = new
-            hold_until(lambda: any(t.node_id == joined for t in gate.waiting()))  # ... and holds a task
+            # held still until the new node's first task waits at the gate (however long it takes to start) ...
+            (joined,) = hold_until(lambda: {t.node_id for t in gate.waiting()} - {head}, step=0)
+            hold_until(lambda: joined in node_ids(state))  # ... then its task ends in a row ...
+            hold_until(lambda: any(t.node_id == joined for t in gate.waiting()))  # ... and it holds another
             second.kill()
         finally:
             gate.open()
