@@ -32,9 +32,7 @@ def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
     stored = store.get_meta("spec")
     if stored is None:
         store.set_meta("spec", experiment.spec_json())
-    elif json.loads(stored) != json.loads(
-        experiment.spec_json()
-    ):  # as values: a re-saved spec's key order is no change
+    elif json.loads(stored) != json.loads(experiment.spec_json()):  # as values: key order is no change
         store.close()
         raise SpecError(f"name: {folder} already holds experiment {experiment.name!r} with a different spec")
     return store
@@ -127,9 +125,8 @@ def run_experiment(
         store.export_parquet(folder / LOG_NAME)
     finally:
         store.close()
-    from coopt.services.analysis.report import (
-        write_report,  # here, so the coordinator's open_store import stays free of matplotlib
-    )
+    # imported here, so the coordinator's open_store import stays free of matplotlib
+    from coopt.services.analysis.report import write_report
 
     write_report(folder)
     return folder
