@@ -39,15 +39,14 @@ def uninterrupted(ray_session, tmp_path_factory):
     }
 
 
-def hold_at_a_third(server: Server, gate: Gate, name: str, expected: int) -> dict:
-    """Let experiment ``name`` go until a third of its ``expected`` rows are in, then hold it there."""
+def hold_at_a_third(server: Server, gate: Gate, spec: dict, expected: int) -> dict:
+    """Let experiment ``spec`` go until a third of its ``expected`` rows are in, then hold it there."""
 
     def reached() -> dict | None:
-        status = server.status(name)
+        status = server.status(spec["name"])
         return status if status["evaluations"] >= expected // 3 else None
 
-    spec_ = CRASH if name == "crash" else ONE_RUN
-    return gate.hold_until(reached, step=6, limit=episodes(spec_) // 2, alive=lambda: True)
+    return gate.hold_until(reached, step=6, limit=episodes(spec) // 2, alive=lambda: True)
 
 
 def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(uninterrupted, tmp_path):
@@ -57,7 +56,7 @@ def test_kill_9_mid_run_then_restart_resumes_and_matches_an_uninterrupted_run(un
     try:
         assert first.submit(gated(CRASH, gate)).status_code == 201
         expected = len(uninterrupted["crash"])
-        at_kill = hold_at_a_third(first, gate, "crash", expected)
+        at_kill = hold_at_a_third(first, gate, CRASH, expected)
         first.kill()
     finally:
         first.stop()
@@ -110,7 +109,7 @@ def test_the_local_ray_killed_under_the_service_is_replaced_and_the_experiment_f
     server = Server(tmp_path / "data", "--workers", "2", ALLOW_MODULE_PLUGINS).start()
     try:
         assert server.submit(gated(CRASH, gate)).status_code == 201
-        hold_at_a_third(server, gate, "crash", len(uninterrupted["crash"]))
+        hold_at_a_third(server, gate, CRASH, len(uninterrupted["crash"]))
         (raylet,) = [p for p in psutil.Process(server.process.pid).children(recursive=True) if p.name() == "raylet"]
         raylet.kill()  # by PID, as the OOM killer would
         gate.open()
