@@ -479,13 +479,13 @@ class Coordinator:
             store.set_meta("error", error)
         store.set_meta("finished_at", repr(now))
         store.set_meta("status", status)
-        with self._lock:
+        with self._lock:  # closed under the lock: a delete that sees the status finds the folder free
             record.status, record.error, record.finished_at = status, error, now
             self._render(record, store)
+            store.close()
             record.store, record.engine = None, None
             self._publish(record, "status", self._status_data(record), durable=True)
             record.subscribers.clear()
-        store.close()
 
     def _on_event(self, record: ExperimentRecord, kind: str, data: dict[str, Any]) -> None:
         """The engine's listener: translate, keep the durable events, fan out."""
