@@ -78,7 +78,7 @@ def main() -> None:
     complexity = problem.complexity(design)
     print(
         f"design {args.design}: {complexity.detail['links']} links, {complexity.value} dof; "
-        f"{args.samples} samples x 16 control steps x {problem.substeps} substeps per update"
+        f"{args.samples} samples x 16 control steps x {problem.params.substeps} substeps per update"
     )
     print(f"{'threads':>7} {'raw rollout':>14} {'MPPI':>14} {'MPPI/raw':>9}")
     rates = {}
@@ -88,7 +88,7 @@ def main() -> None:
         rates[threads] = (raw, mppi)
         print(f"{threads:>7} {raw:>12,.0f}/s {mppi:>12,.0f}/s {mppi / raw:>9.2f}")
     print(f"2 threads vs 1: raw x{rates[2][0] / rates[1][0]:.2f}, MPPI x{rates[2][1] / rates[1][1]:.2f}")
-    full = 512 * 16 * problem.substeps + 128 * (64 * 16 + 1) * problem.substeps
+    full = 512 * 16 * problem.params.substeps + 128 * (64 * 16 + 1) * problem.params.substeps
     print(
         f"a full-budget design ({full:,} physics steps) at the 2-thread MPPI rate: {full / rates[2][1]:.0f} s "
         f"(last fitness {outcome.fitness:.3f})"

@@ -159,7 +159,7 @@ def measure_episode_physics(
     physics of a moving robot, against which the raw rates price a robot at rest.
     """
     params = benchmark_params(problem, designs, seed)
-    timed = _TimedRem2D(engine="pymunk", solver_iterations=problem.solver_iterations)
+    timed = _TimedRem2D(engine="pymunk", solver_iterations=problem.params.solver_iterations)
 
     def run() -> float:
         timed.drive_seconds = 0.0
@@ -255,7 +255,7 @@ def print_run_section(spec_path: Path, workers: int, total_steps: int | None) ->
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iterations", type=int, nargs="+", default=[Rem2DProblem().solver_iterations])
+    parser.add_argument("--iterations", type=int, nargs="+", default=[Rem2DProblem().params.solver_iterations])
     parser.add_argument("--designs", type=int, default=5, help="number of sampled designs")
     parser.add_argument("--modules", type=int, default=8, help="modules per sampled design")
     parser.add_argument("--length", type=int, default=Rem2DProblem.default_length, help="steps per episode")

@@ -11,14 +11,31 @@ from __future__ import annotations
 import hashlib
 import json
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
 
+from coopt.envs.params import Configurable
+
 Design = dict[str, Any]
+
+
+MAX_REDRAWS = 10_000
+
+
+def redraw(draw: Callable[[], Design | None], accept: Callable[[Design], bool], what: str) -> Design:
+    """The first child ``draw()`` gives that ``accept`` takes (None: the draw gave up), of at most
+    :data:`MAX_REDRAWS` draws. A mutation redrawn until it changes something would otherwise loop
+    for ever at rates above 0 but far too low to change anything (at submission too, where the
+    contract check mutates a design)."""
+    for _ in range(MAX_REDRAWS):
+        child = draw()
+        if child is not None and accept(child):
+            return child
+    raise RuntimeError(f"{MAX_REDRAWS:,} draws gave no {what}: the mutation rates are too low to change a design")
 
 
 class InvalidDesign(ValueError):
@@ -54,7 +71,7 @@ class EpisodeResult:
     reason: str | None = None
 
 
-class Problem(ABC):
+class Problem(Configurable, ABC):
     """A co-design problem: design space, complexity and defaults.
 
     ``default_quantity`` is how much optimisation a controller gets per design
@@ -67,6 +84,9 @@ class Problem(ABC):
     Views: a problem offers the ones its learners need - ``ParametricProblem``
     (CMA-ES, DE), ``make_env(design, length)`` returning a Gymnasium ``Env`` (PPO, and
     any RL library through ``coopt.make_env``), ``rollout_model(design)`` (MPPI).
+
+    Its keyword parameters (a spec's ``problem_params``) are its ``Params`` model
+    (:class:`~coopt.envs.params.Configurable`).
     """
 
     name: ClassVar[str]

@@ -32,7 +32,11 @@ import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib.metadata import entry_points
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
+
+from pydantic import ValidationError
+
+from coopt.envs.params import describe
 
 T = TypeVar("T")
 
@@ -79,6 +83,18 @@ class Registry(Generic[T]):
         if missing:
             raise PluginError(f"{name} does not implement {', '.join(missing)} (the {self.kind} contract, {base})")
         return cls
+
+    def build(self, name: str, *args: Any, **params: Any) -> T:
+        """An instance of ``name`` built with ``params`` (after ``args``, such as a search's problem);
+        ValueError for bad params, each naming its field under the spec's ``<kind>_params``."""
+        cls = self.load(name)
+        field = f"{self.kind}_params"
+        try:
+            return cls(*args, **params)
+        except ValidationError as err:  # the class's Params model refused them
+            raise ValueError(describe(err, field)) from None
+        except TypeError as err:  # a plain keyword constructor: unknown or missing names
+            raise ValueError(f"{field}: {err}") from None
 
     def unknown(self, name: str, known: list[str], classes: bool = True) -> PluginError:
         """The error for a name that is neither built in nor registered: the names there are, and the

@@ -33,8 +33,4 @@ def problem_class(name: str) -> type[Problem]:
 
 def make_problem(name: str, params: dict[str, Any]) -> Problem:
     """Build problem ``name`` with its constructor params; bad params raise ValueError."""
-    cls = problem_class(name)
-    try:
-        return cls(**params)
-    except TypeError as err:
-        raise ValueError(f"problem_params: {err}") from None
+    return PROBLEMS.build(name, **params)

@@ -132,9 +132,11 @@ def test_design_key_is_evogyms_hash():
 
 
 def test_problem_params_are_checked_by_name():
-    with pytest.raises(ValueError, match="mutation_rate"):
+    with pytest.raises(ValueError, match="^problem_params.mutation_rate: Input should be less than or equal to 1$"):
         make_problem("evogym", {"mutation_rate": 1.5})
-    with pytest.raises(ValueError, match="mutation_attempts"):
+    with pytest.raises(
+        ValueError, match="^problem_params.mutation_attempts: Input should be greater than or equal to 1$"
+    ):
         make_problem("evogym", {"mutation_attempts": 0})
-    with pytest.raises(ValueError, match="problem_params: .*'gravity'"):
+    with pytest.raises(ValueError, match="^problem_params.gravity: unknown field$"):
         make_problem("evogym", {"gravity": 9.8})

@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from coopt.envs.base import InvalidDesign
 from coopt.envs.evogym.problem import EvogymProblem
 from coopt.workers.actor import Trainer
+from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import TrainingOutcome, TrainingProgress
 from coopt.workers.learners.ppo import (
     PPO,
@@ -316,8 +317,8 @@ def test_a_bad_body_is_an_error_naming_the_rule_before_any_step():
     ],
 )
 def test_learner_params_are_checked_by_name(params, message):
-    with pytest.raises(ValueError, match=f"learner_params.{message}"):
-        PPO(**params)
+    with pytest.raises(ValueError, match=f"^learner_params.{message}: "):
+        make_learner("ppo", params)
 
 
 class SB3Reference(PPO):

@@ -34,7 +34,7 @@ def test_asks_valid_designs_one_at_a_time_and_learns_from_their_results(problem)
     designs = run(MCTS(problem, np.random.default_rng(0)), problem, 60)
     for design in designs:
         problem.validate(design)
-        assert len(design["rules"]) <= problem.max_rules
+        assert len(design["rules"]) <= problem.params.max_rules
     scores = [dof(problem, d) for d in designs]
     # rewarded for degrees of freedom, the search moves towards robots with more of them
     assert np.mean(scores[40:]) > np.mean(scores[:20]) + 1.5
@@ -103,8 +103,8 @@ def test_dead_ends_are_blocked_until_nothing_is_left():
 def test_needs_a_grammar_problem_checked_params_and_matching_tells(problem):
     with pytest.raises(ValueError, match="grammar problem"):
         MCTS(VectorProblem(), np.random.default_rng(0))
-    with pytest.raises(ValueError, match="max_tries"):
-        MCTS(problem, np.random.default_rng(0), max_tries=0)
+    with pytest.raises(ValueError, match="^search_params.max_tries: Input should be greater than or equal to 1$"):
+        make_search("mcts", problem, np.random.default_rng(0), {"max_tries": 0})
     with pytest.raises(ValueError, match="search_params"):
         make_search("mcts", problem, np.random.default_rng(0), {"depth": 40})
     search = MCTS(problem, np.random.default_rng(0))

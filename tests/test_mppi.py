@@ -116,10 +116,10 @@ def test_a_diverging_simulation_stops_the_training_and_is_flagged(tmp_path, monk
 
 
 def test_bad_params_and_problems_without_a_model_view_are_refused():
-    with pytest.raises(ValueError, match="threads"):
-        MPPI(threads=0)
-    with pytest.raises(ValueError, match="horizon"):
-        MPPI(horizon=1)
+    with pytest.raises(ValueError, match="^learner_params.threads: Input should be greater than or equal to 1$"):
+        make_learner("mppi", {"threads": 0})
+    with pytest.raises(ValueError, match="^learner_params.horizon: Input should be greater than or equal to 2$"):
+        make_learner("mppi", {"horizon": 1})
     with pytest.raises(ValueError, match="learner_params"):
         make_learner("mppi", {"samples": 3})
     with pytest.raises(TypeError, match="rollout_model"):

@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 from pymunk._chipmunk_cffi import lib as chipmunk
 
 from coopt.envs.base import InvalidDesign
 from coopt.envs.module_tree import count_modules
+from coopt.envs.params import describe
 from coopt.envs.rem2d import Rem2DProblem, native
 from coopt.envs.rem2d.controller import N_PARAMS, joint_targets, waves
 from coopt.envs.rem2d.design import MAX_DEPTH, MAX_MODULES, MutationRates, iter_modules, mutate_design, random_design
@@ -110,7 +112,7 @@ def test_root_behind_the_start_ends_the_episode_with_the_last_positive_x():
     world = PYMUNK.build_world(TOWER)
     for body in world.bodies:
         body.velocity = (-100.0, 0.0)  # about 2 m per step: x 5 -> 3 -> 1 -> below 0
-    rollout = run_episode(world, np.zeros((50, 2)), PROBLEM.motor_gain)
+    rollout = run_episode(world, np.zeros((50, 2)), PROBLEM.params.motor_gain)
     assert rollout.steps <= 4 and 0.0 < rollout.fitness < 2.0 and rollout.unstable is None
     assert world.bodies[0].position.x < 0
 
@@ -121,7 +123,7 @@ def test_root_past_x_100_ends_with_upstreams_bonus():
     for body in world.bodies:
         body.position = (body.position.x + 90.0, body.position.y + 50.0)  # x 95, high above the terrain's end
         body.velocity = (100.0, 0.0)
-    rollout = run_episode(world, np.zeros((10, 2)), PROBLEM.motor_gain)
+    rollout = run_episode(world, np.zeros((10, 2)), PROBLEM.params.motor_gain)
     assert rollout.steps == 3
     x = world.bodies[0].position.x
     assert rollout.fitness == pytest.approx(x + (10 - 2) / 10)
@@ -141,7 +143,7 @@ def test_motor_drives_joint_to_target(engine):
     design = rect(top=rect())
     world = Rem2DProblem(engine=engine).build_world(design)
     target = 0.25 * math.pi
-    run_episode(world, np.full((150, 1), target), PROBLEM.motor_gain)
+    run_episode(world, np.full((150, 1), target), PROBLEM.params.motor_gain)
     root, child = world.bodies
     assert child.angle - root.angle == pytest.approx(target, abs=0.05)
 
@@ -210,12 +212,12 @@ def test_fast_loop_matches_public_pymunk_api():
     params = gait(3)
     fast = PYMUNK.build_world(design)
     targets = joint_targets(waves(params, modules, fast.joint_modules), steps)
-    run_episode(fast, targets, PROBLEM.motor_gain)
+    run_episode(fast, targets, PROBLEM.params.motor_gain)
     slow = PYMUNK.build_world(design)
     for row in targets:
         for j, (motor, parent, rest) in enumerate(zip(slow.motors, slow.parents, slow.rests)):
             angle = slow.bodies[j + 1].angle - slow.bodies[parent].angle - rest
-            motor.rate = PROBLEM.motor_gain * (angle - row[j])
+            motor.rate = PROBLEM.params.motor_gain * (angle - row[j])
         slow.space.step(DT)
     assert [tuple(b.position) for b in fast.bodies] == [tuple(b.position) for b in slow.bodies]
 
@@ -306,8 +308,8 @@ def test_compiled_drive_is_the_python_loop_to_the_last_bit(problem, design, para
         setup(compiled)
         setup(reference)
     targets = joint_targets(waves(params, modules, compiled.joint_modules), length)
-    fast = run_episode(compiled, targets, problem.motor_gain)
-    slow = run_episode(ReferenceWorld(reference), targets, problem.motor_gain)
+    fast = run_episode(compiled, targets, problem.params.motor_gain)
+    slow = run_episode(ReferenceWorld(reference), targets, problem.params.motor_gain)
 
     def state(world: World) -> bytes:
         return np.concatenate([world.body_states().ravel(), [body.angle for body in world.bodies]]).tobytes()
@@ -330,7 +332,7 @@ def test_compiled_drive_is_the_python_loop_to_the_last_bit(problem, design, para
 def test_compiled_drive_checks_the_targets_shape():
     world = PYMUNK.build_world(TOWER)
     with pytest.raises(ValueError, match=r"targets must have shape \(steps, 2\)"):
-        world.drive(np.zeros((5, 3)), PROBLEM.motor_gain)
+        world.drive(np.zeros((5, 3)), PROBLEM.params.motor_gain)
 
 
 def test_a_missing_or_stale_compiled_loop_stops_the_import(monkeypatch, tmp_path):
@@ -349,7 +351,7 @@ def test_a_missing_or_stale_compiled_loop_stops_the_import(monkeypatch, tmp_path
 def test_ground_is_present_wherever_the_robot_goes():
     world = PYMUNK.build_world(TOWER)
     modules = [visit.module for visit in iter_modules(TOWER)]
-    run_episode(world, joint_targets(waves(TOWER_GAIT, modules, world.joint_modules), 424), PROBLEM.motor_gain)
+    run_episode(world, joint_targets(waves(TOWER_GAIT, modules, world.joint_modules), 424), PROBLEM.params.motor_gain)
     covered = [s for s in world.space.shapes if s.body is world.space.static_body]
     low, high = min(s.a.x for s in covered), max(s.b.x for s in covered)
     xs = [body.position.x for body in world.bodies]
@@ -580,7 +582,7 @@ def test_terrain_is_upstreams_for_seed_4():
     """gym 0.21 seeding.np_random(4) + Modular2DEnv._generate_terrain, run by
     benchmarks/rem2d_reference/study_env.py: these heights are the study's own."""
     terrain = make_terrain(4)
-    assert PROBLEM.terrain == terrain and PROBLEM.terrain_seed == 4
+    assert PROBLEM.terrain == terrain and PROBLEM.params.terrain_seed == 4
     assert terrain.heights[22] == pytest.approx(STUDY_TERRAIN_4[0], abs=1e-12)
     assert terrain.heights[199] == pytest.approx(STUDY_TERRAIN_4[1], abs=1e-12)
 
@@ -598,16 +600,20 @@ def test_terrain_is_fixed_flat_at_the_start_and_rough_later():
 
 
 def test_problem_parameters_are_checked():
-    with pytest.raises(TypeError, match="iterations_per_step"):
-        Rem2DProblem(iterations_per_step=10)
-    with pytest.raises(ValueError, match="solver_iterations"):
-        Rem2DProblem(solver_iterations=0)
-    with pytest.raises(ValueError, match="morph_mutation_prob"):
-        Rem2DProblem(morph_mutation_prob=1.5)
-    with pytest.raises(ValueError, match="force_change"):
-        Rem2DProblem(param_mutation_prob=0.0, morph_mutation_prob=0.0)
-    with pytest.raises(TypeError, match="terrain_seed"):
-        Rem2DProblem(terrain_seed=1.5)
+    for params, message in (
+        ({"iterations_per_step": 10}, "iterations_per_step: unknown field"),
+        ({"solver_iterations": 0}, "solver_iterations: Input should be greater than or equal to 1"),
+        ({"morph_mutation_prob": 1.5}, "morph_mutation_prob: Input should be less than or equal to 1"),
+        (
+            {"param_mutation_prob": 0.0, "morph_mutation_prob": 0.0},
+            "force_change: needs param_mutation_prob or morph_mutation_prob above 0,"
+            " otherwise no child ever differs from its parent",
+        ),
+        ({"terrain_seed": 1.5}, "terrain_seed: Input should be a valid integer"),
+    ):
+        with pytest.raises(ValidationError) as refused:
+            Rem2DProblem(**params)
+        assert describe(refused.value) == message
 
 
 @settings(max_examples=20, deadline=None)

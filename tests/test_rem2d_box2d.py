@@ -19,7 +19,7 @@ from coopt.envs.rem2d.box2d_world import (
 from coopt.envs.rem2d.controller import N_PARAMS, PARAM_SCALES
 from coopt.envs.rem2d.episode import run_episode
 from coopt.envs.rem2d.geometry import layout
-from coopt.envs.rem2d.problem import DEFAULT_ENGINE, ENGINES, MOTOR_GAIN
+from coopt.envs.rem2d.problem import ENGINES, MOTOR_GAIN, Rem2DParams
 from coopt.envs.rem2d.world import DT, JOINT_LIMIT, MAX_MOTOR_TORQUE, MODULE_DENSITY, MODULE_FRICTION, TERRAIN_FRICTION
 from coopt.services.experiment.spec import SpecError, validate
 
@@ -106,7 +106,7 @@ def test_both_engines_run_the_same_design_to_a_finite_fitness():
         assert problem.build_world(BENT).joint_modules == [1, 2, 3, 4]
         fitnesses[engine] = result.fitness
     assert fitnesses["box2d"] != fitnesses["pymunk"]
-    assert DEFAULT_ENGINE == "box2d" and Rem2DProblem().engine == "box2d"
+    assert Rem2DParams().engine == "box2d" and Rem2DProblem().params.engine == "box2d"
 
 
 def test_box2d_early_ends():
@@ -134,7 +134,7 @@ def test_box2d_nan_is_flagged():
 
 def test_a_bad_engine_is_refused_naming_the_field():
     for bad in ("chipmunk", 3, None):
-        with pytest.raises(ValueError, match=r"problem_params\.engine must be 'box2d' or 'pymunk'"):
+        with pytest.raises(ValueError, match=r"engine\n  Input should be 'box2d' or 'pymunk'"):
             Rem2DProblem(engine=bad)
     spec = {
         "name": "t",
@@ -144,6 +144,6 @@ def test_a_bad_engine_is_refused_naming_the_field():
         "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
         "problem_params": {"engine": "ode"},
     }
-    with pytest.raises(SpecError, match=r"problem_params\.engine must be 'box2d' or 'pymunk', got 'ode'"):
+    with pytest.raises(SpecError, match=r"^problem_params\.engine: unknown engine 'ode'; known: 'box2d' or 'pymunk'$"):
         validate(spec)
     assert validate({**spec, "problem_params": {"engine": "pymunk"}}).problem_params == {"engine": "pymunk"}

@@ -10,6 +10,7 @@ import pytest
 
 from coopt.envs.base import InvalidDesign
 from coopt.envs.module_tree import count_modules
+from coopt.envs.registry import make_problem
 from coopt.envs.rem3d import design as encoding
 from coopt.envs.rem3d.design import MAX_DEPTH, MAX_MODULES, iter_modules, random_design
 from coopt.envs.rem3d.problem import Rem3DProblem
@@ -212,11 +213,16 @@ def test_force_change_always_changes_the_body():
 
 
 def test_problem_params_are_checked():
-    with pytest.raises(ValueError, match="morph_mutation_prob"):
-        Rem3DProblem(morph_mutation_prob=1.5)
-    with pytest.raises(TypeError, match="force_change"):
-        Rem3DProblem(force_change="yes")
-    with pytest.raises(ValueError, match="force_change needs"):
-        Rem3DProblem(morph_mutation_prob=0.0)
-    with pytest.raises(TypeError):
-        Rem3DProblem(gravity=-9.81)
+    with pytest.raises(
+        ValueError, match="^problem_params.morph_mutation_prob: Input should be less than or equal to 1$"
+    ):
+        make_problem("rem3d", {"morph_mutation_prob": 1.5})
+    with pytest.raises(ValueError, match="^problem_params.force_change: Input should be a valid boolean$"):
+        make_problem("rem3d", {"force_change": "yes"})
+    with pytest.raises(
+        ValueError,
+        match="^problem_params.force_change: needs morph_mutation_prob above 0, otherwise no child ever changes$",
+    ):
+        make_problem("rem3d", {"morph_mutation_prob": 0.0})
+    with pytest.raises(ValueError, match="^problem_params.gravity: unknown field$"):
+        make_problem("rem3d", {"gravity": -9.81})

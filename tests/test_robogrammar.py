@@ -258,7 +258,7 @@ def test_random_designs_and_mutants_are_valid_and_reproducible(problem):
     for _ in range(5):
         child = problem.mutate(parent, rng)
         problem.validate(child)
-        assert child["rules"] != parent["rules"] and len(child["rules"]) <= problem.max_rules
+        assert child["rules"] != parent["rules"] and len(child["rules"]) <= problem.params.max_rules
 
 
 def test_problem_params_are_checked():

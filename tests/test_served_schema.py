@@ -11,11 +11,17 @@ import sys
 import jsonschema
 import pytest
 
+from coopt.envs.registry import PROBLEMS
+from coopt.envs.rem2d.problem import Rem2DParams
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from coopt.services.server.admission import admit
 from coopt.services.server.app import create_app
 from coopt.services.server.coordinator import Coordinator, ServiceError
 from coopt.services.server.schemas import Limits
+from coopt.strategies.search import SEARCHES
+from coopt.strategies.search.mcts import MCTSParams
+from coopt.workers.learners import LEARNERS
+from coopt.workers.learners.ppo import PPOParams
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
 
@@ -113,6 +119,50 @@ def test_what_the_schema_refuses_the_server_refuses_naming_the_field(tmp_path, c
     assert not spec_validator(document(tmp_path)).is_valid(with_(**changes))
     with pytest.raises(SpecError, match=f"^{field}"):
         validate(with_(**changes))
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"problem_params": {"quantity": 8, "length": 100, "engine": "ode"}}, "problem_params.engine"),
+        ({"problem_params": {"quantity": 8, "length": 100, "gravity": -9.8}}, "problem_params.gravity"),
+        ({"problem_params": {"quantity": 8, "length": 100, "terrain_seed": 1.5}}, "problem_params.terrain_seed"),
+        ({"learner_params": {"sigma0": 2.0}}, "learner_params.sigma0"),  # the problem's default learner, cmaes
+        ({"learner": "de", "learner_params": {"popsize": 3}}, "learner_params.popsize"),
+        ({"learner": "de", "learner_params": {"sigma0": 0.3}}, "learner_params.sigma0"),  # cmaes' param, not de's
+        ({"search_params": {"population": 6, "crossover_rate": 1.5}}, "search_params.crossover_rate"),
+        ({"search_params": {"population": 6, "select_initial": "no"}}, "search_params.select_initial"),
+    ],
+)
+def test_each_params_model_is_in_the_schema_and_the_server_refuses_what_it_refuses(tmp_path, changes, field):
+    assert not spec_validator(document(tmp_path)).is_valid(with_(**changes))
+    with pytest.raises(SpecError, match=f"^{field}: "):
+        validate(with_(**changes))
+
+
+def test_every_built_in_class_publishes_its_params_with_their_defaults_and_descriptions(tmp_path):
+    served = document(tmp_path)
+    schemas = served["components"]["schemas"]
+    for field, name, model in (
+        ("problem", "rem2d", Rem2DParams),
+        ("learner", "ppo", PPOParams),
+        ("search", "mcts", MCTSParams),
+    ):
+        published = schemas[f"{field}_params.{name}"]
+        assert published["additionalProperties"] is False
+        for option, info in model.model_fields.items():
+            assert published["properties"][option]["default"] == info.default and info.description
+    rem2d = schemas["problem_params.rem2d"]["properties"]
+    assert rem2d["engine"]["enum"] == ["box2d", "pymunk"] and rem2d["quantity"]["default"] == 64
+    names = {
+        key.partition(".")[2]
+        for key in schemas
+        if key.startswith(("problem_params.", "learner_params.", "search_params."))
+    }
+    assert names == {*PROBLEMS.builtins, *LEARNERS.builtins, *SEARCHES.builtins}
+    spec = with_(problem_params={"quantity": 8, "length": 100, "engine": "pymunk"}, learner_params={"popsize": 4})
+    assert spec_validator(served).is_valid(spec)
+    validate(spec)
 
 
 @pytest.mark.parametrize(

@@ -59,9 +59,14 @@ def test_a_good_spec_resolves_runs_and_allowances():
         (with_(colour="red"), "colour: unknown field"),
         (with_(knob="speed"), "knob"),
         (with_(problem_params={"quantity": 0}), "problem_params.quantity"),
-        (with_(problem_params={"gravity": 3}), "problem_params"),
+        (with_(problem_params={"gravity": 3}), "problem_params.gravity: unknown field"),
+        (
+            with_(problem_params={"param_mutation_prob": 5e-324, "morph_mutation_prob": 0.0}),
+            "problem: rem2d.mutate raised RuntimeError: 10,000 draws gave no child that differs from its parent",
+        ),
+        (with_(learner_params={"popsize": 1}), "learner_params.popsize: Input should be greater than or equal to 2"),
         (with_(search_params={"population": 1}), "search_params.population"),
-        (with_(search_params={"elitism": True}), "search_params"),
+        (with_(search_params={"elitism": True}), "search_params.elitism: unknown field"),
         (
             with_(search_params={"population": 10**12}),
             "search_params.population: 1000000000000 is more than 100,000 designs per generation",

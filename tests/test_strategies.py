@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from coopt.strategies.budget import Strategy
 from coopt.strategies.run import RunScheduler
+from coopt.strategies.search import make_search
 from coopt.strategies.search.tournament_ga import TournamentGA
 from coopt.strategies.tasks import Allowance
 from tests.fakes import VectorProblem, fake_training
@@ -184,5 +185,7 @@ def test_gym_rem_2d_selects_the_random_generation():
 
 
 def test_select_initial_must_be_a_bool():
-    with pytest.raises(ValueError, match="search_params.select_initial"):
-        TournamentGA(LabelProblem(), np.random.default_rng(0), population=4, select_initial="no")
+    with pytest.raises(ValueError, match="^search_params.select_initial: Input should be a valid boolean$"):
+        make_search(
+            "tournament_ga", LabelProblem(), np.random.default_rng(0), {"population": 4, "select_initial": "no"}
+        )

@@ -18,19 +18,25 @@ from types import MappingProxyType
 
 import gymnasium as gym
 import numpy as np
+from pydantic import Field
 
-from coopt.envs.base import Complexity, Design, Problem
+from coopt.envs.base import Complexity, Design, Problem, redraw
 from coopt.envs.evogym import design as encoding
 from coopt.envs.evogym.walker import EPISODE_CAP, INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_walker
+from coopt.envs.params import Params
+
+
+class EvogymParams(Params):
+    """Evogym's mutation, as its GA runs it."""
+
+    mutation_rate: float = Field(0.1, gt=0, le=1, description="the chance that mutation redraws each voxel")
+    mutation_attempts: int = Field(
+        50, ge=1, description="how many accumulated redraws one mutation tries before giving up on a parent"
+    )
 
 
 class EvogymProblem(Problem):
-    """Walker-v0 with evogym's GA design space.
-
-    Keyword parameters (all optional): ``mutation_rate`` (0.1), the chance
-    that mutation redraws each voxel, and ``mutation_attempts`` (50), how many
-    accumulated redraws one mutation tries before giving up on a parent.
-    """
+    """Walker-v0 with evogym's GA design space; its keyword parameters are :class:`EvogymParams`."""
 
     name = "evogym"
     default_quantity = 1000
@@ -44,13 +50,8 @@ class EvogymProblem(Problem):
     episode_cap = EPISODE_CAP
     physics_substeps = PHYSICS_SUBSTEPS
 
-    def __init__(self, *, mutation_rate: float = 0.1, mutation_attempts: int = 50) -> None:
-        if isinstance(mutation_rate, bool) or not isinstance(mutation_rate, (int, float)) or not 0 < mutation_rate <= 1:
-            raise ValueError(f"mutation_rate must be a probability in (0, 1], got {mutation_rate!r}")
-        if isinstance(mutation_attempts, bool) or not isinstance(mutation_attempts, int) or mutation_attempts < 1:
-            raise ValueError(f"mutation_attempts must be a positive int, got {mutation_attempts!r}")
-        self.mutation_rate = float(mutation_rate)
-        self.mutation_attempts = mutation_attempts
+    Params = EvogymParams
+    params: EvogymParams
 
     # -- design space -------------------------------------------------------
 
@@ -59,10 +60,7 @@ class EvogymProblem(Problem):
 
     def mutate(self, design: Design, rng: np.random.Generator) -> Design:
         """A child of ``design``: evogym's mutation, started again from the parent until it succeeds."""
-        child = None
-        while child is None:
-            child = self.try_mutate(design, rng)
-        return child
+        return redraw(lambda: self.try_mutate(design, rng), lambda child: True, "valid child")
 
     def try_mutate(self, design: Design, rng: np.random.Generator) -> Design | None:
         """evogym's mutation exactly: None when all its attempts give invalid bodies.
@@ -71,7 +69,9 @@ class EvogymProblem(Problem):
         are sparse): evogym's GA then picks another random survivor, so the
         GA calls this rather than :meth:`mutate`.
         """
-        child = encoding.mutate_body(encoding.body_of(design), rng, self.mutation_rate, self.mutation_attempts)
+        child = encoding.mutate_body(
+            encoding.body_of(design), rng, self.params.mutation_rate, self.params.mutation_attempts
+        )
         return None if child is None else encoding.design_of(child)
 
     def validate(self, design: Design) -> None:

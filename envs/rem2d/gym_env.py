@@ -49,7 +49,7 @@ class Rem2DEnv(DesignEnv):
 
     def _advance(self, action: np.ndarray, t: int) -> Advance:
         world = self._world
-        (x,) = world.drive(action[np.newaxis], self.problem.motor_gain)
+        (x,) = world.drive(action[np.newaxis], self.problem.params.motor_gain)
         ended = ends_episode(x)
         if x > EXIT_X:
             fitness = x + (self.length - t) / self.length

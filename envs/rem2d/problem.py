@@ -30,10 +30,13 @@ leave upstream's fitness at the last finite x.)
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import Any, Literal, get_args
 
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
 
-from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem, redraw
+from coopt.envs.params import Params
 from coopt.envs.rem2d import design as encoding
 from coopt.envs.rem2d.box2d_world import Box2DWorld, build_box2d_world
 from coopt.envs.rem2d.controller import CMAES_MODULES, N_PARAMS, joint_targets, waves
@@ -43,43 +46,71 @@ from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.envs.rem2d.terrain import make_terrain
 from coopt.envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
 
-ENGINES = ("box2d", "pymunk")
-DEFAULT_ENGINE = "box2d"
-DEFAULT_SOLVER_ITERATIONS = 30
+Engine = Literal["box2d", "pymunk"]
+ENGINES: tuple[str, ...] = get_args(Engine)
 MOTOR_GAIN = 1.9
 # REM2D_main.evaluate calls env.seed(4) before every episode.
 STUDY_TERRAIN_SEED = 4
 
 
+class Rem2DParams(Params):
+    """gym-rem 2D's physics engine, terrain, mutation and motors."""
+
+    engine: Engine = Field(
+        "box2d",
+        description=(
+            '"box2d" builds and steps the world as the study\'s gym_rem2D does, with the same pybox2d 2.3.10, so an'
+            ' episode reproduces the study\'s fitness; "pymunk" is an approximation of it, about 4 times faster. Over'
+            " 120 designs (random and CMA-ES-trained controllers, 424 steps; benchmarks/rem2d_reference.py) box2d"
+            " gives the study's env's fitness bit for bit, pymunk a Spearman of 0.83 at 30 iterations"
+        ),
+    )
+    solver_iterations: int = Field(
+        30,
+        ge=1,
+        description=(
+            "pymunk only: solver iterations per step. Upstream runs Box2D with 180 velocity and 60 position"
+            " iterations; pymunk has one count for both. Spearman against the study's env: 0.77 at 10, 0.83 at 30,"
+            " 0.88 at 180, which costs 3 times as much as 30"
+        ),
+    )
+    terrain_seed: int = Field(
+        STUDY_TERRAIN_SEED,
+        ge=0,
+        description="seed of the fixed rough terrain; 4 is upstream's (env.seed(4)), through gym's seeding",
+    )
+    param_mutation_prob: float = Field(
+        0.01, ge=0, le=1, description="upstream's mutation_prob: the chance of mutating each sinusoid gene"
+    )
+    morph_mutation_prob: float = Field(
+        0.01, ge=0, le=1, description="upstream's morphmutation_prob: the chance for structure and body genes"
+    )
+    mutation_sigma: float = Field(0.1, gt=0, description="upstream's mutation_sigma (absolute)")
+    motor_gain: float = Field(MOTOR_GAIN, gt=0, description="upstream's proportional motor law's gain")
+    max_motor_torque: float = Field(MAX_MOTOR_TORQUE, gt=0, description="upstream's torque cap")
+    force_change: bool = Field(
+        True,
+        validate_default=True,  # checked against the rates above even when left out
+        description=(
+            "mutate() redraws the upstream mutation until the child differs from its parent. With upstream's rates"
+            " most single draws return the parent unchanged, and since every design is trained from scratch, an"
+            " unchanged child would only spend budget re-evaluating its parent. false gives upstream's behaviour"
+        ),
+    )
+
+    @field_validator("force_change")
+    @classmethod
+    def _a_child_can_change(cls, force_change: bool, info: ValidationInfo) -> bool:
+        if force_change and info.data.get("param_mutation_prob") == 0 and info.data.get("morph_mutation_prob") == 0:
+            raise ValueError(
+                "needs param_mutation_prob or morph_mutation_prob above 0, otherwise no child ever differs from its parent"
+            )
+        return force_change
+
+
 class Rem2DProblem(ParametricProblem):
-    """The gym-rem 2D problem, on the study's Box2D or on pymunk.
-
-    Keyword parameters (all optional):
-
-    - ``engine`` (``"box2d"``): ``"box2d"`` builds and steps the world as the
-      study's gym_rem2D does, with the same pybox2d 2.3.10
-      (:mod:`.box2d_world`), so an episode reproduces the study's fitness;
-      ``"pymunk"`` is an approximation of it (:mod:`.world`), about 4 times
-      faster. Over 120 designs (random and CMA-ES-trained controllers, 424
-      steps; benchmarks/rem2d_reference.py) box2d gives the study's env's
-      fitness bit for bit, pymunk a Spearman of 0.83 at 30 iterations.
-    - ``solver_iterations`` (30, pymunk only): solver iterations per step.
-      Upstream runs Box2D with 180 velocity and 60 position iterations; pymunk
-      has one count for both. Spearman against the study's env: 0.77 at 10,
-      0.83 at 30, 0.88 at 180, which costs 3 times as much as 30.
-    - ``terrain_seed`` (4): seed of the fixed rough terrain; 4 is upstream's
-      (``env.seed(4)``), through gym's seeding, so the terrain is upstream's.
-    - ``force_change`` (True): mutate() redraws the upstream mutation until
-      the child differs from its parent. With upstream's rates most single
-      draws return the parent unchanged, and since every design is trained
-      from scratch, an unchanged child would only spend budget re-evaluating
-      its parent. False gives upstream's behaviour.
-    - ``param_mutation_prob`` (0.01, sinusoid genes), ``morph_mutation_prob``
-      (0.01, structure and body genes), ``mutation_sigma`` (0.1, absolute):
-      upstream's ``mutation_prob``, ``morphmutation_prob``, ``mutation_sigma``.
-    - ``motor_gain`` (1.9) and ``max_motor_torque`` (50): upstream's
-      proportional motor law and torque cap.
-    """
+    """The gym-rem 2D problem, on the study's Box2D (:mod:`.box2d_world`) or on pymunk (:mod:`.world`);
+    its keyword parameters are :class:`Rem2DParams`."""
 
     name = "rem2d"
     default_quantity = 64
@@ -91,48 +122,15 @@ class Rem2DProblem(ParametricProblem):
     default_search = "tournament_ga"
     default_search_params = MappingProxyType({"population": 100, "tournament_size": 4})
 
-    def __init__(
-        self,
-        *,
-        engine: str = DEFAULT_ENGINE,
-        solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
-        terrain_seed: int = STUDY_TERRAIN_SEED,
-        force_change: bool = True,
-        param_mutation_prob: float = 0.01,
-        morph_mutation_prob: float = 0.01,
-        mutation_sigma: float = 0.1,
-        motor_gain: float = MOTOR_GAIN,
-        max_motor_torque: float = MAX_MOTOR_TORQUE,
-    ) -> None:
-        if not isinstance(engine, str) or engine not in ENGINES:
-            raise ValueError(f"problem_params.engine must be 'box2d' or 'pymunk', got {engine!r}")
-        _require_int("solver_iterations", solver_iterations, minimum=1)
-        _require_int("terrain_seed", terrain_seed, minimum=0)
-        if not isinstance(force_change, bool):
-            raise TypeError(f"force_change must be a bool, got {force_change!r}")
-        for name, value in (("param_mutation_prob", param_mutation_prob), ("morph_mutation_prob", morph_mutation_prob)):
-            if not _is_number(value) or not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
-        for name, value in (
-            ("mutation_sigma", mutation_sigma),
-            ("motor_gain", motor_gain),
-            ("max_motor_torque", max_motor_torque),
-        ):
-            if not _is_number(value) or not value > 0.0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if force_change and param_mutation_prob == 0.0 and morph_mutation_prob == 0.0:
-            raise ValueError(
-                "force_change needs param_mutation_prob or morph_mutation_prob above 0, "
-                "otherwise no child ever differs from its parent"
-            )
-        self.engine = engine
-        self.solver_iterations = solver_iterations
-        self.terrain_seed = terrain_seed
-        self.force_change = force_change
-        self.rates = encoding.MutationRates(param_mutation_prob, morph_mutation_prob, mutation_sigma)
-        self.motor_gain = float(motor_gain)
-        self.max_motor_torque = float(max_motor_torque)
-        self.terrain = make_terrain(terrain_seed)
+    Params = Rem2DParams
+    params: Rem2DParams
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        self.rates = encoding.MutationRates(
+            self.params.param_mutation_prob, self.params.morph_mutation_prob, self.params.mutation_sigma
+        )
+        self.terrain = make_terrain(self.params.terrain_seed)
 
     # -- design space -------------------------------------------------------
 
@@ -141,10 +139,11 @@ class Rem2DProblem(ParametricProblem):
 
     def mutate(self, design: Design, rng: np.random.Generator) -> Design:
         self.validate(design)
-        child = encoding.mutate_design(design, rng, self.rates)
-        while self.force_change and child == design:
-            child = encoding.mutate_design(design, rng, self.rates)
-        return child
+        return redraw(
+            lambda: encoding.mutate_design(design, rng, self.rates),
+            lambda child: not self.params.force_change or child != design,
+            "child that differs from its parent",
+        )
 
     def validate(self, design: Design) -> None:
         encoding.validate_design(design)
@@ -172,9 +171,9 @@ class Rem2DProblem(ParametricProblem):
     def build_world(self, design: Design) -> Box2DWorld | World:
         """The episode's world (of the problem's engine) with the robot assembled and motors at rest."""
         self.validate(design)
-        if self.engine == "box2d":
-            return build_box2d_world(design, self.terrain, self.max_motor_torque)
-        return build_world(design, self.terrain, self.solver_iterations, self.max_motor_torque)
+        if self.params.engine == "box2d":
+            return build_box2d_world(design, self.terrain, self.params.max_motor_torque)
+        return build_world(design, self.terrain, self.params.solver_iterations, self.params.max_motor_torque)
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""
@@ -187,7 +186,7 @@ class Rem2DProblem(ParametricProblem):
             raise ValueError("params must lie in [0, 1]")
         modules = [visit.module for visit in encoding.iter_modules(design)]
         targets = joint_targets(waves(params, modules, world.joint_modules), length)
-        rollout = run_episode(world, targets, self.motor_gain)
+        rollout = run_episode(world, targets, self.params.motor_gain)
         if rollout.unstable is not None:
             return EpisodeResult(
                 self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable
@@ -204,10 +203,6 @@ class Rem2DProblem(ParametricProblem):
     def episode_charge(self, length: int) -> int:
         """The study's ``length + 1`` env steps per whole episode (see the module docstring)."""
         return length + 1
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _require_int(name: str, value: object, minimum: int) -> None:

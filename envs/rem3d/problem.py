@@ -31,11 +31,14 @@ towards it), while the row's ``failed`` flag still tells the two apart.
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
 
-from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem
+from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem, redraw
 from coopt.envs.module_tree import count_modules
+from coopt.envs.params import Params
 from coopt.envs.rem3d import design as encoding
 from coopt.envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
 from coopt.envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
@@ -45,21 +48,37 @@ from coopt.envs.rem3d.variation import crossover_designs, mutate_design
 from coopt.envs.rem3d.world import DT, BulletWorld, Robot
 
 
+class Rem3DParams(Params):
+    """gym-rem 3D's mutation."""
+
+    morph_mutation_prob: float = Field(
+        0.1,
+        ge=0,
+        le=1,
+        description="the study's probability that a mutation applies one structural operator; otherwise the child is a copy",
+    )
+    force_change: bool = Field(
+        True,
+        validate_default=True,  # checked against the rate above even when left out
+        description=(
+            "mutate() redraws until the child's assembled body differs from its parent's. With the study's rate 9"
+            " children in 10 are copies, and operators that touch pruned modules, or turn a leaf cube, leave the"
+            " body as it was; since every design is trained from scratch, such a child only re-trains its parent's"
+            " body with another seed, and its new fitness replaces the old one in the next tournament. false gives"
+            " the study's behaviour"
+        ),
+    )
+
+    @field_validator("force_change")
+    @classmethod
+    def _a_child_can_change(cls, force_change: bool, info: ValidationInfo) -> bool:
+        if force_change and info.data.get("morph_mutation_prob") == 0:
+            raise ValueError("needs morph_mutation_prob above 0, otherwise no child ever changes")
+        return force_change
+
+
 class Rem3DProblem(ParametricProblem):
-    """The gym-rem 3D problem on pybullet (DIRECT mode).
-
-    Keyword parameters (all optional):
-
-    - ``morph_mutation_prob`` (0.1): the study's probability that a mutation
-      applies one structural operator; otherwise the child is a copy.
-    - ``force_change`` (True): mutate() redraws until the child's assembled
-      *body* differs from its parent's (:meth:`Assembly.signature`). With the
-      study's rate 9 children in 10 are copies, and operators that touch
-      pruned modules, or turn a leaf cube, leave the body as it was; since
-      every design is trained from scratch, such a child only re-trains its
-      parent's body with another seed, and its new fitness replaces the old
-      one in the next tournament. False gives the study's behaviour.
-    """
+    """The gym-rem 3D problem on pybullet (DIRECT mode); its keyword parameters are :class:`Rem3DParams`."""
 
     name = "rem3d"
     default_quantity = 128
@@ -73,17 +92,11 @@ class Rem3DProblem(ParametricProblem):
         {"population": 100, "tournament_size": 2, "crossover_rate": 0.05, "select_initial": False}
     )
 
-    def __init__(self, *, morph_mutation_prob: float = 0.1, force_change: bool = True) -> None:
-        if isinstance(morph_mutation_prob, bool) or not isinstance(morph_mutation_prob, (int, float)):
-            raise TypeError(f"morph_mutation_prob must be a number, got {morph_mutation_prob!r}")
-        if not 0.0 <= morph_mutation_prob <= 1.0:
-            raise ValueError(f"morph_mutation_prob must be a probability in [0, 1], got {morph_mutation_prob!r}")
-        if not isinstance(force_change, bool):
-            raise TypeError(f"force_change must be a bool, got {force_change!r}")
-        if force_change and morph_mutation_prob == 0.0:
-            raise ValueError("force_change needs morph_mutation_prob above 0, otherwise no child ever changes")
-        self.morph_mutation_prob = float(morph_mutation_prob)
-        self.force_change = force_change
+    Params = Rem3DParams
+    params: Rem3DParams
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
         self._world: BulletWorld | None = None  # connected on the first episode
 
     # -- design space -------------------------------------------------------
@@ -98,12 +111,12 @@ class Rem3DProblem(ParametricProblem):
         changes it, or is a lone root that gains a module at its front site.
         """
         self.validate(design)
-        child = mutate_design(design, rng, self.morph_mutation_prob)
-        if self.force_change:
-            body = assemble(design).signature()
-            while child == design or assemble(child).signature() == body:
-                child = mutate_design(design, rng, self.morph_mutation_prob)
-        return child
+        body = assemble(design).signature() if self.params.force_change else None
+        return redraw(
+            lambda: mutate_design(design, rng, self.params.morph_mutation_prob),
+            lambda child: body is None or (child != design and assemble(child).signature() != body),
+            "child whose body differs from its parent's",
+        )
 
     def crossover(self, a: Design, b: Design, rng: np.random.Generator) -> Design:
         self.validate(a)

@@ -28,12 +28,15 @@ result as the design's fitness (``above_bound="keep"``).
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
 from mujoco import rollout
+from pydantic import Field
 
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
+from coopt.envs.params import Params
 from coopt.envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
 from coopt.envs.robogrammar.graph import GrammarError
 from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
@@ -43,23 +46,33 @@ from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial
 DESIGN_KEYS = {"rules", "graph"}
 
 
+class RoboGrammarParams(Params):
+    """RoboGrammar's derivations, simulation and instability bound."""
+
+    max_rules: int = Field(40, ge=1, description="longest rule sequence, the study's MCTS depth")
+    substeps: int = Field(16, ge=1, description="physics steps per control step")
+    result_bound: float = Field(
+        10.0,
+        description=(
+            "results above it are taken as simulation instability: flagged, and a design search retries the design"
+            " (the study: design_search.py get_result, result > task.result_bound)"
+        ),
+    )
+    above_bound: Literal["penalty", "keep"] = Field(
+        "penalty",
+        description=(
+            'what such a result scores. "penalty": failure_fitness, so it never becomes the best design. "keep":'
+            " its own value, as in the study, where simulate logs the result (it may become the best and be"
+            " retrained) before get_result rejects it for the search"
+        ),
+    )
+    sample_tries: int = Field(
+        1000, ge=1, description="random derivations tried by sample_design and mutate before giving up"
+    )
+
+
 class RoboGrammarProblem(Problem):
-    """RoboGrammar on flat terrain, simulated with MuJoCo.
-
-    Keyword parameters (all optional):
-
-    - ``max_rules`` (40): longest rule sequence, the study's MCTS depth.
-    - ``substeps`` (16): physics steps per control step.
-    - ``result_bound`` (10.0): results above it are taken as simulation
-      instability: flagged, and a design search retries the design
-      (the study: ``design_search.py`` ``get_result``, ``result > task.result_bound``).
-    - ``above_bound`` ("penalty"): what such a result scores. "penalty":
-      ``failure_fitness``, so it never becomes the best design. "keep": its own
-      value, as in the study, where ``simulate`` logs the result (it may become
-      the best and be retrained) before ``get_result`` rejects it for the search.
-    - ``sample_tries`` (1000): random derivations tried by ``sample_design``
-      and ``mutate`` before giving up.
-    """
+    """RoboGrammar on flat terrain, simulated with MuJoCo; its keyword parameters are :class:`RoboGrammarParams`."""
 
     name = "robogrammar"
     default_quantity = 64
@@ -72,30 +85,17 @@ class RoboGrammarProblem(Problem):
     default_learner = "mppi"
     default_search = "mcts"
 
-    def __init__(
-        self,
-        *,
-        max_rules: int = 40,
-        substeps: int = 16,
-        result_bound: float = 10.0,
-        above_bound: str = "penalty",
-        sample_tries: int = 1000,
-    ) -> None:
-        for name, value in (("max_rules", max_rules), ("substeps", substeps), ("sample_tries", sample_tries)):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise TypeError(f"{name} must be an int, got {value!r}")
-            if value < 1:
-                raise ValueError(f"{name} must be >= 1, got {value}")
-        if isinstance(result_bound, bool) or not isinstance(result_bound, (int, float)):
-            raise TypeError(f"result_bound must be a number, got {result_bound!r}")
-        if above_bound not in ("penalty", "keep"):
-            raise ValueError(f'above_bound must be "penalty" or "keep", got {above_bound!r}')
-        self.max_rules = max_rules
-        self.substeps = substeps
-        self.result_bound = float(result_bound)
-        self.above_bound = above_bound
-        self.sample_tries = sample_tries
+    Params = RoboGrammarParams
+    params: RoboGrammarParams
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
         self.grammar = shipped_grammar()
+
+    @property
+    def result_bound(self) -> float:
+        """Results above it are simulation instability (a grammar search retries the design)."""
+        return self.params.result_bound
 
     # -- the grammar view, for design searches ---------------------------------------
 
@@ -104,7 +104,7 @@ class RoboGrammarProblem(Problem):
 
     def applicable_rules(self, derivation: Derivation) -> list[str]:
         """Rules that can extend ``derivation`` (none once it has ``max_rules`` rules)."""
-        if len(derivation.rules) >= self.max_rules:
+        if len(derivation.rules) >= self.params.max_rules:
             return []
         return self.grammar.applicable(derivation.graph)
 
@@ -126,8 +126,8 @@ class RoboGrammarProblem(Problem):
         rules = design["rules"]
         if not all(isinstance(r, str) for r in rules):
             raise InvalidDesign("rules: every rule must be a rule name (a string)")
-        if len(rules) > self.max_rules:
-            raise InvalidDesign(f"rules: {len(rules)} rules, more than max_rules = {self.max_rules}")
+        if len(rules) > self.params.max_rules:
+            raise InvalidDesign(f"rules: {len(rules)} rules, more than max_rules = {self.params.max_rules}")
         try:
             derivation = _derive(tuple(rules))
         except DerivationError as err:
@@ -160,21 +160,21 @@ class RoboGrammarProblem(Problem):
 
     def sample_design(self, rng: np.random.Generator) -> Design:
         """A valid design from uniformly random rule choices, as in a random MCTS rollout."""
-        for _ in range(self.sample_tries):
+        for _ in range(self.params.sample_tries):
             design = self._random_completion(self.start(), rng)
             if design is not None:
                 return design
-        raise RuntimeError(f"no valid design found in {self.sample_tries} random derivations")
+        raise RuntimeError(f"no valid design found in {self.params.sample_tries} random derivations")
 
     def mutate(self, design: Design, rng: np.random.Generator) -> Design:
         """Keep a random prefix of the rule sequence and complete it at random; never the parent itself."""
         rules = self.derive(design).rules
-        for _ in range(self.sample_tries):
+        for _ in range(self.params.sample_tries):
             prefix = self.grammar.derive(rules[: int(rng.integers(0, len(rules) + 1))])
             child = self._random_completion(prefix, rng)
             if child is not None and child["rules"] != list(rules):
                 return child
-        raise RuntimeError(f"no valid mutant of the design found in {self.sample_tries} tries")
+        raise RuntimeError(f"no valid mutant of the design found in {self.params.sample_tries} tries")
 
     def _random_completion(self, start: Derivation, rng: np.random.Generator) -> Design | None:
         """Extend ``start`` by uniformly random applicable rules until none applies; None if that is not valid."""
@@ -193,10 +193,10 @@ class RoboGrammarProblem(Problem):
         return RolloutModel(
             model,
             initial_state(model),
-            self.substeps,
+            self.params.substeps,
             self.result_bound,
             self.failure_fitness,
-            keep_above_bound=self.above_bound == "keep",
+            keep_above_bound=self.params.above_bound == "keep",
         )
 
     def make_env(self, design: Design, length: int | None = None) -> RoboGrammarEnv:
@@ -209,7 +209,7 @@ class RoboGrammarProblem(Problem):
         inputs = np.asarray(inputs, dtype=float)
         if inputs.ndim != 2 or inputs.shape[1] != view.model.nu:
             raise ValueError(f"inputs must have shape (control steps, {view.model.nu}), got {inputs.shape}")
-        controls = np.repeat(inputs, self.substeps, axis=0)[None]
+        controls = np.repeat(inputs, self.params.substeps, axis=0)[None]
         states, _ = rollout.rollout(view.model, mujoco.MjData(view.model), view.initial_state[None], controls)
         fitness, reason = view.score(view.rewards(states[0]))
         return EpisodeResult(fitness, len(inputs), controls.shape[1], failed=reason is not None, reason=reason)

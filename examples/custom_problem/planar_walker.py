@@ -39,8 +39,10 @@ from typing import Any
 
 import numpy as np
 import pymunk
+from pydantic import Field
 
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, ParametricProblem
+from coopt.envs.params import Params
 
 TORSO_RANGE = (0.4, 1.2)  # m
 SEGMENT_RANGE = (0.15, 0.5)  # m, thigh and shin
@@ -57,9 +59,15 @@ RUNAWAY = 1e3  # m
 ROBOT = pymunk.ShapeFilter(group=1)  # shapes of one group never collide with each other
 
 
+class PlanarWalkerParams(Params):
+    """The walker's mutation: a spec's problem_params, checked and documented by this model."""
+
+    mutation_sigma: float = Field(0.05, gt=0, description="std of a mutation's change to lengths and positions, m")
+    leg_change_prob: float = Field(0.2, ge=0, le=1, description="the chance a mutation adds or removes a leg")
+
+
 class PlanarWalker(ParametricProblem):
-    """Torso and legs in pymunk. Keyword parameters: ``mutation_sigma`` (0.05 m, lengths and positions)
-    and ``leg_change_prob`` (0.2, the chance a mutation adds or removes a leg)."""
+    """Torso and legs in pymunk; its keyword parameters are :class:`PlanarWalkerParams`."""
 
     name = "planar_walker"
     default_quantity = 32  # CMA-ES episodes per design
@@ -71,17 +79,8 @@ class PlanarWalker(ParametricProblem):
     default_search = "tournament_ga"
     default_search_params = {"population": 20, "tournament_size": 3}
 
-    def __init__(self, *, mutation_sigma: float = 0.05, leg_change_prob: float = 0.2) -> None:
-        if isinstance(mutation_sigma, bool) or not isinstance(mutation_sigma, (int, float)) or mutation_sigma <= 0:
-            raise ValueError(f"mutation_sigma must be a positive number, got {mutation_sigma!r}")
-        if (
-            isinstance(leg_change_prob, bool)
-            or not isinstance(leg_change_prob, (int, float))
-            or not 0 <= leg_change_prob <= 1
-        ):
-            raise ValueError(f"leg_change_prob must be a probability in [0, 1], got {leg_change_prob!r}")
-        self.mutation_sigma = float(mutation_sigma)
-        self.leg_change_prob = float(leg_change_prob)
+    Params = PlanarWalkerParams
+    params: PlanarWalkerParams
 
     # -- design space -------------------------------------------------------
 
@@ -91,7 +90,7 @@ class PlanarWalker(ParametricProblem):
 
     def mutate(self, design: Design, rng: np.random.Generator) -> Design:
         self.validate(design)
-        sigma = self.mutation_sigma
+        sigma = self.params.mutation_sigma
         legs = [
             {
                 "at": _clip(leg["at"] + rng.normal(0, sigma), AT_RANGE),
@@ -100,7 +99,7 @@ class PlanarWalker(ParametricProblem):
             }
             for leg in design["legs"]
         ]
-        if rng.random() < self.leg_change_prob:
+        if rng.random() < self.params.leg_change_prob:
             if len(legs) < MAX_LEGS and (len(legs) == 1 or rng.random() < 0.5):
                 legs.append(_sample_leg(rng))
             else:

@@ -19,6 +19,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Dis
 
 from coopt.envs.base import Problem
 from coopt.envs.contract import ContractError, check_problem, check_view
+from coopt.envs.params import describe
 from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
 from coopt.strategies.budget import STRATEGY_NAMES, Strategy
@@ -276,9 +277,13 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     if learner_name is None:
         raise SpecError(f"learner: problem {spec.problem} has no default_learner; name the learner in the spec")
     try:
-        learner = make_learner(learner_name, spec.learner_params)
+        LEARNERS.load(learner_name)
     except ValueError as err:
         raise SpecError(f"learner: {err}") from None
+    try:
+        learner = make_learner(learner_name, spec.learner_params)
+    except ValueError as err:
+        raise _params_error(err, "learner_params") from None
     except Exception as err:  # noqa: BLE001
         raise SpecError(f"learner: constructing {learner_name} raised {type(err).__name__}: {err}") from None
     try:
@@ -366,8 +371,7 @@ def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, d
     try:
         problem = make_problem(name, params)
     except ValueError as err:
-        message = str(err)
-        raise SpecError(message if message.startswith("problem_params") else f"problem_params: {message}") from None
+        raise _params_error(err, "problem_params") from None
     except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
         raise SpecError(f"problem: constructing {name} raised {type(err).__name__}: {err}") from None
     try:
@@ -385,6 +389,13 @@ def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[st
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             raise SpecError(f"problem_params.{k}: must be a positive integer")
     return params, knobs
+
+
+def _params_error(err: ValueError, field: str) -> SpecError:
+    """A constructor's refusal of its params as a SpecError under ``field`` (already there when the
+    registry named it, or a constructor's own message does)."""
+    message = str(err)
+    return SpecError(message if message.startswith(field) else f"{field}: {message}")
 
 
 def _check_learner(learner: Learner, name: str) -> None:
@@ -424,21 +435,6 @@ def _check_search_params(name: str, problem: Any, params: dict[str, Any]) -> Non
     try:
         make_search(name, problem, np.random.default_rng(0), params)
     except ValueError as err:
-        message = str(err)
-        raise SpecError(message if message.startswith("search_params") else f"search_params: {message}") from None
+        raise _params_error(err, "search_params") from None
     except Exception as err:  # noqa: BLE001 - a plug-in's constructor may raise anything
         raise SpecError(f"search: constructing {name} raised {type(err).__name__}: {err}") from None
-
-
-def describe(errors: list[dict[str, Any]]) -> str:
-    """Pydantic's errors as one line, each part starting with its field (``seeds.count: ...``)."""
-    lines = []
-    for e in errors:
-        field = ".".join(str(p) for p in e["loc"]) or "spec"
-        message = e["msg"]
-        if e["type"] == "extra_forbidden":
-            message = "unknown field"
-        elif e["type"] == "literal_error":
-            message = f"unknown {e['loc'][-1]} {e['input']!r}; known: {e['ctx']['expected']}"
-        lines.append(f"{field}: {message}")
-    return "; ".join(lines)

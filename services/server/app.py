@@ -29,7 +29,8 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from coopt.services.experiment.spec import PluginPolicy, describe
+from coopt.envs.params import describe
+from coopt.services.experiment.spec import PluginPolicy
 from coopt.services.server import openapi
 from coopt.services.server.coordinator import Coordinator, ServiceError
 from coopt.services.server.dependencies import ServerSettings

@@ -14,6 +14,9 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
+from coopt.envs.base import Problem
+from coopt.envs.registry import PROBLEMS
+from coopt.services.experiment.options import models
 from coopt.services.experiment.spec import PLUGIN_FIELDS, ExperimentSpec, PluginPolicy
 from coopt.services.server.dependencies import ServerSettings
 from coopt.services.server.schemas import Limits
@@ -27,7 +30,8 @@ def document(app: FastAPI, settings: ServerSettings) -> dict[str, Any]:
         components = schema.setdefault("components", {})
         schemas = components.setdefault("schemas", {})
         schemas.update(spec.pop("$defs", {}))
-        schemas["ExperimentSpec"] = _with_plugins(_with_limits(spec, settings.coordinator.limits), settings.plugins)
+        spec = _with_plugins(_with_limits(spec, settings.coordinator.limits), settings.plugins)
+        schemas["ExperimentSpec"] = _with_params(spec, schemas, settings.plugins)
         for scheme in components.get("securitySchemes", {}).values():
             scheme["description"] = "COOPT_TOKEN: " + (
                 "this server requires it for every change"
@@ -60,6 +64,59 @@ def _with_plugins(spec: dict[str, Any], plugins: PluginPolicy) -> dict[str, Any]
     for field in PLUGIN_FIELDS:
         properties[field] = plugins.schema(field, properties[field])
     return spec
+
+
+def _with_params(spec: dict[str, Any], schemas: dict[str, Any], plugins: PluginPolicy) -> dict[str, Any]:
+    """The spec's schema tying each ``<kind>_params`` to the model of the class it configures.
+
+    Every known problem, learner and search with a :class:`~coopt.envs.params.Params` model is
+    published as ``<kind>_params.<name>`` (a problem's with its budget knobs, ``quantity`` and
+    ``length``, beside), and the spec's ``allOf`` says which applies: the one named, or, for the
+    learner and the search, the problem's default when the spec names none.
+    """
+    rules: list[dict[str, Any]] = []
+    for configured in models(plugins.known):
+        field, name = configured.field, configured.name
+        component = f"{field}_params.{name}"
+        published = configured.model.model_json_schema(ref_template="#/components/schemas/{model}")
+        schemas.update(published.pop("$defs", {}))
+        if field == "problem":
+            published["properties"].update(_knobs(configured.cls))
+        schemas[component] = published
+        named = {"properties": {field: {"const": name}}, "required": [field]}
+        by_default = [  # a learner or search left out is the problem's default
+            {"properties": {"problem": {"const": problem}, field: {"type": "null"}}}
+            for problem in (plugins.known["problem"] if field != "problem" else ())
+            if getattr(PROBLEMS.load(problem), f"default_{field}") == name
+        ]
+        # One rule per class (not one per way to name it): generators that explore a schema's
+        # branches, schemathesis' among them, give up on the product of many more.
+        rules.append(
+            {
+                "if": {"anyOf": [named, *by_default]} if by_default else named,
+                "then": {"properties": {f"{field}_params": {"$ref": f"#/components/schemas/{component}"}}},
+            }
+        )
+    spec["allOf"] = [*spec.get("allOf", []), *rules]
+    return spec
+
+
+def _knobs(problem: type[Problem]) -> dict[str, Any]:
+    """The budget knobs a spec sets in ``problem_params`` beside the constructor's params."""
+    return {
+        "quantity": {
+            "type": "integer",
+            "minimum": 1,
+            "default": problem.default_quantity,
+            "description": f"{problem.quantity_unit} per design at budget_per_design 1",
+        },
+        "length": {
+            "type": "integer",
+            "minimum": 1,
+            "default": problem.default_length,
+            "description": f"the length knob, in steps ({problem.step_unit})",
+        },
+    }
 
 
 def _link_submission(schema: dict[str, Any]) -> None:

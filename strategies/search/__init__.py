@@ -24,8 +24,4 @@ SEARCHES: Registry[Search] = Registry(
 
 def make_search(name: str, problem: Problem, rng: np.random.Generator, params: dict[str, Any]) -> Search:
     """Build the search ``name``; unknown names and bad params raise ValueError."""
-    cls = SEARCHES.load(name)
-    try:
-        return cls(problem, rng, **params)
-    except TypeError as err:
-        raise ValueError(f"search_params: {err}") from None
+    return SEARCHES.build(name, problem, rng, **params)

@@ -10,16 +10,21 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from coopt.envs.base import Design, Problem
+from coopt.envs.params import Configurable
 
 
-class Search(ABC):
+class Search(Configurable, ABC):
+    """Its keyword parameters (a spec's ``search_params``) are its ``Params`` model."""
+
     name: str
 
-    def __init__(self, problem: Problem, rng: np.random.Generator) -> None:
+    def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
+        super().__init__(**params)
         self.problem = problem
         self.rng = rng
 

@@ -24,10 +24,13 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
 
 from coopt.envs.base import Design, InvalidDesign, Problem
+from coopt.envs.params import Params
 from coopt.strategies.search.base import Search
 
 
@@ -41,29 +44,36 @@ def survivors(population: int, budget_used: float, high_survival: float = 0.6, m
     return min(population - 1, max(minimum, math.ceil(population * fraction)))
 
 
+class EvogymGAParams(Params):
+    """evogym's GA settings; the defaults are the study's."""
+
+    population: int = Field(25, ge=3, description="designs per generation (at least 2 survivors and a child)")
+    high_survival: float = Field(
+        0.6, ge=0, lt=1, description="the share that survives the first generation, falling linearly to 0"
+    )
+    initial_designs: list[dict[str, Any]] = Field(
+        [], description="designs that seed generation 0 (the rest is sampled), each validated by the problem"
+    )
+
+    @field_validator("initial_designs")
+    @classmethod
+    def _fit_the_population(cls, designs: list[dict[str, Any]], info: ValidationInfo) -> list[dict[str, Any]]:
+        population = info.data.get("population")
+        if population is not None and len(designs) > population:
+            raise ValueError(f"{len(designs)} designs for a population of {population}")
+        return designs
+
+
 class EvogymGA(Search):
     name = "evogym_ga"
 
-    def __init__(
-        self,
-        problem: Problem,
-        rng: np.random.Generator,
-        population: int = 25,
-        high_survival: float = 0.6,
-        initial_designs: Sequence[Design] = (),
-    ) -> None:
-        super().__init__(problem, rng)
-        if isinstance(population, bool) or not isinstance(population, int) or population < 3:
-            raise ValueError("search_params.population must be an int of at least 3 (2 survivors and a child)")
-        if not 0.0 <= high_survival < 1.0:
-            raise ValueError("search_params.high_survival must be in [0, 1)")
-        if len(initial_designs) > population:
-            raise ValueError(
-                f"search_params.initial_designs: {len(initial_designs)} designs for a population of {population}"
-            )
-        self.population = population
-        self.high_survival = high_survival
+    Params = EvogymGAParams
+    params: EvogymGAParams
+
+    def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
+        super().__init__(problem, rng, **params)
         self._seen: set[str] = set()
+        initial_designs = self.params.initial_designs
         for i, design in enumerate(initial_designs):
             try:
                 problem.validate(design)
@@ -83,14 +93,16 @@ class EvogymGA(Search):
     def ask(self, budget_used: float) -> list[Design]:
         if not self._started:
             self._started = True
-            sampled = [self._new(self.problem.sample_design) for _ in range(self.population - len(self._initial))]
+            sampled = [
+                self._new(self.problem.sample_design) for _ in range(self.params.population - len(self._initial))
+            ]
             self._asked = self._initial + sampled
         else:
-            keep = survivors(self.population, self._generation_start, self.high_survival)
+            keep = survivors(self.params.population, self._generation_start, self.params.high_survival)
             order = sorted(range(len(self._members)), key=lambda i: self._fitness[i], reverse=True)[:keep]
             self._members = [self._members[i] for i in order]
             self._fitness = [self._fitness[i] for i in order]
-            self._asked = [self._new(self._child) for _ in range(self.population - keep)]
+            self._asked = [self._new(self._child) for _ in range(self.params.population - keep)]
         self._generation_start = budget_used
         return list(self._asked)
 

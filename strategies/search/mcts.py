@@ -40,11 +40,13 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
+from pydantic import Field
 
 from coopt.envs.base import Design, Problem
+from coopt.envs.params import Params
 from coopt.strategies.search.base import Search
 
 
@@ -91,23 +93,29 @@ class _Iteration:
     asked: tuple[list[Derivation], list[str]] | None = None  # the rollout of the design awaiting its fitness
 
 
+class MCTSParams(Params):
+    """RoboGrammar's MCTS settings; the defaults are the study's."""
+
+    max_tries: int = Field(1000, ge=1, description="failed rollouts from a node before it is blocked")
+    amaf_threshold: float = Field(
+        10.0,
+        gt=0,
+        description="k of the AMAF weight: a node's value blends in sqrt(k / (3 visits + k)) of its all-moves-as-first estimate",
+    )
+
+
 class MCTS(Search):
     name = "mcts"
 
-    def __init__(
-        self, problem: Problem, rng: np.random.Generator, max_tries: int = 1000, amaf_threshold: float = 10.0
-    ) -> None:
-        super().__init__(problem, rng)
+    Params = MCTSParams
+    params: MCTSParams
+
+    def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
+        super().__init__(problem, rng, **params)
         for method in ("start", "applicable_rules", "step", "design_of"):
             if not callable(getattr(problem, method, None)):
                 raise ValueError(f"search mcts needs a grammar problem; {problem.name!r} has no {method}()")
-        if isinstance(max_tries, bool) or not isinstance(max_tries, int) or max_tries < 1:
-            raise ValueError("search_params.max_tries must be a positive integer")
-        if not amaf_threshold > 0:
-            raise ValueError("search_params.amaf_threshold must be positive")
         self.grammar: GrammarProblem = problem  # type: ignore[assignment]
-        self.max_tries = max_tries
-        self.amaf_threshold = float(amaf_threshold)
         self.result_bound = float(getattr(problem, "result_bound", math.inf))
         root = self.grammar.start()
         self.root_key = root.key
@@ -122,7 +130,7 @@ class MCTS(Search):
             if self._iteration is None:
                 self._iteration = self._select()
             iteration = self._iteration
-            while iteration.tries < self.max_tries:
+            while iteration.tries < self.params.max_tries:
                 iteration.tries += 1
                 states, actions = self._rollout(iteration.path, iteration.actions)
                 if states[-1].complete:
@@ -202,7 +210,7 @@ class MCTS(Search):
         visits = node.action_visits[action]
         if visits == 0:
             return math.inf
-        w = math.sqrt(self.amaf_threshold / (3 * node.visits + self.amaf_threshold))
+        w = math.sqrt(self.params.amaf_threshold / (3 * node.visits + self.params.amaf_threshold))
         value = (1.0 - w) * node.action_max[action] + w * node.amaf_max[action]
         return value + math.sqrt(2.0 * math.log(node.visits) / visits)
 

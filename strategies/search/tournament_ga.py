@@ -25,38 +25,53 @@ Both studies' loops are DEAP's, and this search is that loop in ask/tell form:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
 
 from coopt.envs.base import Design, Problem
+from coopt.envs.params import Params
 from coopt.strategies.search.base import Search
+
+
+class TournamentGAParams(Params):
+    """The tournament GA's settings (the problems give the study's: rem2d 100 and 4, rem3d 100, 2, 0.05)."""
+
+    population: int = Field(100, ge=2, description="designs per generation")
+    tournament_size: int = Field(
+        4,
+        ge=1,
+        description="contestants drawn with replacement for each tournament, whose best is a parent (at most population)",
+    )
+    crossover_rate: float = Field(
+        0.0, ge=0, le=1, description="the chance that a pair of parents is replaced by its two crossover children"
+    )
+    select_initial: bool = Field(
+        True,
+        description=(
+            "whether the first children also come from tournaments (gym-rem 2D); false: they are generation 0"
+            " itself varied, one child per random design (gym-rem 3D)"
+        ),
+    )
+
+    @field_validator("tournament_size")
+    @classmethod
+    def _within_the_population(cls, size: int, info: ValidationInfo) -> int:
+        population = info.data.get("population")
+        if population is not None and size > population:
+            raise ValueError(f"must be in [1, population], got {size} for a population of {population}")
+        return size
 
 
 class TournamentGA(Search):
     name = "tournament_ga"
 
-    def __init__(
-        self,
-        problem: Problem,
-        rng: np.random.Generator,
-        population: int = 100,
-        tournament_size: int = 4,
-        crossover_rate: float = 0.0,
-        select_initial: bool = True,
-    ) -> None:
-        super().__init__(problem, rng)
-        if population < 2:
-            raise ValueError("search_params.population must be at least 2")
-        if not 1 <= tournament_size <= population:
-            raise ValueError("search_params.tournament_size must be in [1, population]")
-        if not 0.0 <= crossover_rate <= 1.0:
-            raise ValueError("search_params.crossover_rate must be in [0, 1]")
-        if not isinstance(select_initial, bool):
-            raise ValueError("search_params.select_initial must be true or false")
-        self.population = population
-        self.tournament_size = tournament_size
-        self.crossover_rate = crossover_rate
-        self.select_initial = select_initial
+    Params = TournamentGAParams
+    params: TournamentGAParams
+
+    def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
+        super().__init__(problem, rng, **params)
         self._generation = 0  # of the last batch told
         self._parents: list[Design] = []
         self._parent_fitness = np.zeros(0)
@@ -64,7 +79,7 @@ class TournamentGA(Search):
 
     def ask(self, budget_used: float) -> list[Design]:
         if not self._parents:
-            self._asked = [self.problem.sample_design(self.rng) for _ in range(self.population)]
+            self._asked = [self.problem.sample_design(self.rng) for _ in range(self.params.population)]
         else:
             self._asked = self._children()
         return list(self._asked)
@@ -78,12 +93,12 @@ class TournamentGA(Search):
         self._generation += 1
 
     def _children(self) -> list[Design]:
-        if self._generation == 1 and not self.select_initial:
+        if self._generation == 1 and not self.params.select_initial:
             parents = list(self._parents)
         else:
-            parents = [self._tournament() for _ in range(self.population)]
+            parents = [self._tournament() for _ in range(self.params.population)]
         for i in range(1, len(parents), 2):
-            if self.rng.random() < self.crossover_rate:
+            if self.rng.random() < self.params.crossover_rate:
                 a, b = parents[i - 1], parents[i]
                 parents[i - 1], parents[i] = (
                     self.problem.crossover(a, b, self.rng),
@@ -92,6 +107,6 @@ class TournamentGA(Search):
         return [self.problem.mutate(parent, self.rng) for parent in parents]
 
     def _tournament(self) -> Design:
-        entrants = self.rng.integers(len(self._parents), size=self.tournament_size)
+        entrants = self.rng.integers(len(self._parents), size=self.params.tournament_size)
         winner = entrants[np.argmax(self._parent_fitness[entrants])]
         return self._parents[winner]

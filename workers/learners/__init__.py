@@ -24,8 +24,4 @@ LEARNERS: Registry[Learner] = Registry(
 
 def make_learner(name: str, params: dict[str, Any]) -> Learner:
     """Build the learner ``name``; unknown names and bad params raise ValueError."""
-    cls = LEARNERS.load(name)
-    try:
-        return cls(**params)
-    except TypeError as err:
-        raise ValueError(f"learner_params: {err}") from None
+    return LEARNERS.build(name, **params)

@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from coopt.envs.base import Design, ParametricProblem, Problem
+from coopt.envs.params import Configurable
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,10 @@ class StopTraining(Exception):
     """Raised inside a training when its stop predicate fires; the learner returns what it reached."""
 
 
-class Learner(ABC):
+class Learner(Configurable, ABC):
     """``requires`` names the problem attributes this learner's view of a problem uses
-    (checked at submission, so a learner never meets a problem it cannot train)."""
+    (checked at submission, so a learner never meets a problem it cannot train). Its keyword
+    parameters (a spec's ``learner_params``) are its ``Params`` model."""
 
     name: ClassVar[str]
     resumable: ClassVar[bool] = False

@@ -13,20 +13,25 @@ from collections.abc import Iterator
 
 import cma
 import numpy as np
+from pydantic import Field
 
+from coopt.envs.params import Params
 from coopt.workers.learners.base import Episodes, ParametricLearner, TrainingProgress
+
+
+class CMAESParams(Params):
+    """pycma's settings; the defaults are gym-rem 2D's."""
+
+    sigma0: float = Field(
+        0.33, gt=0, le=1, description="initial step size, in the [0, 1] box of the controller's numbers"
+    )
+    popsize: int | None = Field(None, ge=2, description="candidates per generation; null: pycma's 4 + 3 ln(n)")
 
 
 class CMAES(ParametricLearner):
     name = "cmaes"
-
-    def __init__(self, sigma0: float = 0.33, popsize: int | None = None) -> None:
-        if not 0 < sigma0 <= 1:
-            raise ValueError("learner_params.sigma0 must be in (0, 1]")
-        if popsize is not None and popsize < 2:
-            raise ValueError("learner_params.popsize must be at least 2")
-        self.sigma0 = sigma0
-        self.popsize = popsize
+    Params = CMAESParams
+    params: CMAESParams
 
     def optimise(
         self, episodes: Episodes, n: int, quantity: int, rng: np.random.Generator
@@ -37,9 +42,9 @@ class CMAES(ParametricLearner):
             "seed": int(rng.integers(1, 2**31 - 1)),
             "verbose": -9,
         }
-        if self.popsize is not None:
-            options["popsize"] = self.popsize
-        es = cma.CMAEvolutionStrategy(rng.uniform(0.0, 1.0, n), self.sigma0, options)
+        if self.params.popsize is not None:
+            options["popsize"] = self.params.popsize
+        es = cma.CMAEvolutionStrategy(rng.uniform(0.0, 1.0, n), self.params.sigma0, options)
         while episodes.count < quantity:
             candidates = es.ask()
             take = min(len(candidates), quantity - episodes.count)

@@ -19,17 +19,24 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+from pydantic import Field
 
+from coopt.envs.params import Params
 from coopt.workers.learners.base import Episodes, ParametricLearner, TrainingProgress
+
+
+class DEParams(Params):
+    """nevergrad's settings; the default is the study's TwoPointsDE."""
+
+    popsize: int | None = Field(
+        None, ge=4, description="population of a two-points DE; null: nevergrad's TwoPointsDE (the study's)"
+    )
 
 
 class DifferentialEvolution(ParametricLearner):
     name = "de"
-
-    def __init__(self, popsize: int | None = None) -> None:
-        if popsize is not None and (isinstance(popsize, bool) or not isinstance(popsize, int) or popsize < 4):
-            raise ValueError("learner_params.popsize must be an integer of at least 4")
-        self.popsize = popsize
+    Params = DEParams
+    params: DEParams
 
     def optimise(
         self, episodes: Episodes, n: int, quantity: int, rng: np.random.Generator
@@ -39,8 +46,8 @@ class DifferentialEvolution(ParametricLearner):
         parametrization = ng.p.Array(shape=(n,), lower=0.0, upper=1.0)
         parametrization.random_state = np.random.RandomState(int(rng.integers(2**31 - 1)))
         family = ng.optimizers.TwoPointsDE
-        if self.popsize is not None:
-            family = ng.families.DifferentialEvolution(crossover="twopoints", popsize=self.popsize)
+        if self.params.popsize is not None:
+            family = ng.families.DifferentialEvolution(crossover="twopoints", popsize=self.params.popsize)
         optimizer = family(parametrization=parametrization, budget=quantity, num_workers=1)
         report_every = optimizer.llambda
         while episodes.count < quantity:

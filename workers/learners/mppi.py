@@ -48,8 +48,10 @@ from typing import Protocol, runtime_checkable
 import mujoco
 import numpy as np
 from mujoco import rollout
+from pydantic import Field
 
 from coopt.envs.base import Design
+from coopt.envs.params import Params
 from coopt.workers.learners.base import Learner, TrainingOutcome, TrainingProgress
 
 FIR = np.array([0.10422766377112629, 0.3239870556899027, 0.3658903830367387, 0.3239870556899027, 0.10422766377112629])
@@ -83,39 +85,28 @@ class ModelPredictiveProblem(Protocol):
         """The design as a model to roll out; raises InvalidDesign for a bad design."""
 
 
+class MPPIParams(Params):
+    """MPPI's settings; the defaults are RoboGrammar's."""
+
+    threads: int = Field(1, ge=1, description="rollout threads; results do not depend on them")
+    first_samples: int = Field(512, ge=1, description="samples of the one update that plans from rest")
+    charge_first_update: bool = Field(
+        False, description="charge that first update's samples (the study did not count them)"
+    )
+    horizon: int = Field(16, ge=2, description="control steps each sample plans ahead")
+    kappa: float = Field(1.0, gt=0, description="the weights' temperature: exp(kappa (R - max R))")
+    discount: float = Field(0.99, gt=0, le=1, description="discount per control step of a sample's return")
+
+
 class MPPI(Learner):
     name = "mppi"
     requires = ("rollout_model",)  # ModelPredictiveProblem
 
-    def __init__(
-        self,
-        threads: int = 1,
-        first_samples: int = 512,
-        charge_first_update: bool = False,
-        horizon: int = 16,
-        kappa: float = 1.0,
-        discount: float = 0.99,
-    ) -> None:
-        for name, value in (("threads", threads), ("first_samples", first_samples), ("horizon", horizon)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"learner_params.{name} must be a positive integer")
-        if horizon < 2:
-            raise ValueError("learner_params.horizon must be at least 2")
-        if not isinstance(charge_first_update, bool):
-            raise ValueError("learner_params.charge_first_update must be true or false")
-        if not kappa > 0:
-            raise ValueError("learner_params.kappa must be positive")
-        if not 0 < discount <= 1:
-            raise ValueError("learner_params.discount must be in (0, 1]")
-        self.threads = threads
-        self.first_samples = first_samples
-        self.charge_first_update = charge_first_update
-        self.horizon = horizon
-        self.kappa = float(kappa)
-        self.discount = float(discount)
+    Params = MPPIParams
+    params: MPPIParams
 
     def allowance(self, problem: ModelPredictiveProblem, quantity: int, length: int) -> int:
-        return quantity * length + (self.first_samples if self.charge_first_update else 0)
+        return quantity * length + (self.params.first_samples if self.params.charge_first_update else 0)
 
     def train(
         self, problem: ModelPredictiveProblem, design: Design, quantity: int, length: int, seed: int
@@ -127,12 +118,12 @@ class MPPI(Learner):
         substeps = view.substeps
         applied = np.zeros((length, view.model.nu))
         rewards = np.full(length * substeps, np.nan)
-        steps = self.first_samples if self.charge_first_update else 0
+        steps = self.params.first_samples if self.params.charge_first_update else 0
         physics = 0
         failure: str | None = None
-        with rollout.Rollout(nthread=self.threads if self.threads > 1 else 0) as pool:
-            planner = _Planner(view, self, rng, pool)
-            physics += planner.update(self.first_samples)
+        with rollout.Rollout(nthread=self.params.threads if self.params.threads > 1 else 0) as pool:
+            planner = _Planner(view, self.params, rng, pool)
+            physics += planner.update(self.params.first_samples)
             done = 0
             while done < length:
                 physics += planner.update(quantity)
@@ -164,7 +155,7 @@ class MPPI(Learner):
 class _Planner:
     """The MPPI state of one training: current physics state, plan, applied history."""
 
-    def __init__(self, view: RolloutModel, params: MPPI, rng: np.random.Generator, pool: rollout.Rollout) -> None:
+    def __init__(self, view: RolloutModel, params: MPPIParams, rng: np.random.Generator, pool: rollout.Rollout) -> None:
         self.view = view
         self.model = view.model
         self.kappa = params.kappa

@@ -82,6 +82,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn.functional as F
+from pydantic import Field
 from stable_baselines3 import PPO as SB3PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
@@ -91,6 +92,7 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from coopt.envs.base import Design, EpisodeResult
+from coopt.envs.params import Params
 from coopt.workers.learners.base import Learner, Stop, TrainingOutcome, TrainingProgress
 
 
@@ -119,74 +121,54 @@ class Evaluation:
 STUDY_ENV_STEPS = 10_000_000
 
 
+class PPOParams(Params):
+    """PPO's settings; the defaults are the study's (evogym's run.py and its ppo.py)."""
+
+    learning_rate: float = Field(2.5e-4, gt=0, description="Adam's learning rate at the first update")
+    clip_range: float = Field(0.1, gt=0, description="PPO's clip of the probability ratio")
+    n_epochs: int = Field(4, ge=1, description="passes over each rollout")
+    minibatches: int = Field(4, ge=1, description="minibatches each pass splits the rollout into")
+    gamma: float = Field(0.99, gt=0, le=1, description="discount")
+    gae_lambda: float = Field(0.95, gt=0, le=1, description="GAE's lambda")
+    ent_coef: float = Field(0.01, ge=0, description="entropy bonus coefficient")
+    vf_coef: float = Field(
+        0.25,
+        ge=0,
+        description="value loss coefficient: the study's 0.5 x its loss of 1/2 squared error (SB3's is the squared error)",
+    )
+    max_grad_norm: float = Field(0.5, gt=0, description="gradient norm clip")
+    eval_interval: int = Field(50, ge=1, description="updates between two deterministic evaluation episodes")
+    normalize_reward: bool = Field(True, description="normalise rewards by a running return variance, as the study")
+    lr_decay_updates: int | None = Field(
+        None,
+        ge=1,
+        description=(
+            "updates over which the learning rate decays linearly to 0 (a training stops at its quantity, so a reduced"
+            f" budget is the same training stopped earlier); null: the study's {STUDY_ENV_STEPS:,} // length, 78,125 at"
+            " length 128; the quantity gives a full decay"
+        ),
+    )
+
+
 class PPO(Learner):
     name: ClassVar[str] = "ppo"
     resumable: ClassVar[bool] = True
     stoppable: ClassVar[bool] = True  # at its evaluations, where its best so far can change
     requires = ("make_env", "episode_cap", "physics_substeps")  # RLProblem
 
-    def __init__(
-        self,
-        learning_rate: float = 2.5e-4,
-        clip_range: float = 0.1,
-        n_epochs: int = 4,
-        minibatches: int = 4,
-        gamma: float = 0.99,
-        gae_lambda: float = 0.95,
-        ent_coef: float = 0.01,
-        vf_coef: float = 0.25,
-        max_grad_norm: float = 0.5,
-        eval_interval: int = 50,
-        normalize_reward: bool = True,
-        lr_decay_updates: int | None = None,
-    ) -> None:
-        for name, value in (("n_epochs", n_epochs), ("minibatches", minibatches), ("eval_interval", eval_interval)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"learner_params.{name} must be a positive int, got {value!r}")
-        for name, value, low, high in (
-            ("learning_rate", learning_rate, 0.0, math.inf),
-            ("clip_range", clip_range, 0.0, math.inf),
-            ("gamma", gamma, 0.0, 1.0),
-            ("gae_lambda", gae_lambda, 0.0, 1.0),
-            ("max_grad_norm", max_grad_norm, 0.0, math.inf),
-        ):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not low < value <= high:
-                raise ValueError(f"learner_params.{name} must be in ({low}, {high}], got {value!r}")
-        for name, value in (("ent_coef", ent_coef), ("vf_coef", vf_coef)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-                raise ValueError(f"learner_params.{name} must be a non-negative number, got {value!r}")
-        if not isinstance(normalize_reward, bool):
-            raise ValueError(f"learner_params.normalize_reward must be a bool, got {normalize_reward!r}")
-        if lr_decay_updates is not None and (
-            isinstance(lr_decay_updates, bool) or not isinstance(lr_decay_updates, int) or lr_decay_updates < 1
-        ):
-            raise ValueError(
-                "learner_params.lr_decay_updates must be a positive int (or null: the study's"
-                f" {STUDY_ENV_STEPS} // length), got {lr_decay_updates!r}"
-            )
-        self.learning_rate = float(learning_rate)
-        self.clip_range = float(clip_range)
-        self.n_epochs = n_epochs
-        self.minibatches = minibatches
-        self.gamma = float(gamma)
-        self.gae_lambda = float(gae_lambda)
-        self.ent_coef = float(ent_coef)
-        self.vf_coef = float(vf_coef)
-        self.max_grad_norm = float(max_grad_norm)
-        self.eval_interval = eval_interval
-        self.normalize_reward = normalize_reward
-        self.lr_decay_updates = lr_decay_updates
+    Params = PPOParams
+    params: PPOParams
 
     def evaluations(self, quantity: int) -> int:
         """The most evaluation episodes a training of ``quantity`` can play: after updates 0, interval, ..."""
-        return quantity // self.eval_interval + 1
+        return quantity // self.params.eval_interval + 1
 
     def allowance(self, problem: RLProblem, quantity: int, length: int) -> int:
         return (quantity + 1) * length + self.evaluations(quantity) * problem.episode_cap
 
     def decay_horizon(self, length: int) -> int:
         """Updates over which the learning rate falls to 0: the study's 10e6 // length unless set."""
-        return self.lr_decay_updates or max(1, STUDY_ENV_STEPS // length)
+        return self.params.lr_decay_updates or max(1, STUDY_ENV_STEPS // length)
 
     def train(
         self,
@@ -221,8 +203,8 @@ class PPO(Learner):
         venv = VecNormalize(
             DummyVecEnv([lambda: Monitor(_TimeLimitIsTerminal(problem.make_env(design)))]),
             norm_obs=True,
-            norm_reward=self.normalize_reward,
-            gamma=self.gamma,
+            norm_reward=self.params.normalize_reward,
+            gamma=self.params.gamma,
         )
         eval_env = problem.make_env(design)
         evaluation_steps = _Counter()
@@ -242,10 +224,10 @@ class PPO(Learner):
         stopped = False
         error: str | None = None
         try:
-            for j in (j for j in _evaluation_points(quantity, self.eval_interval) if j >= first_update):
+            for j in (j for j in _evaluation_points(quantity, self.params.eval_interval) if j >= first_update):
                 model.learn((j + 1) * length - model.num_timesteps, reset_num_timesteps=False, log_interval=None)
                 _check_finite(model.policy)
-                due = j % self.eval_interval == 0 and len(model.ep_info_buffer) >= 2  # run.py:184-185
+                due = j % self.params.eval_interval == 0 and len(model.ep_info_buffer) >= 2  # run.py:184-185
                 if not (due or (j == quantity and best is None)):
                     continue
                 evaluation = run_episode(
@@ -281,20 +263,20 @@ class PPO(Learner):
         )
 
     def _model(self, venv: VecNormalize, length: int, seed: int) -> SB3PPO:
-        batch_size = max(1, length // self.minibatches)
+        batch_size = max(1, length // self.params.minibatches)
         model = _DirectPPO(
             "MlpPolicy",
             venv,
-            learning_rate=self.learning_rate,
+            learning_rate=self.params.learning_rate,
             n_steps=length,
             batch_size=batch_size,
-            n_epochs=self.n_epochs,
-            gamma=self.gamma,
-            gae_lambda=self.gae_lambda,
-            clip_range=self.clip_range,
-            ent_coef=self.ent_coef,
-            vf_coef=self.vf_coef,
-            max_grad_norm=self.max_grad_norm,
+            n_epochs=self.params.n_epochs,
+            gamma=self.params.gamma,
+            gae_lambda=self.params.gae_lambda,
+            clip_range=self.params.clip_range,
+            ent_coef=self.params.ent_coef,
+            vf_coef=self.params.vf_coef,
+            max_grad_norm=self.params.max_grad_norm,
             normalize_advantage=batch_size > 1,  # one-sample minibatches have no spread to normalise by
             # SB3's Adam settings (eps 1e-5, as evogym 1.0's), with the fused kernel: fewer ops per step
             policy_kwargs={"optimizer_kwargs": {"eps": 1e-5, "fused": True}},
@@ -307,7 +289,7 @@ class PPO(Learner):
             for head, gain in ((model.policy.action_net, 1.0), (model.policy.value_net, math.sqrt(2))):
                 torch.nn.init.orthogonal_(head.weight, gain=gain)
                 head.bias.zero_()
-        lr0, horizon = self.learning_rate, self.decay_horizon(length)
+        lr0, horizon = self.params.learning_rate, self.decay_horizon(length)
 
         # SB3 decays by the progress of one learn() call; training runs in chunks
         # between evaluations, so the schedule reads the update count instead.
