@@ -41,12 +41,10 @@ import numpy as np
 import pandas as pd
 
 from coopt.services.analysis import LOG_NAME
+from coopt.strategies.budget import STRATEGY_NAMES, RetrainEnd, RetrainEveryNewBest, SinglePhase
 
-SINGLE_PHASE = "single_phase"
-RETRAIN_END = "retrain_end"
-EVERY_NEW_BEST = "retrain_every_new_best"
-SUCCESSIVE_HALVING = "successive_halving"
-STRATEGY_ORDER = (SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST, SUCCESSIVE_HALVING)
+# The strategies the statistics single out, by the names the log holds (the registry's).
+SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST = SinglePhase.name, RetrainEnd.name, RetrainEveryNewBest.name
 
 # The columns the analysis reads; the JSON columns (design, controller) are
 # large and never needed, so the report loads only these.
@@ -189,9 +187,9 @@ def _runs(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def configuration_order(strategy: str, reconstructed: bool, budget_per_design: float) -> tuple:
-    """Display order: study's strategy order (unknown ones after), the
+    """Display order: study's strategy order (the registry's; unknown ones after), the
     reconstruction right after real retrain_end, budget descending."""
-    rank = STRATEGY_ORDER.index(strategy) if strategy in STRATEGY_ORDER else len(STRATEGY_ORDER)
+    rank = STRATEGY_NAMES.index(strategy) if strategy in STRATEGY_NAMES else len(STRATEGY_NAMES)
     return rank, strategy, reconstructed, -budget_per_design
 
 

@@ -22,12 +22,9 @@ from coopt.strategies.tasks import Allowance
 
 Knob = Literal["quantity", "length"]
 STRATEGIES: Mapping[str, type[BudgetStrategy]] = {
-    "single_phase": SinglePhase,
-    "retrain_end": RetrainEnd,
-    "retrain_every_new_best": RetrainEveryNewBest,
-    "successive_halving": SuccessiveHalving,
+    kind.name: kind for kind in (SinglePhase, RetrainEnd, RetrainEveryNewBest, SuccessiveHalving)
 }
-STRATEGY_NAMES = tuple(STRATEGIES)
+STRATEGY_NAMES = tuple(STRATEGIES)  # in the study's order, which the analysis keeps in its tables and legends
 
 
 @dataclass(frozen=True)

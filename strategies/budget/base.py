@@ -21,6 +21,8 @@ if TYPE_CHECKING:
 
 
 class BudgetStrategy:
+    name: ClassVar[str]
+    """The name a spec gives it (``STRATEGIES``' key), as the log's ``strategy`` column holds it."""
     retrains: ClassVar[bool] = True
     """Whether the run's quality comes from full-budget trainings after the search ones."""
     final_retrain: ClassVar[bool] = False

@@ -11,4 +11,5 @@ class RetrainEnd(BudgetStrategy):
     the next search task, not for every planned one), so the run never exceeds its total; the
     retrain is planned once every search result is in, and committed last."""
 
+    name = "retrain_end"
     final_retrain = True

@@ -10,6 +10,8 @@ from coopt.strategies.tasks import SEARCH, Charged, PlannedTask, Triggered
 class RetrainEveryNewBest(BudgetStrategy):
     """Any search task may turn out a new best, so each planned one may still add a retrain."""
 
+    name = "retrain_every_new_best"
+
     def may_add(self, task: PlannedTask) -> int:
         return self.retrain.steps if task.phase == SEARCH else 0
 

@@ -9,4 +9,5 @@ from coopt.strategies.budget.base import BudgetStrategy
 class SinglePhase(BudgetStrategy):
     """Search only: nothing is retrained, so a search training costs its allowance alone."""
 
+    name = "single_phase"
     retrains = False

@@ -36,6 +36,8 @@ class SuccessiveHalving(BudgetStrategy):
     strategies.
     """
 
+    name = "successive_halving"
+
     def __init__(
         self, strategy: Strategy, search: Allowance, retrain: Allowance, rungs: Sequence[Allowance], resumes: bool
     ) -> None:
