@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from coopt.services.analysis import LOG_NAME
-from coopt.strategies.budget import STRATEGY_NAMES, RetrainEnd, RetrainEveryNewBest, SinglePhase
+from coopt.strategies.budget import STRATEGY_NAMES, RetrainEnd, RetrainEveryNewBest, SinglePhase, configuration_label
 
 # The strategies the statistics single out, by the names the log holds (the registry's).
 SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST = SinglePhase.name, RetrainEnd.name, RetrainEveryNewBest.name
@@ -112,11 +112,6 @@ def load(experiment_dir: str | Path, columns: Sequence[str] | None = None) -> pd
     """Read an experiment's evaluation log (all columns unless told which)."""
     path = Path(experiment_dir) / LOG_NAME
     return pd.read_parquet(path, columns=None if columns is None else list(columns))
-
-
-def configuration_label(strategy: str, budget_per_design: float) -> str:
-    """The name a configuration goes by in tables and legends."""
-    return f"{strategy} @ {budget_per_design:g}"
 
 
 def reconstructed_label(budget_per_design: float) -> str:

@@ -27,6 +27,12 @@ STRATEGIES: Mapping[str, type[BudgetStrategy]] = {
 STRATEGY_NAMES = tuple(STRATEGIES)  # in the study's order, which the analysis keeps in its tables and legends
 
 
+def configuration_label(strategy: str, budget_per_design: float) -> str:
+    """The name a configuration (a strategy at a budget per design) goes by wherever a researcher
+    reads it: the report's tables and legends, the status, the stream, the progress bar."""
+    return f"{strategy} @ {budget_per_design:g}"
+
+
 @dataclass(frozen=True)
 class Strategy:
     """A budget strategy as a spec names it; what it does is its class's (``kind``)."""
@@ -54,7 +60,7 @@ class Strategy:
 
     @property
     def label(self) -> str:
-        return f"{self.name} @ {self.budget_per_design:g}"
+        return configuration_label(self.name, self.budget_per_design)
 
     @property
     def retrains(self) -> bool:
