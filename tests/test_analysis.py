@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from coopt.services.analysis import statistics
 from coopt.services.storage.evaluation_log import COLUMNS
+from coopt.strategies.budget import on_quality_curve, quality_phase
 
 TOTAL = 1000
 POINTS = 11  # grid 0, 100, ..., 1000
@@ -132,6 +133,26 @@ def test_quality_curves_are_best_so_far_step_functions_of_steps_total():
     np.testing.assert_array_equal(every.values[1], [NAN, NAN, NAN, 3, 3, 3, 6, 6, 6, 6, 6])
     end = got["retrain_end @ 0.5"]  # only the final retrain counts
     np.testing.assert_array_equal(end.values[0], [NAN] * 7 + [8, 8, 8, 8])
+
+
+def test_successive_halving_quality_is_its_top_rung_by_the_one_rule_for_a_row_and_a_column():
+    """A promotion to a lower rung (fitness 9) is no quality, the top rung's 5 is. The statistics
+    apply on_quality_curve to the log's columns, the stream and the progress bar to one row at a
+    time: the same rows count."""
+    halving = run_rows(
+        "successive_halving",
+        0.25,
+        1,
+        [(S, 0, 100, 1.0, 1), (S, 1, 100, 2.0, 2), (R, 1, 200, 9.0, 2), (R, 1, 400, 5.0, 2)],
+    )
+    halving = halving.assign(rung=[0, 0, 1, 2], rung_budget=[0.25, 0.25, 0.5, 1.0], best_fitness=[1.0, 2.0, 9.0, 5.0])
+    frame = pd.concat([hand_log(), halving], ignore_index=True)
+    top = by_label(statistics.curves(frame, points=POINTS))["successive_halving @ 0.25"]
+    np.testing.assert_array_equal(top.values[0], [NAN] * 8 + [5, 5, 5])
+    each_row = [on_quality_curve(quality_phase(r.strategy), r.phase, r.rung_budget) for r in frame.itertuples()]
+    columns = on_quality_curve(frame["strategy"].map(quality_phase), frame["phase"], frame["rung_budget"])
+    assert columns.tolist() == each_row
+    assert sum(each_row) == 7 + 5 + 1 + 1  # single phase's search rows, the two-phase retrains, the top rung
 
 
 def test_coverage_rule_keeps_points_where_enough_seeds_have_data():

@@ -41,9 +41,17 @@ import numpy as np
 import pandas as pd
 
 from coopt.services.analysis import LOG_NAME
-from coopt.strategies.budget import STRATEGY_NAMES, RetrainEnd, RetrainEveryNewBest, SinglePhase, configuration_label
+from coopt.strategies.budget import (
+    STRATEGY_NAMES,
+    RetrainEnd,
+    RetrainEveryNewBest,
+    SinglePhase,
+    configuration_label,
+    on_quality_curve,
+    quality_phase,
+)
 
-# The strategies the statistics single out, by the names the log holds (the registry's).
+# The strategies the analysis singles out, by the names the log holds (the registry's).
 SINGLE_PHASE, RETRAIN_END, EVERY_NEW_BEST = SinglePhase.name, RetrainEnd.name, RetrainEveryNewBest.name
 
 # The columns the analysis reads; the JSON columns (design, controller) are
@@ -261,11 +269,14 @@ def _prepare(frame: pd.DataFrame, short_run_fraction: float | None) -> pd.DataFr
 
 
 def _quality_events(frame: pd.DataFrame) -> pd.DataFrame:
-    """Best-so-far quality: search rows for single phase, retrain rows at the full budget
-    otherwise (successive_halving's top rung; its lower rungs are not a quality)."""
-    single = frame["strategy"] == SINGLE_PHASE
-    full = frame["rung_budget"] == 1.0 if "rung_budget" in frame else True
-    rows = frame[np.where(single, frame["phase"] == "search", (frame["phase"] == "retrain") & full)]
+    """Best-so-far quality: the rows on their run's quality curve (``on_quality_curve``), search
+    rows for single phase, retrain rows at the full budget otherwise (successive_halving's top
+    rung; its lower rungs are not a quality). A log written before rungs existed has no
+    ``rung_budget``: its retrains were all at the full budget."""
+    strategies = frame["strategy"]
+    quality_from = strategies.map({name: quality_phase(name) for name in strategies.unique()})
+    rung_budget = frame["rung_budget"] if "rung_budget" in frame else 1.0
+    rows = frame[on_quality_curve(quality_from, frame["phase"], rung_budget)]
     return _events(rows, "steps_total", "best_fitness")
 
 

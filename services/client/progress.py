@@ -21,21 +21,7 @@ from typing import Any, TextIO
 from tqdm import tqdm
 from tqdm.auto import tqdm as auto_tqdm
 
-from coopt.strategies.budget import Strategy, counts_for_quality
-
-
-def row_strategy(row: Mapping[str, Any]) -> Strategy:
-    return Strategy(row["strategy"], row["budget_per_design"])
-
-
-def on_quality_curve(row: Mapping[str, Any]) -> bool:
-    """Whether a row counts for its run's quality: search rows of ``single_phase``,
-    full-budget retrain rows of the other strategies (a two-phase strategy's
-    quality is its retrained fitness, successive halving's its top rung; the
-    same rule as :mod:`coopt.services.analysis.statistics`)."""
-    retrain = row["phase"] == "retrain"
-    return retrain == row_strategy(row).retrains and counts_for_quality(row["phase"], row["rung_budget"])
-
+from coopt.strategies.budget import configuration_label, on_quality_curve, quality_phase
 
 LOG_EVERY_S = 10.0
 
@@ -78,8 +64,8 @@ class ProgressBar:
 
     def on_event(self, kind: str, data: Mapping[str, Any]) -> None:
         if kind == "evaluation":
-            if on_quality_curve(data):
-                label = row_strategy(data).label
+            if on_quality_curve(quality_phase(data["strategy"]), data["phase"], data["rung_budget"]):
+                label = configuration_label(data["strategy"], data["budget_per_design"])
                 self._best[label] = max(self._best.get(label, float("-inf")), data["fitness"])
                 self._bar.set_postfix_str(self._bests(), refresh=False)
             self._advance(data["steps"])

@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from coopt.services.client.progress import on_quality_curve, row_strategy
+from coopt.strategies.budget import configuration_label, on_quality_curve, quality_phase
 
 SUBSCRIBER_BACKLOG = 10_000  # events a slow SSE client may lag behind before its stream is ended
 # What an evaluation event carries of a row (the big JSON columns stay in the Parquet).
@@ -81,8 +81,8 @@ def row_events(row: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     """A committed row as the stream tells it: an evaluation, and a new best when it is one
     on the run's quality curve."""
     data = finite_values({c: row[c] for c in EVENT_COLUMNS})
-    data["configuration"] = row_strategy(row).label
-    data["quality"] = on_quality_curve(row)
+    data["configuration"] = configuration_label(row["strategy"], row["budget_per_design"])
+    data["quality"] = on_quality_curve(quality_phase(row["strategy"]), row["phase"], row["rung_budget"])
     events = [("evaluation", data)]
     if data["quality"] and row["is_new_best"]:
         events.append(("new_best", data))

@@ -13,6 +13,7 @@ from coopt.services.server.schemas import (
 )
 from coopt.services.storage.ledger import Balance
 from coopt.services.storage.store import RunSummary
+from coopt.strategies.budget import quality_phase
 
 FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
@@ -29,7 +30,7 @@ def render_status(record: ExperimentRecord, summaries: list[RunSummary]) -> Expe
             config.run_id, config.index, "pending", Balance(total, {}, {}), 0, 0, {"search": None, "retrain": None}
         )
         label = config.strategy.label
-        quality = summary.best["retrain" if config.strategy.retrains else "search"]
+        quality = summary.best[quality_phase(config.strategy.name)]
         current = best.get(label)
         best[label] = quality if current is None else current if quality is None else max(current, quality)
         runs.append(

@@ -25,6 +25,8 @@ import pyarrow.parquet as pq
 from coopt.services.storage.evaluation_log import COLUMNS, SCHEMA
 from coopt.services.storage.ledger import Balance, StepLedger
 from coopt.services.storage.writer_lock import WriterLock
+from coopt.strategies.budget import counts_for_quality
+from coopt.strategies.tasks import RETRAIN, SEARCH
 from coopt.workers.protocol import Result
 
 _SQL_TYPES = {pa.string(): "TEXT", pa.int64(): "INTEGER", pa.float64(): "REAL", pa.bool_(): "INTEGER"}
@@ -60,6 +62,11 @@ class RunSummary:
     evaluations: int
     designs: int
     best: dict[str, float | None]
+
+
+def _finite(fitness: float | None) -> float | None:
+    """A best fitness as the status shows it: None for none, or for an infinite one (JSON has no infinity)."""
+    return fitness if fitness is not None and math.isfinite(fitness) else None
 
 
 def open_read_only(path: Path) -> sqlite3.Connection:
@@ -203,13 +210,13 @@ class ExperimentStore:
                 "SELECT run_id, COUNT(*), SUM(phase = 'search') FROM evaluations GROUP BY run_id"
             )
         }
-        best: dict[str, dict[str, float | None]] = {}
-        for run_id, phase, fitness in self.conn.execute(
-            # a successive-halving promotion below the top rung is no retrained quality
-            "SELECT run_id, phase, MAX(fitness) FROM evaluations"
-            " WHERE phase = 'search' OR rung_budget = 1.0 GROUP BY run_id, phase"
+        best: dict[str, dict[str, float]] = {}
+        for run_id, phase, rung_budget, fitness in self.conn.execute(
+            "SELECT run_id, phase, rung_budget, MAX(fitness) FROM evaluations GROUP BY run_id, phase, rung_budget"
         ):
-            best.setdefault(run_id, {})[phase] = fitness if fitness is not None and math.isfinite(fitness) else None
+            if fitness is not None and counts_for_quality(phase, rung_budget):
+                phases = best.setdefault(run_id, {})
+                phases[phase] = max(fitness, phases.get(phase, fitness))
         summaries = []
         for run_id, index, status in self.conn.execute("SELECT run_id, idx, status FROM runs ORDER BY idx"):
             evaluations, designs = counts.get(run_id, (0, 0))
@@ -222,7 +229,7 @@ class ExperimentStore:
                     balance=self.balance(run_id),
                     evaluations=evaluations,
                     designs=designs,
-                    best={"search": phases.get("search"), "retrain": phases.get("retrain")},
+                    best={phase: _finite(phases.get(phase)) for phase in (SEARCH, RETRAIN)},
                 )
             )
         return summaries

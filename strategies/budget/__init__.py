@@ -1,6 +1,7 @@
 """Budget strategies: how a run spends its total steps across designs, one module each
 (``single_phase``, ``retrain_end``, ``retrain_every_new_best``, ``successive_halving``);
-``STRATEGIES`` maps the spec's names to them, and :class:`Strategy` is one as a spec names it.
+``STRATEGIES`` maps the spec's names to them, :class:`Strategy` is one as a spec names it, and
+:func:`on_quality_curve` says which rows make a run's quality.
 
 Reduced values are ``int(fraction * default)``, as in the study. Any strategy may add an
 ``early_stop`` rule (``strategies/early_stop/``) to its search trainings.
@@ -18,7 +19,7 @@ from coopt.strategies.budget.retrain_every_new_best import RetrainEveryNewBest
 from coopt.strategies.budget.single_phase import SinglePhase
 from coopt.strategies.budget.successive_halving import SuccessiveHalving
 from coopt.strategies.early_stop import EARLY_STOPS
-from coopt.strategies.tasks import Allowance
+from coopt.strategies.tasks import RETRAIN, SEARCH, Allowance
 
 Knob = Literal["quantity", "length"]
 STRATEGIES: Mapping[str, type[BudgetStrategy]] = {
@@ -62,11 +63,6 @@ class Strategy:
     def label(self) -> str:
         return configuration_label(self.name, self.budget_per_design)
 
-    @property
-    def retrains(self) -> bool:
-        """Whether the run's quality comes from full-budget trainings after the search ones."""
-        return self.kind.retrains
-
     def rung_fractions(self) -> list[float]:
         """Budget per design of each rung (one rung unless the strategy promotes)."""
         return self.kind.rung_fractions(self)
@@ -103,8 +99,28 @@ class Strategy:
         return self.kind(self, search, retrain, rungs, resumes)
 
 
+# Which rows make a run's quality. Each takes one row's values or a log's columns (numpy or
+# pandas arrays, element by element) alike, so the engine, the stream, the progress bar, the
+# status and the statistics all apply the one rule.
+
+
 def counts_for_quality(phase: str, rung_budget: float) -> bool:
     """Whether a row's best is its run's best of that phase: every search row (rung 0),
     and the retrain rows at the full budget (a successive-halving promotion to a lower
     rung is neither the search's measure nor the run's quality)."""
-    return phase == "search" or rung_budget == 1.0
+    return (phase == SEARCH) | (rung_budget == 1.0)
+
+
+def quality_phase(strategy: str) -> str:
+    """The phase a run of ``strategy`` (its name) takes its quality from: the search's for a
+    strategy that never retrains, the retrains' otherwise; a name the registry does not know
+    (a log from elsewhere) retrains, as :class:`BudgetStrategy` does unless told otherwise."""
+    return RETRAIN if STRATEGIES.get(strategy, BudgetStrategy).retrains else SEARCH
+
+
+def on_quality_curve(quality_from: str, phase: str, rung_budget: float) -> bool:
+    """Whether a row counts for its run's quality: it is of the phase the quality comes from
+    (``quality_from``, see :func:`quality_phase`) and its best is that phase's best: the search
+    rows of ``single_phase``, the full-budget retrain rows of the other strategies (a two-phase
+    strategy's quality is its retrained fitness, successive halving's its top rung)."""
+    return (phase == quality_from) & counts_for_quality(phase, rung_budget)
