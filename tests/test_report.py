@@ -9,9 +9,8 @@ import pytest
 
 from benchmarks.report import synthetic_log, write_log
 from coopt.services.analysis import statistics
+from coopt.services.analysis.figures import FIGURES
 from coopt.services.analysis.report import ReportError, write_report
-
-FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
 
 @pytest.fixture(scope="module")

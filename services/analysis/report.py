@@ -50,6 +50,13 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from coopt.services.analysis import as_study as study  # noqa: E402
 from coopt.services.analysis import statistics  # noqa: E402
+from coopt.services.analysis.figures import (  # noqa: E402
+    BEST_SO_FAR,
+    COMPLEXITY,
+    EVERY_NEW_BEST_MINUS_END,
+    P_BEST_IDENTIFIED,
+    WORKERS,
+)
 from coopt.services.analysis.statistics import Band, Curve  # noqa: E402
 
 POINTS = 100
@@ -257,25 +264,25 @@ NO_P_BEST = "no retrain_every_new_best runs: nothing is retrained more than once
 # (title, x label) of each figure, drawn coopt's way or as the study drew it
 FIGURE_TEXT = {
     False: {
-        "best_so_far": ("Best-so-far quality (two-phase: best retrained fitness)", STEPS_LABEL),
-        "every_new_best_minus_end": ("retrain_every_new_best minus retrain_end at equal steps", STEPS_LABEL),
-        "p_best_identified": ("Probability that the last retrained design is the best retrained so far", STEPS_LABEL),
-        "complexity": ("Complexity of the best design found by search so far", STEPS_LABEL),
+        BEST_SO_FAR: ("Best-so-far quality (two-phase: best retrained fitness)", STEPS_LABEL),
+        EVERY_NEW_BEST_MINUS_END: ("retrain_every_new_best minus retrain_end at equal steps", STEPS_LABEL),
+        P_BEST_IDENTIFIED: ("Probability that the last retrained design is the best retrained so far", STEPS_LABEL),
+        COMPLEXITY: ("Complexity of the best design found by search so far", STEPS_LABEL),
     },
     True: {
-        "best_so_far": (
+        BEST_SO_FAR: (
             "As the study drew it (plot_src.py, Experiment 1): f_best; retrain end reconstructed, f_best of all retrains",
             "the study's step: search steps (retrain end: search steps + one retrain)",
         ),
-        "every_new_best_minus_end": (
+        EVERY_NEW_BEST_MINUS_END: (
             "As the study drew it (plot_src.py): every new best (f_best) minus retrain end (f), missing seeds as 0",
             "every new best at search + retrain steps; retrain end at search steps + one retrain",
         ),
-        "p_best_identified": (
+        P_BEST_IDENTIFIED: (
             "As the study drew it (plot_src.py): P(latest retrain is the best retrained), missing seeds as 0",
             "the study's step: search steps",
         ),
-        "complexity": (
+        COMPLEXITY: (
             "As the study drew it (plot_src.py, Experiment 3): complexity of the best search design so far",
             "the study's step: search steps",
         ),
@@ -289,16 +296,16 @@ def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[
     total_steps = result.quality[0].x[-1]
     text = FIGURE_TEXT[as_study_text]
     return {
-        "best_so_far": _configuration_figure(
-            text["best_so_far"],
+        BEST_SO_FAR: _configuration_figure(
+            text[BEST_SO_FAR],
             "objective value (fitness)",
             result.quality_bands,
             result.quality,
             colours,
             confidence,
         ),
-        "every_new_best_minus_end": _budget_figure(
-            text["every_new_best_minus_end"],
+        EVERY_NEW_BEST_MINUS_END: _budget_figure(
+            text[EVERY_NEW_BEST_MINUS_END],
             "difference in objective value\n(> 0: every new best is better)",
             result.differences,
             NO_DIFFERENCE,
@@ -306,8 +313,8 @@ def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[
             total_steps,
             zero_line=True,
         ),
-        "p_best_identified": _budget_figure(
-            text["p_best_identified"],
+        P_BEST_IDENTIFIED: _budget_figure(
+            text[P_BEST_IDENTIFIED],
             "probability of identifying the best",
             result.p_best,
             NO_P_BEST,
@@ -315,8 +322,8 @@ def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[
             total_steps,
             zero_line=False,
         ),
-        "complexity": _configuration_figure(
-            text["complexity"],
+        COMPLEXITY: _configuration_figure(
+            text[COMPLEXITY],
             "complexity of best design",
             result.complexity,
             result.quality,
@@ -496,14 +503,14 @@ def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> 
     difference = ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
     p_best = ", ".join(b.label for b in result.p_best) if result.p_best else f"not drawn: {NO_P_BEST}"
     notes = [
-        f"- `figures/best_so_far.{ext}`: best-so-far quality vs steps including retraining "
+        f"- `figures/{BEST_SO_FAR}.{ext}`: best-so-far quality vs steps including retraining "
         "(single phase: best search fitness; two-phase: best retrained fitness).",
-        f"- `figures/every_new_best_minus_end.{ext}`: {difference.replace(chr(10), ' ')}.",
-        f"- `figures/p_best_identified.{ext}`: {p_best}.",
-        f"- `figures/complexity.{ext}`: complexity of the best design found by search so far.",
+        f"- `figures/{EVERY_NEW_BEST_MINUS_END}.{ext}`: {difference.replace(chr(10), ' ')}.",
+        f"- `figures/{P_BEST_IDENTIFIED}.{ext}`: {p_best}.",
+        f"- `figures/{COMPLEXITY}.{ext}`: complexity of the best design found by search so far.",
     ]
     if not as_study:
-        notes.append(f"- `figures/workers.{ext}`: the workers' timeline, one bar per task (see Workers).")
+        notes.append(f"- `figures/{WORKERS}.{ext}`: the workers' timeline, one bar per task (see Workers).")
     return notes
 
 
@@ -654,7 +661,7 @@ def write_report(
     busy = None
     if not as_study:  # the timeline is about this experiment's workers, not the study's curves
         busy = statistics.worker_busy(frame)
-        figures["workers"] = _workers_figure(frame, busy)
+        figures[WORKERS] = _workers_figure(frame, busy)
     for stem, fig in figures.items():
         written += _save(fig, figures_dir / stem, names)
     markdown = out / "summary.md"

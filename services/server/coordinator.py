@@ -55,6 +55,7 @@ import pyarrow.parquet as pq
 from pydantic import ValidationError
 
 from coopt.services.analysis import LOG_NAME
+from coopt.services.analysis.figures import FIGURES
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.runner import open_store
@@ -74,7 +75,7 @@ from coopt.services.server.schemas import (
     Summary,
     WorkerStatus,
 )
-from coopt.services.server.status import FIGURES, render_status
+from coopt.services.server.status import render_status
 from coopt.services.storage.store import (
     ExperimentStore,
     evaluation_rows,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from coopt.services.analysis.figures import FIGURES
 from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.schemas import (
     TERMINAL_STATES,
@@ -14,8 +15,6 @@ from coopt.services.server.schemas import (
 from coopt.services.storage.ledger import Balance
 from coopt.services.storage.store import RunSummary
 from coopt.strategies.budget import quality_phase
-
-FIGURES = ("best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity", "workers")
 
 
 def render_status(record: ExperimentRecord, summaries: list[RunSummary]) -> ExperimentStatus:

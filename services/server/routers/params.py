@@ -5,9 +5,9 @@ from typing import Annotated, Any, Literal
 from fastapi import Path as PathParameter
 from fastapi import Response
 
+from coopt.services.analysis.figures import FIGURES
 from coopt.services.experiment.spec import NAME_PATTERN
 from coopt.services.server.schemas import Problem
-from coopt.services.server.status import FIGURES
 
 ExperimentId = Annotated[str, PathParameter(pattern=NAME_PATTERN, description="the experiment's id: its spec's name")]
 Figure = Annotated[Literal[FIGURES], PathParameter(description="a figure of the report")]  # type: ignore[valid-type]

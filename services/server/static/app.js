@@ -6,7 +6,6 @@
 const POLL_MS = 1000;
 const GRID_POINTS = 100;
 const LATEST_ROWS = 15;
-const FIGURES = ["best_so_far", "every_new_best_minus_end", "p_best_identified", "complexity"];
 const FIGURE_REFRESH_MS = 30000;
 const TOKEN_KEY = "coopt-token";  // sessionStorage: the token a user typed for changes
 const COLOURS = ["#2f6fdf", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#1098ad", "#e67700", "#495057"];
@@ -23,6 +22,7 @@ const state = {
   plotConfigurations: "",
   hidden: new Set(),     // configurations the user hid from the chart (by their legend entry), in any experiment
   redrawPending: false,
+  figures: [],           // names of the report's figures shown for the selected experiment
   figuresAt: 0,          // when the figures were last requested (0: not yet for this experiment)
   figuresPending: 0,     // drawings asked for and not loaded yet
   selectedStatus: null,
@@ -69,7 +69,7 @@ function renderExperiments(experiments) {
   if (!state.pinned && experiments.length) {
     const running = experiments.filter((x) => x.status === "running");
     const pick = running.length ? running[running.length - 1] : experiments[experiments.length - 1];
-    if (pick.id !== state.selected) select(pick.id, pick.steps_total / Math.max(pick.runs.length, 1));
+    if (pick.id !== state.selected) select(pick);
   }
   refreshFigures();
 }
@@ -94,7 +94,7 @@ function experimentRow(x) {
   row.addEventListener("click", (event) => {
     if (event.target.tagName === "A") return;
     state.pinned = true;
-    select(x.id, x.steps_total / Math.max(x.runs.length, 1));
+    select(x);
   });
   return row;
 }
@@ -175,9 +175,17 @@ async function poll() {
 
 // ---- the selected experiment (Server-Sent Events) ------------------------------
 
-function select(id, runTotalSteps) {
+// The report's figures the dashboard shows, by the names in an experiment's links (the server's
+// list); the workers' timeline is left to the Workers table, which is live.
+function shownFigures(x) {
+  return Object.keys(x.links.figures).filter((name) => name !== "workers");
+}
+
+function select(x) {
+  const id = x.id;
+  const runTotalSteps = x.steps_total / Math.max(x.runs.length, 1);
   if (state.source) state.source.close();
-  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figuresAt: 0, figuresPending: 0, selectedStatus: null });
+  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figures: shownFigures(x), figuresAt: 0, figuresPending: 0, selectedStatus: null });
   document.getElementById("chart-title").textContent = id;
   document.getElementById("figures-title").textContent = id;
   document.getElementById("figures").replaceChildren();
@@ -240,12 +248,12 @@ function refreshFigures() {
   const id = encodeURIComponent(selected);
   const container = document.getElementById("figures");
   if (!container.children.length) {
-    container.replaceChildren(...FIGURES.map((name) => el("figure", { "data-name": name },
+    container.replaceChildren(...state.figures.map((name) => el("figure", { "data-name": name },
       el("a", { href: `/experiments/${id}/figures/${name}.png`, target: "_blank" }, el("div", { class: "placeholder" }, "drawing…")),
       el("figcaption", {}, name))));
   }
-  state.figuresPending = FIGURES.length;
-  for (const name of FIGURES) {
+  state.figuresPending = state.figures.length;
+  for (const name of state.figures) {
     const drawing = new Image();
     drawing.alt = name;
     const done = () => { if (state.selected === selected) state.figuresPending -= 1; };
