@@ -16,6 +16,7 @@ from contextlib import closing
 from pathlib import Path
 from typing import Any
 
+from coopt.services.analysis import FIGURES_FOLDER, LOG_NAME, SUMMARY_NAME
 from coopt.services.client.client import DEFAULT_URL, ClientError, CooptClient
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, Experiment, SpecError, load_spec_file
 from coopt.services.server.schemas import Limits
@@ -170,7 +171,7 @@ def _run(args: argparse.Namespace) -> int:
         told = f": {stored}; the same command resumes it" if stored else " before anything was stored"
         print(f"coopt: stopped by {name}{told}", file=sys.stderr)
         return 128 + stop.signum
-    print(f"wrote {out / 'evaluations.parquet'}, {out / 'summary.md'} and {out / 'figures'}/")
+    print(f"wrote {out / LOG_NAME}, {out / SUMMARY_NAME} and {out / FIGURES_FOLDER}/")
     return 0
 
 

@@ -4,3 +4,8 @@ Reads Parquet only; imports nothing of the service, so a log can be analysed any
 """
 
 LOG_NAME = "evaluations.parquet"  # an experiment's log in its folder, as coopt run and coopt serve write it
+# What the report writes beside it (report.py; its figures' names in figures.py), which coopt run
+# names and the server serves.
+FIGURES_FOLDER = "figures"
+SUMMARY_NAME = "summary.md"
+SUMMARY_TABLE_NAME = "summary.csv"

@@ -48,8 +48,8 @@ from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from coopt.services.analysis import FIGURES_FOLDER, LOG_NAME, SUMMARY_NAME, SUMMARY_TABLE_NAME, statistics  # noqa: E402
 from coopt.services.analysis import as_study as study  # noqa: E402
-from coopt.services.analysis import statistics  # noqa: E402
 from coopt.services.analysis.figures import (  # noqa: E402
     BEST_SO_FAR,
     COMPLEXITY,
@@ -118,7 +118,7 @@ def _check_formats(formats: Sequence[str] | str) -> list[str]:
 
 def _read_log(experiment_dir: Path) -> pd.DataFrame:
     """Load the columns the analysis needs, with errors that name the file."""
-    path = experiment_dir / statistics.LOG_NAME
+    path = experiment_dir / LOG_NAME
     if not path.is_file():
         raise ReportError(f"no evaluation log: {path} does not exist")
     try:
@@ -503,14 +503,14 @@ def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> 
     difference = ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
     p_best = ", ".join(b.label for b in result.p_best) if result.p_best else f"not drawn: {NO_P_BEST}"
     notes = [
-        f"- `figures/{BEST_SO_FAR}.{ext}`: best-so-far quality vs steps including retraining "
+        f"- `{FIGURES_FOLDER}/{BEST_SO_FAR}.{ext}`: best-so-far quality vs steps including retraining "
         "(single phase: best search fitness; two-phase: best retrained fitness).",
-        f"- `figures/{EVERY_NEW_BEST_MINUS_END}.{ext}`: {difference.replace(chr(10), ' ')}.",
-        f"- `figures/{P_BEST_IDENTIFIED}.{ext}`: {p_best}.",
-        f"- `figures/{COMPLEXITY}.{ext}`: complexity of the best design found by search so far.",
+        f"- `{FIGURES_FOLDER}/{EVERY_NEW_BEST_MINUS_END}.{ext}`: {difference.replace(chr(10), ' ')}.",
+        f"- `{FIGURES_FOLDER}/{P_BEST_IDENTIFIED}.{ext}`: {p_best}.",
+        f"- `{FIGURES_FOLDER}/{COMPLEXITY}.{ext}`: complexity of the best design found by search so far.",
     ]
     if not as_study:
-        notes.append(f"- `figures/{WORKERS}.{ext}`: the workers' timeline, one bar per task (see Workers).")
+        notes.append(f"- `{FIGURES_FOLDER}/{WORKERS}.{ext}`: the workers' timeline, one bar per task (see Workers).")
     return notes
 
 
@@ -562,7 +562,7 @@ def _summary_markdown(
     lines = [
         f"# Report: {experiment_dir.name}{' (as the study drew it)' if settings.as_study else ''}",
         "",
-        f"Source: `{statistics.LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
+        f"Source: `{LOG_NAME}`, {frame['run_id'].nunique()} runs, {len(frame)} rows; "
         f"problem: {problems}; total steps per run: {_count(frame['total_steps'].max())}; "
         f"retrain seed: {retrain_seeds}.",
         "",
@@ -652,9 +652,9 @@ def write_report(
     try:
         result = (_analyse_as_study if as_study else _analyse)(frame, settings)
     except ValueError as error:
-        raise ReportError(f"{directory / statistics.LOG_NAME}: {error}") from error
+        raise ReportError(f"{directory / LOG_NAME}: {error}") from error
     out = directory / AS_STUDY_DIR if as_study else directory
-    figures_dir = out / "figures"
+    figures_dir = out / FIGURES_FOLDER
     figures_dir.mkdir(parents=True, exist_ok=True)
     written = []
     figures = _figures(result, confidence, as_study)
@@ -664,8 +664,8 @@ def write_report(
         figures[WORKERS] = _workers_figure(frame, busy)
     for stem, fig in figures.items():
         written += _save(fig, figures_dir / stem, names)
-    markdown = out / "summary.md"
+    markdown = out / SUMMARY_NAME
     markdown.write_text(_summary_markdown(directory, frame, result, settings, names, busy))
-    table = out / "summary.csv"
+    table = out / SUMMARY_TABLE_NAME
     result.table.to_csv(table)
     return [*written, markdown, table]

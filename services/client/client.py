@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import httpx
 
+from coopt.services.analysis import LOG_NAME
 from coopt.services.client.progress import ProgressBar
 from coopt.services.server.schemas import TERMINAL_STATES
 
@@ -75,7 +76,7 @@ class CooptClient:
         import pandas as pd  # only this call needs it
 
         try:
-            response = self._http.get(f"/experiments/{experiment_id}/evaluations.parquet")
+            response = self._http.get(f"/experiments/{experiment_id}/{LOG_NAME}")
         except httpx.HTTPError as err:
             raise ClientError(f"url: cannot reach {self.url} ({err})") from None
         if response.status_code >= 400:

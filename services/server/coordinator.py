@@ -54,7 +54,7 @@ from typing import Any
 import pyarrow.parquet as pq
 from pydantic import ValidationError
 
-from coopt.services.analysis import LOG_NAME
+from coopt.services.analysis import FIGURES_FOLDER, LOG_NAME, SUMMARY_NAME, SUMMARY_TABLE_NAME
 from coopt.services.analysis.figures import FIGURES
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
@@ -311,14 +311,14 @@ class Coordinator:
     def figure(self, name: str, figure: str) -> Path:
         if figure not in FIGURES:
             raise ServiceError(404, f"figure: unknown figure {figure!r}; known: {', '.join(FIGURES)}")
-        return self._report_folder(self._record(name)) / "figures" / f"{figure}.png"
+        return self._report_folder(self._record(name)) / FIGURES_FOLDER / f"{figure}.png"
 
     def summary(self, name: str) -> Summary:
         record = self._record(name)
         folder = self._report_folder(record)
-        with open(folder / "summary.csv", newline="") as file:
+        with open(folder / SUMMARY_TABLE_NAME, newline="") as file:
             table = [{k: _cell(v) for k, v in row.items()} for row in csv.DictReader(file)]
-        return Summary(id=name, status=record.status, markdown=(folder / "summary.md").read_text(), table=table)  # type: ignore[arg-type]
+        return Summary(id=name, status=record.status, markdown=(folder / SUMMARY_NAME).read_text(), table=table)  # type: ignore[arg-type]
 
     # ---- loading -------------------------------------------------------------------
 
@@ -551,7 +551,7 @@ class Coordinator:
         with self._report_lock:
             exported = record.folder / LOG_NAME
             if record.status in TERMINAL and exported.is_file():
-                summary = record.folder / "summary.md"
+                summary = record.folder / SUMMARY_NAME
                 if not summary.is_file() or summary.stat().st_mtime < exported.stat().st_mtime:
                     draw_report(record.folder)
                 return record.folder

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from coopt.services.analysis import LOG_NAME
 from coopt.services.analysis.figures import FIGURES
 from coopt.services.server.record import ExperimentRecord
 from coopt.services.server.schemas import (
@@ -69,7 +70,7 @@ def links(name: str) -> Links:
         status=base,
         events=f"{base}/events",
         cancel=f"{base}/cancel",
-        evaluations=f"{base}/evaluations.parquet",
+        evaluations=f"{base}/{LOG_NAME}",
         summary=f"{base}/summary",
         figures={figure: f"{base}/figures/{figure}.png" for figure in FIGURES},
     )

@@ -5,6 +5,7 @@ from pathlib import Path
 from fastapi import APIRouter, Response
 from fastapi.responses import FileResponse
 
+from coopt.services.analysis import LOG_NAME
 from coopt.services.server.dependencies import CoordinatorDep
 from coopt.services.server.routers.params import ExperimentId, Figure, errors
 from coopt.services.server.schemas import Summary
@@ -15,14 +16,14 @@ router = APIRouter(prefix="/experiments/{experiment_id}", tags=["results"])
 
 
 @router.get(
-    "/evaluations.parquet",
+    f"/{LOG_NAME}",  # the log is served under its file's name
     response_class=Response,
     responses={200: {"content": {PARQUET: {}}, "description": "the evaluation log"}, **errors(404, 422)},
 )
 def evaluations(experiment_id: ExperimentId, coordinator: CoordinatorDep) -> Response:
     """The evaluation log so far (final once the experiment has stopped)."""
     log = coordinator.evaluations(experiment_id)
-    filename = f"{experiment_id}-evaluations.parquet"
+    filename = f"{experiment_id}-{LOG_NAME}"
     if isinstance(log, Path):
         return FileResponse(log, media_type=PARQUET, filename=filename)
     return Response(log, media_type=PARQUET, headers={"Content-Disposition": f'attachment; filename="{filename}"'})
