@@ -43,6 +43,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from coopt.services.storage.store import STORE_NAME  # noqa: E402
 from tests.service_harness import Server, wait_for  # noqa: E402  (the tests' real-server harness)
 
 WORKERS = 2
@@ -117,18 +118,18 @@ def through_run(spec: dict, work: Path) -> Pass:
         stderr=subprocess.DEVNULL,
     )
     try:
-        first, end = dispatch_window(out / spec["name"] / "state.sqlite", stop)
+        first, end = dispatch_window(out / spec["name"] / STORE_NAME, stop)
     finally:
         stop.set()
         process.wait()
-    return measured(out / spec["name"] / "state.sqlite", first, end)
+    return measured(out / spec["name"] / STORE_NAME, first, end)
 
 
 def through_serve(server: Server, spec: dict) -> Pass:
     stop = threading.Event()
     response = server.submit(spec)
     assert response.status_code == 201, response.text
-    database = server.data / spec["name"] / "state.sqlite"
+    database = server.data / spec["name"] / STORE_NAME
     try:
         first, end = dispatch_window(database, stop)
     finally:

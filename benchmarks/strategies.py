@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from coopt.services.analysis import statistics  # noqa: E402
 from coopt.services.experiment.runner import run_experiment  # noqa: E402
 from coopt.services.experiment.spec import Experiment, parse_spec_text, validate  # noqa: E402
-from coopt.services.storage.store import evaluations_table, open_read_only  # noqa: E402
+from coopt.services.storage.store import STORE_NAME, evaluations_table, open_read_only  # noqa: E402
 
 REFERENCE = statistics.configuration_label(statistics.RETRAIN_END, 0.25)
 DEFAULT_SPECS = [ROOT / "examples/beyond/rem2d.yaml", ROOT / "examples/beyond/rem2d-median.yaml"]
@@ -61,7 +61,7 @@ def stored_log(folder: Path) -> pd.DataFrame:
     read beside the writer from SQLite (a run still going would end early on every curve)."""
     if (folder / statistics.LOG_NAME).exists():
         return statistics.load(folder)
-    conn = open_read_only(folder / "state.sqlite")
+    conn = open_read_only(folder / STORE_NAME)
     try:
         frame = evaluations_table(conn).to_pandas()
         finished = {run_id for (run_id,) in conn.execute("SELECT run_id FROM runs WHERE status = 'finished'")}
@@ -155,7 +155,7 @@ def main() -> None:
         experiment = load(path, args)
         if args.report_only:
             folder = args.out / experiment.name
-            if not (folder / "state.sqlite").exists():
+            if not (folder / STORE_NAME).exists():
                 print(f"{experiment.name}: nothing stored under {args.out}", file=sys.stderr)
                 continue
         else:

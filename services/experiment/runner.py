@@ -19,7 +19,7 @@ from coopt.services.client.progress import ProgressBar
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.spec import Experiment, SpecError
-from coopt.services.storage.store import ExperimentStore
+from coopt.services.storage.store import STORE_NAME, ExperimentStore
 from coopt.workers.pool import WorkerPool
 from coopt.workers.ray_session import RECORD, check_cluster
 
@@ -28,7 +28,7 @@ def open_store(experiment: Experiment, out: Path) -> ExperimentStore:
     """The experiment's store under ``out/<name>``; a different spec there is refused."""
     folder = out / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
-    store = ExperimentStore(folder / "state.sqlite")
+    store = ExperimentStore(folder / STORE_NAME)
     stored = store.get_meta("spec")
     if stored is None:
         store.set_meta("spec", experiment.spec_json())

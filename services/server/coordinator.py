@@ -77,6 +77,7 @@ from coopt.services.server.schemas import (
 )
 from coopt.services.server.status import render_status
 from coopt.services.storage.store import (
+    STORE_NAME,
     ExperimentStore,
     evaluation_rows,
     evaluations_table,
@@ -142,7 +143,7 @@ class Coordinator:
         """Load every experiment of the data folder, queue the unfinished ones, start dispatching."""
         self.data_dir.mkdir(parents=True, exist_ok=True)
         end_leftovers(self.data_dir / RECORD)  # a coordinator killed with -9 left its local Ray's agents
-        for path in sorted(self.data_dir.glob("*/state.sqlite")):
+        for path in sorted(self.data_dir.glob(f"*/{STORE_NAME}")):
             try:
                 record = self._load(path.parent)
             except FolderLocked as err:
@@ -220,7 +221,7 @@ class Coordinator:
                     f"status: experiment {name!r} is {record.status}; cancel it first, only a stopped one can be deleted",
                 )
             try:
-                lock = writer_lock(record.folder / "state.sqlite")
+                lock = writer_lock(record.folder / STORE_NAME)
             except FolderLocked as err:
                 raise ServiceError(409, f"status: experiment {name!r} is {record.status}, but {err}") from None
             del self._records[name]
@@ -329,7 +330,7 @@ class Coordinator:
         return record
 
     def _load(self, folder: Path) -> ExperimentRecord | None:
-        store = ExperimentStore(folder / "state.sqlite")
+        store = ExperimentStore(folder / STORE_NAME)
         try:
             spec = store.get_meta("spec")
             if spec is None:
@@ -359,7 +360,7 @@ class Coordinator:
 
     def _history_from_store(self, record: ExperimentRecord) -> list[StreamEvent]:
         """A stopped experiment's durable events, rebuilt from its rows (as the engine sent them)."""
-        conn = open_read_only(record.folder / "state.sqlite")
+        conn = open_read_only(record.folder / STORE_NAME)
         try:
             rows = evaluation_rows(conn, EVENT_COLUMNS)
         finally:
@@ -533,7 +534,7 @@ class Coordinator:
     # ---- reports -------------------------------------------------------------------
 
     def _read_table(self, record: ExperimentRecord):
-        conn = open_read_only(record.folder / "state.sqlite")
+        conn = open_read_only(record.folder / STORE_NAME)
         try:
             return evaluations_table(conn)
         finally:

@@ -29,6 +29,8 @@ from coopt.strategies.budget import counts_for_quality
 from coopt.strategies.tasks import RETRAIN, SEARCH
 from coopt.workers.protocol import Result
 
+STORE_NAME = "state.sqlite"  # an experiment's store in its folder, as coopt run and coopt serve keep it
+
 _SQL_TYPES = {pa.string(): "TEXT", pa.int64(): "INTEGER", pa.float64(): "REAL", pa.bool_(): "INTEGER"}
 
 TABLES = f"""
