@@ -9,10 +9,8 @@ import json
 import logging
 import os
 import signal
-import sqlite3
 import sys
 import warnings
-from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -176,15 +174,14 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _stored(folder: Path) -> str | None:
-    """What ``folder``'s store holds, in words: its committed rows and finished runs; None without
-    a store. (Opened read-write, never created: a read-only reader would leave the WAL's files.)"""
-    try:
-        with closing(sqlite3.connect(f"file:{folder / 'state.sqlite'}?mode=rw", uri=True)) as conn:
-            rows = conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
-            finished, runs = conn.execute("SELECT SUM(status = 'finished'), COUNT(*) FROM runs").fetchone()
-    except sqlite3.Error:  # no store yet, or no tables in it
+    """What ``folder``'s store holds, in words: its committed rows and finished runs; None without a store."""
+    from coopt.services.storage.store import STORE_NAME, stored_summary
+
+    held = stored_summary(folder / STORE_NAME)
+    if held is None:
         return None
-    return f"{folder} holds {rows:,} row{'' if rows == 1 else 's'}, {finished or 0} of {runs} runs finished"
+    rows = held.rows
+    return f"{folder} holds {rows:,} row{'' if rows == 1 else 's'}, {held.finished_runs} of {held.runs} runs finished"
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -24,6 +24,7 @@ import pytest
 import yaml
 
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.storage.store import stored_summary
 from coopt.workers.ray_session import RECORD, Recorded
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, Server, rows, spec
@@ -54,15 +55,8 @@ def start_run(tmp_path: Path, out: Path, gate: Gate) -> subprocess.Popen:
 
 def stored(state: Path) -> tuple[int, int]:
     """Committed rows and finished runs in ``state`` ((0, 0) before its tables exist)."""
-    if not state.exists():
-        return 0, 0
-    with closing(sqlite3.connect(f"file:{state}?mode=ro", uri=True)) as conn:
-        try:
-            count = conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
-            finished = conn.execute("SELECT COUNT(*) FROM runs WHERE status = 'finished'").fetchone()[0]
-        except sqlite3.OperationalError:
-            return 0, 0
-    return count, finished
+    held = stored_summary(state)
+    return (0, 0) if held is None else (held.rows, held.finished_runs)
 
 
 def alive(record: list[Recorded], timeout_s: float = 30.0) -> list[int]:

@@ -13,6 +13,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from contextlib import closing
 
 import pandas as pd
 import pyarrow.parquet as pq
@@ -20,6 +21,7 @@ import pytest
 import yaml
 
 from coopt.services.storage.evaluation_log import TIMING_COLUMNS
+from coopt.services.storage.store import evaluation_rows, open_read_only
 from coopt.workers.local_cluster import LocalCluster
 from tests.gate import Gate, episodes, gated
 
@@ -69,13 +71,12 @@ def finish(proc) -> None:
 
 
 def node_ids(state) -> set[str]:
-    if not state.exists():
+    """The nodes the committed rows ran on, read beside the run's writer."""
+    try:
+        with closing(open_read_only(state)) as conn:
+            return {row["node_id"] for row in evaluation_rows(conn, ["node_id"])}
+    except sqlite3.OperationalError:  # no store, or no tables in it yet
         return set()
-    with sqlite3.connect(state) as conn:
-        try:
-            return {r[0] for r in conn.execute("SELECT DISTINCT node_id FROM evaluations")}
-        except sqlite3.OperationalError:  # tables not created yet
-            return set()
 
 
 def log_rows(folder):

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -25,6 +24,7 @@ import yaml
 
 from coopt.services.experiment.runner import run_experiment
 from coopt.services.experiment.spec import validate
+from coopt.services.storage.store import stored_summary
 from coopt.workers.local_cluster import LocalCluster
 from tests.gate import Gate, episodes, gated
 from tests.service_harness import ROOT, rows, spec
@@ -57,11 +57,8 @@ def start_run(out, *args: str, env: dict[str, str] | None = None) -> tuple[subpr
 
 
 def committed(out) -> int:
-    try:
-        with sqlite3.connect(out / SPEC["name"] / "state.sqlite") as conn:
-            return conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
-    except sqlite3.OperationalError:  # not created yet
-        return 0
+    held = stored_summary(out / SPEC["name"] / "state.sqlite")
+    return 0 if held is None else held.rows  # none before the store and its tables exist
 
 
 def hold_at_rows(out, proc, gate: Gate, count: int) -> None:

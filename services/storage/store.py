@@ -14,7 +14,7 @@ import json
 import math
 import sqlite3
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -64,6 +64,40 @@ class RunSummary:
     evaluations: int
     designs: int
     best: dict[str, float | None]
+
+
+@dataclass(frozen=True)
+class StoredSummary:
+    """What a store holds, counted: its committed rows, and its runs, finished and in all."""
+
+    rows: int
+    finished_runs: int
+    runs: int
+
+
+def stored_summary(path: Path) -> StoredSummary | None:
+    """What the store at ``path`` holds, read from any process, while its writer runs or after it
+    has gone, without its lock; None without a store (no file, or no tables in it yet). Opened
+    read-write, never created: a read-only reader that closes last leaves the WAL's files behind
+    (it may not remove them)."""
+    try:
+        with closing(sqlite3.connect(f"file:{Path(path)}?mode=rw", uri=True)) as conn:
+            counts, runs = _row_counts(conn), _runs(conn)
+    except sqlite3.Error:  # no store yet, or no tables in it
+        return None
+    finished = sum(status == "finished" for _, _, status in runs)
+    return StoredSummary(sum(rows for rows, _ in counts.values()), finished, len(runs))
+
+
+def _row_counts(conn: sqlite3.Connection) -> dict[str, tuple[int, int]]:
+    """Per run: its committed rows, and how many of them are designs evaluated (search rows)."""
+    query = "SELECT run_id, COUNT(*), SUM(phase = 'search') FROM evaluations GROUP BY run_id"
+    return {run_id: (rows, designs) for run_id, rows, designs in conn.execute(query)}
+
+
+def _runs(conn: sqlite3.Connection) -> list[tuple[str, int, str]]:
+    """Every run's id, index and status, in run order."""
+    return conn.execute("SELECT run_id, idx, status FROM runs ORDER BY idx").fetchall()
 
 
 def _finite(fitness: float | None) -> float | None:
@@ -206,12 +240,7 @@ class ExperimentStore:
 
     def run_summaries(self) -> list[RunSummary]:
         """Every run's standing, read from the committed rows and the ledger."""
-        counts = {
-            run_id: (evaluations, designs)
-            for run_id, evaluations, designs in self.conn.execute(
-                "SELECT run_id, COUNT(*), SUM(phase = 'search') FROM evaluations GROUP BY run_id"
-            )
-        }
+        counts = _row_counts(self.conn)
         best: dict[str, dict[str, float]] = {}
         for run_id, phase, rung_budget, fitness in self.conn.execute(
             "SELECT run_id, phase, rung_budget, MAX(fitness) FROM evaluations GROUP BY run_id, phase, rung_budget"
@@ -220,7 +249,7 @@ class ExperimentStore:
                 phases = best.setdefault(run_id, {})
                 phases[phase] = max(fitness, phases.get(phase, fitness))
         summaries = []
-        for run_id, index, status in self.conn.execute("SELECT run_id, idx, status FROM runs ORDER BY idx"):
+        for run_id, index, status in _runs(self.conn):
             evaluations, designs = counts.get(run_id, (0, 0))
             phases = best.get(run_id, {})
             summaries.append(
