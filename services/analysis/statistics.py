@@ -513,7 +513,7 @@ def difference(
         resamples=resamples,
         seed=seed,
     )
-    kind = "reconstructed retrain_end" if subtrahend.reconstructed else "retrain_end"
+    kind = f"reconstructed {RETRAIN_END}" if subtrahend.reconstructed else RETRAIN_END
     label = f"@ {minuend.budget_per_design:g} vs {kind} ({'paired' if paired else 'independent'})"
     return Band(label, minuend.x[kept], mean, low, high)
 
