@@ -99,9 +99,9 @@ class Strategy:
         return self.kind(self, search, retrain, rungs, resumes)
 
 
-# Which rows make a run's quality. Each takes one row's values or a log's columns (numpy or
-# pandas arrays, element by element) alike, so the engine, the stream, the progress bar, the
-# status and the statistics all apply the one rule.
+# Which rows make a run's quality, one rule for the engine, the store's run summaries, the status,
+# the stream, the progress bar and the statistics: counts_for_quality and on_quality_curve take
+# one row's values or a log's columns (numpy or pandas arrays, element by element) alike.
 
 
 def counts_for_quality(phase: str, rung_budget: float) -> bool:
