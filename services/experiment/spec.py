@@ -22,7 +22,8 @@ from coopt.envs.contract import ContractError, check_problem, check_view
 from coopt.envs.params import describe
 from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
-from coopt.strategies.budget import STRATEGY_NAMES, Strategy
+from coopt.strategies.budget import STRATEGY_NAMES, Strategy, configuration_label
+from coopt.strategies.budget.successive_halving import SuccessiveHalving
 from coopt.strategies.early_stop import EARLY_STOPS
 from coopt.strategies.run import RetrainSeed
 from coopt.strategies.search import SEARCHES, make_search
@@ -67,7 +68,7 @@ def integer(**bounds: int) -> Any:
 # What Strategy checks across one strategy's own fields, said in its schema too: eta is
 # successive_halving's alone, and its budget_per_design is below 1 (its last rung is the full training).
 SUCCESSIVE_HALVING_ONLY = {
-    "if": {"properties": {"name": {"const": "successive_halving"}}},
+    "if": {"properties": {"name": {"const": SuccessiveHalving.name}}},
     # below 1 once rounded to 12 digits, as its rungs are (0.9999999999999999 would be a rung of 1)
     "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1 - 5e-13}}},
     "else": {"properties": {"eta": {"type": "null"}}},
@@ -313,7 +314,7 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
     for i, s in enumerate(spec.strategies):
         field = f"strategies.{i}"
         if (s.name, s.budget_per_design) in seen:
-            raise SpecError(f"{field}: {s.name} @ {s.budget_per_design:g} is listed twice")
+            raise SpecError(f"{field}: {configuration_label(s.name, s.budget_per_design)} is listed twice")
         seen.add((s.name, s.budget_per_design))
         try:
             strategy = Strategy(s.name, s.budget_per_design, spec.knob, s.eta, s.early_stop)
