@@ -94,6 +94,11 @@ def table(frame: pd.DataFrame, *, points: int, resamples: int) -> pd.DataFrame:
     summary = statistics.summary(frame, quality, resamples=resamples)
     target = summary.loc[REFERENCE, "final_mean"] if REFERENCE in summary.index else float("nan")
     total = float(frame["total_steps"].max())
+    labels = pd.Series(
+        [statistics.configuration_label(s, b) for s, b in zip(frame["strategy"], frame["budget_per_design"])],
+        index=frame.index,
+    )
+    stopped = frame["stopped_early"].astype(float).groupby([labels, frame["run_id"]]).sum().groupby(level=0).mean()
     rows = []
     for curve in quality:
         row = summary.loc[curve.label]
@@ -110,6 +115,7 @@ def table(frame: pd.DataFrame, *, points: int, resamples: int) -> pd.DataFrame:
                 if curve.label == REFERENCE or name not in row
                 else f"{row[name]:.2f} [{row[f'{name} low']:.2f}, {row[f'{name} high']:.2f}]",
                 "designs per run": row["designs_per_run"],
+                "stopped early per run": stopped.get(curve.label, 0.0),
                 "unused steps": total - row["search_steps_per_run"] - row["retrain_steps_per_run"],
             }
         )
