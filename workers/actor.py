@@ -99,7 +99,7 @@ class Trainer:
         options: dict = {}
         if task.resume is not None:
             options["resume"] = task.resume
-        curve = [] if task.stop_below is not None else None  # the median rule's next references need it
+        curve = [] if task.records_curve else None  # the rule's next references need it
         rule = stop_predicate(task)
         if learner.stoppable:
             options["stop"] = lambda p: (

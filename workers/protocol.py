@@ -21,6 +21,9 @@ Two optional parts make budgets follow the evidence:
   worker stops the training at its first progress point where its best so far,
   extrapolated to ``horizon`` steps (:func:`extrapolated_final`), is strictly
   below the reference. ``None`` turns it off.
+- ``Task.stop_index`` (``early_stop: gesp``, ``ctalatii``, ``ctalatii_gesp``, the study's
+  own rules): an :class:`IndexStop`; the worker tests each progress point by its index
+  in the training (:func:`index_predicate`). ``None`` turns it off.
 """
 
 from __future__ import annotations
@@ -33,6 +36,37 @@ from typing import Any, Literal
 import numpy as np
 
 Phase = Literal["search", "retrain"]
+
+
+@dataclass(frozen=True)
+class IndexStop:
+    """The study's early stopping of one training (``src/NestedOptimization.py`` ``next_inner``),
+    tested at each progress point by its index ``i`` in the training (0, 1, ...) and the steps
+    the training has used there.
+
+    - A point with fewer than ``grace_steps`` steps is in the grace: nothing is tested, and
+      ``g`` becomes its index (``g`` = -1 until then: a training with no point in the grace).
+    - Otherwise a point at ``cap_steps`` steps or more stops the training.
+    - Otherwise, with ``gesp`` (the reference's best so far at each index): stop if
+      ``gesp[i - g] > obs[i]``; a missing or NaN reference value never stops.
+    - And with ``ctalatii`` (the reference ratio r): ``p = int((i + 1) * r) - 1``, stop if
+      ``p > 0`` and ``obs[i] == obs[p]`` (no improvement since index p).
+
+    ``obs[i]`` is the training's best so far at index i, forced monotone as the study does
+    (:func:`study_best`).
+    """
+
+    grace_steps: int
+    cap_steps: int
+    gesp: tuple[float, ...] | None = None
+    ctalatii: float | None = None
+
+
+def study_best(previous: float | None, value: float) -> float:
+    """The study's best so far at a point: ``value`` at the first (``previous`` None), else
+    ``max(value, previous)`` with Python's ``max``, so a NaN value makes a NaN best and the
+    point after a NaN best starts again from its own value (as the study's running max)."""
+    return value if previous is None else max(value, previous)
 
 
 @dataclass(frozen=True)
@@ -56,6 +90,38 @@ class Task:
     send_resume: bool = False
     stop_below: list[tuple[int, float]] | None = None
     stop_final: tuple[int, float] | None = None
+    stop_index: IndexStop | None = None
+
+    @property
+    def records_curve(self) -> bool:
+        """Whether its result carries its curve: the rule's next references are made of curves."""
+        return self.stop_below is not None or (self.stop_index is not None and self.stop_index.gesp is not None)
+
+
+def index_predicate(rule: IndexStop) -> Callable[[int, float], bool]:
+    """The study's rules over a training's progress points, fed in order (see :class:`IndexStop`)."""
+    observed: list[float] = []
+    last_grace = -1
+
+    def stop(steps: int, best: float) -> bool:
+        nonlocal last_grace
+        i = len(observed)
+        observed.append(study_best(observed[-1] if observed else None, best))
+        if steps < rule.grace_steps:
+            last_grace = i
+            return False
+        if steps >= rule.cap_steps:
+            return True
+        stopped = False
+        if rule.gesp is not None:
+            at = i - last_grace
+            stopped = at < len(rule.gesp) and rule.gesp[at] > observed[i]
+        if rule.ctalatii is not None:
+            p = int((i + 1) * rule.ctalatii) - 1
+            stopped = stopped or (p > 0 and observed[i] == observed[p])
+        return stopped
+
+    return stop
 
 
 def below_reference(stop_below: list[tuple[int, float]], steps: int, best_fitness: float) -> bool:
@@ -110,6 +176,8 @@ def stop_predicate(task: Task) -> Callable[[int, float], bool] | None:
             return final is not None and final < final_reference
 
         return below_final
+    if task.stop_index is not None:
+        return index_predicate(task.stop_index)
     return None
 
 
