@@ -78,7 +78,9 @@ class RunScheduler:
         self.retrain_seed = retrain_seed
         self.resumes = resumes
         self._budget = strategy.for_run(search_allowance, retrain_allowance, rungs, resumes)
-        self._early_stop = early_stop_rule(strategy.early_stop, search_allowance.steps)
+        self._early_stop = early_stop_rule(
+            strategy.early_stop, search_allowance.steps, total_steps, strategy.early_stop_params
+        )
         self._next_design_id = 0
         self._batch: list[Design] = []
         self._batch_start = 0
@@ -212,6 +214,7 @@ class RunScheduler:
             send_resume=self._budget.sends_resume(rung),
             stop_below=reference.stop_below,
             stop_final=reference.stop_final,
+            stop_index=reference.stop_index,
         )
         self._planned[task.key] = task
         return task

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from coopt.envs.base import Design
+from coopt.workers.protocol import IndexStop
 
 SEARCH, RETRAIN = "search", "retrain"
 
@@ -45,6 +46,7 @@ class PlannedTask:
     send_resume: bool = False  # this training may be promoted and continued: its result carries its state
     stop_below: tuple[tuple[int, float], ...] | None = None  # early_stop: median's reference; None: off
     stop_final: tuple[int, float] | None = None  # early_stop: curve's (horizon, reference); None: off
+    stop_index: IndexStop | None = None  # early_stop: gesp, ctalatii, ctalatii_gesp (the study's); None: off
 
 
 @dataclass(frozen=True)

@@ -214,6 +214,7 @@ class ExperimentEngine:
             send_resume=planned.send_resume,
             stop_below=None if planned.stop_below is None else list(planned.stop_below),
             stop_final=planned.stop_final,
+            stop_index=planned.stop_index,
         )
 
     def _accept(self, run: RunState, key: str, result: Result) -> None:

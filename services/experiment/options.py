@@ -1,4 +1,4 @@
-"""The options each problem, learner and search takes, read from their params models.
+"""The options each problem, learner, search and early-stop rule takes, read from their params models.
 
 The models (:mod:`coopt.envs.params`) are the one statement of every option: its
 type, bounds, default and meaning. This module lists them for the two places a
@@ -21,6 +21,7 @@ from typing import Any
 
 from coopt.envs.params import Params, params_model
 from coopt.services.experiment.spec import PLUGIN_FIELDS
+from coopt.strategies.early_stop import RULES
 
 BEGIN = "<!-- options: written by `python -m coopt.services.experiment.options docs/spec.md` -->"
 END = "<!-- /options -->"
@@ -30,7 +31,7 @@ END = "<!-- /options -->"
 class Configured:
     """One class a spec can name, with its params model."""
 
-    field: str  # problem, learner or search
+    field: str  # problem, learner, search or early_stop
     name: str
     cls: type
     model: type[Params]
@@ -46,10 +47,16 @@ def models(known: Mapping[str, Sequence[str]] | None = None) -> Iterator[Configu
                 yield Configured(field, name, cls, model)
 
 
+def rule_models() -> Iterator[Configured]:
+    """Each early-stop rule with its params model (a strategy's ``early_stop_params``)."""
+    for name, rule in RULES.items():
+        yield Configured("early_stop", name, rule, rule.Params)
+
+
 def tables() -> str:
-    """The markdown of every built-in class's options, a table each."""
+    """The markdown of every built-in class's options, and every early-stop rule's, a table each."""
     parts = [BEGIN]
-    for configured in models():
+    for configured in (*models(), *rule_models()):
         rows = [
             f"| `{option}` | {_kind(schema)} | {_default(schema)} | {schema.get('description', '')} |"
             for option, schema in configured.model.model_json_schema()["properties"].items()

@@ -24,7 +24,7 @@ from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
 from coopt.strategies.budget import STRATEGY_NAMES, Strategy, configuration_label
 from coopt.strategies.budget.successive_halving import SuccessiveHalving
-from coopt.strategies.early_stop import EARLY_STOPS
+from coopt.strategies.early_stop import EARLY_STOPS, RULES
 from coopt.strategies.run import RetrainSeed
 from coopt.strategies.search import SEARCHES, make_search
 from coopt.strategies.tasks import Allowance
@@ -73,6 +73,22 @@ SUCCESSIVE_HALVING_ONLY = {
     "then": {"properties": {"budget_per_design": {"exclusiveMaximum": 1 - 5e-13}}},
     "else": {"properties": {"eta": {"type": "null"}}},
 }
+# And early_stop_params are the options of the rule early_stop names (its Params model), so none without one.
+EARLY_STOP_PARAMS = [
+    {
+        "if": {"properties": {"early_stop": {"type": "null"}}},
+        "then": {"properties": {"early_stop_params": {"type": "null"}}},
+    },
+    *(
+        {
+            "if": {"properties": {"early_stop": {"const": name}}, "required": ["early_stop"]},
+            "then": {
+                "properties": {"early_stop_params": {"anyOf": [rule.Params.model_json_schema(), {"type": "null"}]}}
+            },
+        }
+        for name, rule in RULES.items()
+    ),
+]
 
 
 def _distinct(seeds: list[int]) -> list[int]:
@@ -92,7 +108,7 @@ Seeds = Annotated[SeedCount | SeedList, Discriminator(lambda v: "list" if isinst
 
 
 class StrategySpec(BaseModel):
-    model_config = ConfigDict(**STRICT, json_schema_extra=SUCCESSIVE_HALVING_ONLY)
+    model_config = ConfigDict(**STRICT, json_schema_extra={**SUCCESSIVE_HALVING_ONLY, "allOf": EARLY_STOP_PARAMS})
     name: Literal[STRATEGY_NAMES]  # type: ignore[valid-type]
     budget_per_design: float = Field(
         ge=1e-12, le=1.0, description="a fraction of a full training; rung budgets are rounded to 12 digits"
@@ -104,6 +120,11 @@ class StrategySpec(BaseModel):
         None,
         description="median: stop a search training below the median of the run's earlier ones at the same steps;"
         " curve: stop one whose extrapolated final is below the median final of the earlier ones that ran in full",
+    )
+    early_stop_params: dict[str, Any] | None = Field(
+        None,
+        description="the early_stop rule's options (its defaults when left out); only with early_stop",
+        exclude_if=lambda params: params is None,  # a stored spec from before it existed is the same spec
     )
 
 
@@ -317,14 +338,10 @@ def validate(data: dict[str, Any] | ExperimentSpec) -> Experiment:
             raise SpecError(f"{field}: {configuration_label(s.name, s.budget_per_design)} is listed twice")
         seen.add((s.name, s.budget_per_design))
         try:
-            strategy = Strategy(s.name, s.budget_per_design, spec.knob, s.eta, s.early_stop)
+            strategy = Strategy(s.name, s.budget_per_design, spec.knob, s.eta, s.early_stop, s.early_stop_params)
             shapes = strategy.rungs(quantity, length)
         except ValueError as err:
-            message = str(err)
-            name = message.split()[0]  # Strategy's messages start with the field they are about
-            raise SpecError(
-                f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}"
-            ) from None
+            raise _strategy_error(err, field) from None
         rungs = [Allowance(q, n, _allowance(learner, learner_name, problem, q, n)) for q, n in shapes]
         if strategy.early_stop and not learner.stoppable:
             raise SpecError(f"{field}.early_stop: learner {learner_name} cannot stop a training early")
@@ -397,6 +414,16 @@ def _params_error(err: ValueError, field: str) -> SpecError:
     registry named it, or a constructor's own message does)."""
     message = str(err)
     return SpecError(message if message.startswith(field) else f"{field}: {message}")
+
+
+def _strategy_error(err: ValueError, field: str) -> SpecError:
+    """Strategy's refusal as a SpecError under the strategy's ``field``: its messages start with
+    the field they are about (its early_stop_params' with ``early_stop_params...: ``)."""
+    message = str(err)
+    if message.startswith("early_stop_params"):
+        return SpecError(f"{field}.{message}")
+    name = message.split()[0]
+    return SpecError(f"{field}.{name if name in ('eta', 'early_stop') else 'budget_per_design'}: {message}")
 
 
 def _check_learner(learner: Learner, name: str) -> None:

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
+from coopt.envs.params import Params
 from coopt.strategies.budget.base import BudgetStrategy
 from coopt.strategies.budget.retrain_end import RetrainEnd
 from coopt.strategies.budget.retrain_every_new_best import RetrainEveryNewBest
 from coopt.strategies.budget.single_phase import SinglePhase
 from coopt.strategies.budget.successive_halving import SuccessiveHalving
-from coopt.strategies.early_stop import EARLY_STOPS
+from coopt.strategies.early_stop import EARLY_STOPS, rule_params
 from coopt.strategies.tasks import RETRAIN, SEARCH, Allowance
 
 Knob = Literal["quantity", "length"]
@@ -43,6 +44,8 @@ class Strategy:
     knob: Knob = "quantity"
     eta: int | None = None  # successive_halving only; its DEFAULT_ETA when not given
     early_stop: str | None = None
+    # the rule's options: a mapping or its Params model, kept as the model (its defaults when None)
+    early_stop_params: Params | Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.name not in STRATEGY_NAMES:
@@ -54,6 +57,11 @@ class Strategy:
         object.__setattr__(self, "eta", self.kind.checked_eta(self))
         if self.early_stop is not None and self.early_stop not in EARLY_STOPS:
             raise ValueError(f"early_stop must be one of {', '.join(EARLY_STOPS)}, not {self.early_stop!r}")
+        if self.early_stop is None:
+            if self.early_stop_params is not None:
+                raise ValueError("early_stop_params: only with early_stop, whose options they are")
+        else:
+            object.__setattr__(self, "early_stop_params", rule_params(self.early_stop, self.early_stop_params))
 
     @property
     def kind(self) -> type[BudgetStrategy]:

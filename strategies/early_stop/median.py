@@ -6,9 +6,22 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from pydantic import Field
 
+from coopt.envs.params import Params
 from coopt.strategies.early_stop.base import MEDIAN_MIN_SAMPLES, EarlyStop, StopReference
 from coopt.strategies.tasks import Charged
+
+
+class MedianParams(Params):
+    """The median stopping rule's settings (Ray Tune's MedianStoppingRule's default)."""
+
+    min_samples: int = Field(
+        MEDIAN_MIN_SAMPLES,
+        ge=1,
+        description="earlier search trainings with a value at a step count before it has a reference"
+        " (Ray Tune's min_samples_required)",
+    )
 
 
 def median_reference(
@@ -34,13 +47,15 @@ def median_reference(
 
 class MedianRule(EarlyStop):
     """A search task carries ``stop_below``: at step counts t, the median of the best-so-far
-    curves of the search trainings of the run's earlier batches, where at least
-    ``MEDIAN_MIN_SAMPLES`` of them have a value; the worker stops a training whose best-so-far
-    is strictly below it. The first batch carries an empty reference: it records curves but
-    is never stopped."""
+    curves of the search trainings of the run's earlier batches, where at least ``min_samples``
+    of them have a value; the worker stops a training whose best-so-far is strictly below it.
+    The first batch carries an empty reference: it records curves but is never stopped."""
 
-    def __init__(self, horizon: int) -> None:
-        super().__init__(horizon)
+    Params = MedianParams
+    params: MedianParams
+
+    def __init__(self, horizon: int, total_steps: int, params: MedianParams | None = None) -> None:
+        super().__init__(horizon, total_steps, params)
         self._curves: list[Sequence[Sequence[float]]] = []
         self._stop_below: tuple[tuple[int, float], ...] = ()
 
@@ -49,7 +64,7 @@ class MedianRule(EarlyStop):
         return StopReference(stop_below=self._stop_below)
 
     def new_batch(self) -> None:
-        self._stop_below = median_reference(self._curves)
+        self._stop_below = median_reference(self._curves, self.params.min_samples)
 
     def observe(self, result: Charged) -> None:
         self._curves.append(getattr(result, "curve", None) or [])
