@@ -27,6 +27,7 @@ from tests.test_spec import with_
 
 FIELDS = ("problem", "learner", "search")
 BUILT_IN = {"problem": "rem2d", "learner": "cmaes", "search": "tournament_ga"}
+GESP = {"name": "single_phase", "budget_per_design": 0.5, "early_stop": "gesp"}
 
 
 def document(tmp_path, allow_module_plugins: bool = False) -> dict:
@@ -107,6 +108,22 @@ def test_an_unknown_name_is_refused_with_the_names_the_server_knows(allow, ways)
         ({"strategies": [{"name": "single_phase", "budget_per_design": 0.5, "eta": 3}]}, "strategies.0.eta"),
         ({"strategies": [{"name": "successive_halving", "budget_per_design": 1.0}]}, "strategies.0.budget_per_design"),
         ({"strategies": [{"name": "successive_halving", "budget_per_design": 0.5, "eta": 1}]}, "strategies.0.eta"),
+        (
+            {
+                "strategies": [
+                    {"name": "single_phase", "budget_per_design": 0.5, "early_stop_params": {"cap_ratio": 0.1}}
+                ]
+            },
+            "strategies.0.early_stop_params: only with early_stop",
+        ),
+        (
+            {"strategies": [{**GESP, "early_stop_params": {"grace_ratio": 1.5}}]},
+            "strategies.0.early_stop_params.grace_ratio",
+        ),
+        (
+            {"strategies": [{**GESP, "early_stop_params": {"reference_ratio": 0.5}}]},  # ctalatii's, not gesp's
+            "strategies.0.early_stop_params.reference_ratio",
+        ),
         ({"problem_params": {"quantity": 0, "length": 100}}, "problem_params.quantity"),
         ({"problem_params": {"quantity": 8, "length": "100"}}, "problem_params.length"),
         ({"problem_params": {"quantity": True, "length": 100}}, "problem_params.quantity"),
@@ -170,6 +187,10 @@ def test_every_built_in_class_publishes_its_params_with_their_defaults_and_descr
     [
         {"name": "successive_halving", "budget_per_design": 0.25, "eta": 2},
         {"name": "single_phase", "budget_per_design": 1.0, "eta": None},
+        {**GESP, "early_stop_params": {"grace_ratio": 0.01, "cap_ratio": 1}},
+        {**GESP, "early_stop": "ctalatii_gesp", "early_stop_params": {"reference_ratio": 0.25}},
+        {**GESP, "early_stop": "median", "early_stop_params": None},
+        {"name": "single_phase", "budget_per_design": 1.0, "early_stop": None, "early_stop_params": None},
     ],
 )
 def test_what_the_schema_accepts_of_a_strategy_the_server_accepts(tmp_path, strategy):

@@ -119,7 +119,8 @@ class StrategySpec(BaseModel):
     early_stop: Literal[EARLY_STOPS] | None = Field(  # type: ignore[valid-type]
         None,
         description="median: stop a search training below the median of the run's earlier ones at the same steps;"
-        " curve: stop one whose extrapolated final is below the median final of the earlier ones that ran in full",
+        " curve: stop one whose extrapolated final is below the median final of the earlier ones that ran in full;"
+        " gesp, ctalatii, ctalatii_gesp: the study's own rules (docs/concepts.md#early-stopping)",
     )
     early_stop_params: dict[str, Any] | None = Field(
         None,

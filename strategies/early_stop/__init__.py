@@ -1,4 +1,5 @@
-"""Early-stop rules, one module each; ``RULES`` maps the spec's ``early_stop`` names to them."""
+"""Early-stop rules, one module each (the study's three, which share their tests, in
+``study.py``); ``RULES`` maps the spec's ``early_stop`` names to them."""
 
 from __future__ import annotations
 
@@ -11,8 +12,15 @@ from coopt.envs.params import Params, describe
 from coopt.strategies.early_stop.base import EarlyStop
 from coopt.strategies.early_stop.curve import CurveRule
 from coopt.strategies.early_stop.median import MedianRule
+from coopt.strategies.early_stop.study import CtalatiiGESPRule, CtalatiiRule, GESPRule
 
-RULES: Mapping[str, type[EarlyStop]] = {"median": MedianRule, "curve": CurveRule}
+RULES: Mapping[str, type[EarlyStop]] = {
+    "median": MedianRule,
+    "curve": CurveRule,
+    "gesp": GESPRule,
+    "ctalatii": CtalatiiRule,
+    "ctalatii_gesp": CtalatiiGESPRule,
+}
 EARLY_STOPS = tuple(RULES)
 
 
