@@ -24,7 +24,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
 $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/install-chromium.sh \
-          envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
+          scripts/install-render-libs.sh envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
 	$(PY) -m pip install --quiet torch==2.13.0
@@ -32,6 +32,7 @@ $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scri
 	$(PY) scripts/build_evogym.py
 	$(PY) -m pip install --quiet --no-deps -e .
 	bash scripts/install-chromium.sh
+	bash scripts/install-render-libs.sh
 	touch $@
 
 clean:

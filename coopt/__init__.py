@@ -10,6 +10,7 @@ notebook or a script needs one import::
     coopt.report(folder, confidence=0.9)                          # figures/ and summary.md, redrawn
     best = frame.loc[frame.fitness.idxmax()]
     env = coopt.make_env(best.problem, json.loads(best.design))   # a gymnasium.Env for that design
+    frame = coopt.make_env(best.problem, json.loads(best.design), render_mode="rgb_array").render()
     with coopt.Client("http://127.0.0.1:8000") as client:         # a running `coopt serve`
         client.submit({"name": ..., ...})
 
@@ -20,6 +21,7 @@ the simulators) are imported when a function needs them, not by ``import coopt``
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -113,7 +115,14 @@ def report(
     )
 
 
-def make_env(problem: str, design: Mapping[str, Any], **problem_params: Any) -> gym.Env:
+def make_env(
+    problem: str,
+    design: Mapping[str, Any],
+    *,
+    render_mode: str | None = None,
+    render_size: tuple[int, int] | None = None,
+    **problem_params: Any,
+) -> gym.Env:
     """A Gymnasium Env that simulates ``design`` of ``problem`` (a spec's problem name: built in,
     ``module:Class`` or an entry point), built with the spec's ``problem_params``.
 
@@ -124,10 +133,25 @@ def make_env(problem: str, design: Mapping[str, Any], **problem_params: Any) -> 
     problem's ``gym_env`` module's; the README's "Python" section lists them.
     Without ``length`` the episode is the problem's ``default_length``, passed
     as a number: a plug-in's ``make_env(design, length)`` never gets None.
-    Raises SpecError for bad params, InvalidDesign (a ValueError) for a bad design.
+    ``render_mode="rgb_array"`` makes ``env.render()`` return the current state as an
+    ``H x W x 3`` uint8 frame, ``render_size`` (width, height) pixels (default 480 x 320);
+    they are passed on only when given, so a plug-in's ``make_env`` need not take them.
+    Raises SpecError for bad params, InvalidDesign (a ValueError) for a bad design, ValueError
+    for a render mode or size the view does not take.
     """
     instance, _, knobs = build_problem(problem, problem_params)
     if not callable(getattr(instance, "make_env", None)):
         raise SpecError(f"problem: {problem} has no Gymnasium view (a make_env(design, length) method)")
     instance.validate(dict(design))
-    return instance.make_env(dict(design), knobs.get("length", instance.default_length))
+    rendering = {
+        name: value for name, value in (("render_mode", render_mode), ("render_size", render_size)) if value is not None
+    }
+    if rendering:
+        accepted = inspect.signature(instance.make_env).parameters
+        if not all(name in accepted for name in rendering) and not any(
+            p.kind is p.VAR_KEYWORD for p in accepted.values()
+        ):
+            raise ValueError(
+                f"render_mode: problem {problem}'s Gymnasium view does not render (its make_env takes no {', '.join(rendering)})"
+            )
+    return instance.make_env(dict(design), knobs.get("length", instance.default_length), **rendering)

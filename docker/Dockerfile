@@ -41,11 +41,15 @@ COPY coopt/ coopt/
 RUN pip wheel --no-deps . -w /app/wheels
 
 FROM base AS runtime
-# Run-time libraries of evogym's simulator (it links GL/X11 even headless).
+# Run-time libraries of evogym's simulator (it links GL/X11 even headless), then
+# the software OpenGL `coopt render` draws RoboGrammar with: the same script the
+# local set-up runs (Mesa's EGL and OSMesa).
 # hadolint ignore=DL3008
 RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libglu1-mesa libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 curl \
  && rm -rf /var/lib/apt/lists/*
+COPY scripts/install-render-libs.sh /tmp/
+RUN bash /tmp/install-render-libs.sh && rm -rf /var/lib/apt/lists/* /tmp/install-render-libs.sh
 COPY --from=evogym /app/.cache/wheels/ /tmp/wheels/
 COPY --from=coopt /app/wheels/ /tmp/wheels/
 RUN pip install --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels \

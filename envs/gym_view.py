@@ -24,6 +24,15 @@ functions it drives), and this base only turns them into Gymnasium's
 
 Episodes are deterministic (as the problems'): ``reset(seed=...)`` seeds
 only ``np_random``, which nothing in the simulation uses.
+
+Rendering follows Gymnasium's convention: a view made with
+``render_mode="rgb_array"`` (its ``metadata["render_modes"]``; None, the
+default, renders nothing) returns from :meth:`DesignEnv.render` an
+``H x W x 3`` uint8 frame of the current state, ``render_size`` (width,
+height) pixels, and ``metadata["render_fps"]`` is one frame per step of the
+problem's time. What each problem draws is in its ``render`` module
+(:mod:`coopt.envs.render` has what they share); drawing only reads the
+simulation, so the episode is the same with or without it.
 """
 
 from __future__ import annotations
@@ -35,6 +44,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from coopt.envs.render import DEFAULT_SIZE, check_render_mode, check_size
 
 
 @dataclass(frozen=True)
@@ -51,13 +62,25 @@ class Advance:
 
 
 class DesignEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Subclasses build the simulation in :meth:`_start` and step it in :meth:`_advance`."""
+    """Subclasses build the simulation in :meth:`_start` and step it in :meth:`_advance`; one that
+    renders declares ``rgb_array`` in its ``metadata`` and draws the current state in :meth:`_frame`."""
 
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, n_actions: int, bound: float, n_observations: int, length: int, failure_fitness: float) -> None:
+    def __init__(
+        self,
+        n_actions: int,
+        bound: float,
+        n_observations: int,
+        length: int,
+        failure_fitness: float,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> None:
         if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
             raise ValueError(f"length must be a positive int, got {length!r}")
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.render_size = check_size(render_size)
         self.action_space = spaces.Box(-bound, bound, (n_actions,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_observations,), np.float32)
         self.length = int(length)
@@ -99,6 +122,17 @@ class DesignEnv(gym.Env[np.ndarray, np.ndarray]):
         if unstable is not None:
             observation = np.zeros_like(observation)
         return self._observation(observation), float(reward), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The current state as an ``H x W x 3`` uint8 frame (``render_mode="rgb_array"``); None without a render mode."""
+        if self.render_mode is None:
+            gym.logger.warn("render() was called on a view made without a render_mode; pass render_mode='rgb_array'")
+            return None
+        return self._frame(self.render_size)
+
+    def _frame(self, size: tuple[int, int]) -> np.ndarray:
+        """Draw the current state, ``size`` (width, height) pixels; only views that declare ``rgb_array`` do."""
+        raise NotImplementedError(f"{type(self).__name__} does not render")
 
     @staticmethod
     def _observation(values: np.ndarray) -> np.ndarray:

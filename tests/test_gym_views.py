@@ -1,5 +1,5 @@
-"""The Gymnasium view of every problem: check_env passes, and an episode driven by a controller's own
-targets scores what the problem's episode (or replay) scores for that controller, bit for bit."""
+"""The Gymnasium view of every problem: check_env passes (rendering too), and an episode driven by a
+controller's own targets scores what the problem's episode (or replay) scores for that controller, bit for bit."""
 
 from __future__ import annotations
 
@@ -54,14 +54,14 @@ def play(env, actions):
         ("evogym", {}),
     ],
 )
-def test_check_env_passes_for_every_problem(problem, params):
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env_passes_for_every_problem(problem, params, render_mode):
     instance = make_problem(problem, {k: v for k, v in params.items() if k != "length"})
     design = designs(instance, 1, keep=lambda d: problem != "rem3d" or instance.n_params(d) > 0)[0]
-    env = coopt.make_env(problem, design, **params)
+    env = coopt.make_env(problem, design, render_mode=render_mode, **params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # advice (normalised action boxes, unbounded observations), not failures
-        # evogym declares viewer render modes that need a display; the others declare none
-        check_env(env, skip_render_check=problem == "evogym")
+        check_env(env)  # with a render mode it checks render()'s frame (evogym's: every declared mode, made anew)
     if "length" in params:
         _, info, steps, truncated = play(env, [env.action_space.sample()] * params["length"])
         assert (steps, truncated) == (params["length"], True) or info["failed"]

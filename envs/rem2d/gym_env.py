@@ -19,6 +19,9 @@ steps and at an early end the bodies are checked for instability (failure
 fitness -100) and the pymunk world extends its ground, exactly as the
 episode does, so the same targets give the episode's fitness bit for bit.
 ``length`` steps (default 424) truncate.
+
+Render mode ``rgb_array`` (50 frames per second of simulated time, one per
+step): :mod:`.render`, the engine's bodies and the terrain, the camera on the root.
 """
 
 from __future__ import annotations
@@ -29,17 +32,31 @@ import numpy as np
 
 from coopt.envs.base import Design
 from coopt.envs.gym_view import Advance, DesignEnv
+from coopt.envs.rem2d import render
 from coopt.envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, ends_episode, instability
+from coopt.envs.rem2d.world import DT
+from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
 
 TARGET_BOUND = math.pi + 1.0
 
 
 class Rem2DEnv(DesignEnv):
-    def __init__(self, problem, design: Design, length: int) -> None:  # problem: Rem2DProblem
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": round(1 / DT)}
+
+    def __init__(
+        self,
+        problem,  # Rem2DProblem
+        design: Design,
+        length: int,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> None:
         self.problem, self.design = problem, design
         self._world = problem.build_world(design)
         joints = len(self._world.joint_modules)
-        super().__init__(joints, TARGET_BOUND, 6 + 2 * joints, length, problem.failure_fitness)
+        super().__init__(
+            joints, TARGET_BOUND, 6 + 2 * joints, length, problem.failure_fitness, render_mode, render_size
+        )
         self._best_x = 0.0
 
     def _start(self) -> np.ndarray:
@@ -66,3 +83,6 @@ class Rem2DEnv(DesignEnv):
             if unstable is None:
                 world.extend_ground(states, CHECK_INTERVAL)
         return Advance(world.observation(), fitness, ended, unstable)
+
+    def _frame(self, size: tuple[int, int]) -> np.ndarray:
+        return render.draw(self._world, self.problem.terrain, size)

@@ -45,6 +45,7 @@ from coopt.envs.rem2d.geometry import layout
 from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.envs.rem2d.terrain import make_terrain
 from coopt.envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
+from coopt.envs.render import DEFAULT_SIZE
 
 Engine = Literal["box2d", "pymunk"]
 ENGINES: tuple[str, ...] = get_args(Engine)
@@ -196,9 +197,15 @@ class Rem2DProblem(ParametricProblem):
 
     # -- Gymnasium view ------------------------------------------------------
 
-    def make_env(self, design: Design, length: int | None = None) -> Rem2DEnv:
+    def make_env(
+        self,
+        design: Design,
+        length: int | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> Rem2DEnv:
         """A Gymnasium Env simulating ``design`` for ``length`` steps (default 424): :mod:`.gym_env`."""
-        return Rem2DEnv(self, design, self.default_length if length is None else length)
+        return Rem2DEnv(self, design, self.default_length if length is None else length, render_mode, render_size)
 
     def episode_charge(self, length: int) -> int:
         """The study's ``length + 1`` env steps per whole episode (see the module docstring)."""

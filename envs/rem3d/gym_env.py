@@ -17,6 +17,10 @@ every ``CHECK_INTERVAL`` steps and after the last (failure fitness -1), as
 the episode checks it, so the same targets give the episode's fitness bit
 for bit. ``length`` steps (default 4800, 20 s) truncate. A genome without
 servos is never simulated by the problem (it scores 0), so it has no env.
+
+Render mode ``rgb_array`` (240 frames per second of simulated time, one per
+step): :mod:`.render`, pybullet's TinyRenderer on the env's own client, the
+camera following the root.
 """
 
 from __future__ import annotations
@@ -26,13 +30,24 @@ import pybullet as pb
 
 from coopt.envs.base import Design
 from coopt.envs.gym_view import Advance, DesignEnv
+from coopt.envs.rem3d import render
 from coopt.envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT
 from coopt.envs.rem3d.episode import CHECK_INTERVAL, distance_from_origin, instability
-from coopt.envs.rem3d.world import BulletWorld
+from coopt.envs.rem3d.world import DT, BulletWorld, Robot
+from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
 
 
 class Rem3DEnv(DesignEnv):
-    def __init__(self, problem, design: Design, length: int) -> None:  # problem: Rem3DProblem
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": round(1 / DT)}
+
+    def __init__(
+        self,
+        problem,  # Rem3DProblem
+        design: Design,
+        length: int,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> None:
         if problem.assemble(design).controller_rows == 0:
             raise ValueError(
                 "design: the genome has no servos, so there is nothing to control (the problem scores it 0)"
@@ -41,8 +56,11 @@ class Rem3DEnv(DesignEnv):
         self._world = BulletWorld()  # its own pybullet client, so envs and the problem's episodes never share one
         self._robot = self._world.build(self._assembly)
         servos = len(self._robot.joints)
-        super().__init__(servos, SERVO_LIMIT, 13 + 2 * servos, length, problem.failure_fitness)
+        super().__init__(
+            servos, SERVO_LIMIT, 13 + 2 * servos, length, problem.failure_fitness, render_mode, render_size
+        )
         self._first = 0.0
+        self._painted: Robot | None = None  # the robot whose links render.paint coloured
 
     def _start(self) -> np.ndarray:
         self._robot = self._world.build(self._assembly)
@@ -67,6 +85,12 @@ class Rem3DEnv(DesignEnv):
         if t == 0:
             self._first = distance
         return Advance(self._observe(), distance - self._first, unstable=unstable)
+
+    def _frame(self, size: tuple[int, int]) -> np.ndarray:
+        if self._painted is not self._robot:
+            render.paint(self._robot, self._assembly)
+            self._painted = self._robot
+        return render.draw(self._robot, size)
 
     def _observe(self) -> np.ndarray:
         robot = self._robot

@@ -46,6 +46,7 @@ from coopt.envs.rem3d.episode import run_episode
 from coopt.envs.rem3d.gym_env import Rem3DEnv
 from coopt.envs.rem3d.variation import crossover_designs, mutate_design
 from coopt.envs.rem3d.world import DT, BulletWorld, Robot
+from coopt.envs.render import DEFAULT_SIZE
 
 
 class Rem3DParams(Params):
@@ -154,9 +155,15 @@ class Rem3DProblem(ParametricProblem):
             self._world = BulletWorld()
         return self._world.build(assembly)
 
-    def make_env(self, design: Design, length: int | None = None) -> Rem3DEnv:
+    def make_env(
+        self,
+        design: Design,
+        length: int | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> Rem3DEnv:
         """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`."""
-        return Rem3DEnv(self, design, self.default_length if length is None else length)
+        return Rem3DEnv(self, design, self.default_length if length is None else length, render_mode, render_size)
 
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""

@@ -19,6 +19,11 @@ problem's score of the whole trajectory (:meth:`.simulation.RolloutModel.score`)
 its mean, flagged in ``info`` when above the result bound (and then the
 penalty unless ``above_bound: keep``). A non-finite state terminates the
 episode with the failure fitness -10, as MPPI's training stops.
+
+Render mode ``rgb_array`` (one frame per control step, 15 per second of
+simulated time at 16 substeps): :mod:`.render`, MuJoCo's renderer offscreen
+on the CPU, the camera following the base; its OpenGL context is made at
+the first ``render()`` and freed by ``close()``.
 """
 
 from __future__ import annotations
@@ -31,13 +36,30 @@ from mujoco import rollout
 
 from coopt.envs.base import Design
 from coopt.envs.gym_view import Advance, DesignEnv
+from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
+from coopt.envs.robogrammar.render import Renderer
+from coopt.envs.robogrammar.simulation import STATE, TIMESTEP
 
 
 class RoboGrammarEnv(DesignEnv):
-    def __init__(self, problem, design: Design, length: int) -> None:  # problem: RoboGrammarProblem
+    metadata = {"render_modes": list(RENDER_MODES)}
+
+    def __init__(
+        self,
+        problem,  # RoboGrammarProblem
+        design: Design,
+        length: int,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_SIZE,
+    ) -> None:
         self._view = problem.rollout_model(design)
         model = self._view.model
-        super().__init__(model.nu, math.pi, model.nq + model.nv, length, problem.failure_fitness)
+        # one frame per control step: the metadata of this view, whose control step is the problem's
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / (self._view.substeps * TIMESTEP)}
+        super().__init__(
+            model.nu, math.pi, model.nq + model.nv, length, problem.failure_fitness, render_mode, render_size
+        )
+        self._renderer: Renderer | None = None
         self._data = mujoco.MjData(model)
         self._state = self._view.initial_state.copy()
         self._rewards = np.zeros(0)
@@ -60,6 +82,17 @@ class RoboGrammarEnv(DesignEnv):
             return Advance(self._observe(), float(self._rewards.sum()) / (self.length * view.substeps))
         fitness, reason = view.score(self._rewards)
         return Advance(self._observe(), fitness, flag=reason)
+
+    def _frame(self, size: tuple[int, int]) -> np.ndarray:
+        if self._renderer is None:
+            self._renderer = Renderer(self._view.model, size)
+        return self._renderer.draw(self._state, STATE)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
 
     def _observe(self) -> np.ndarray:
         model = self._view.model
