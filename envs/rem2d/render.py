@@ -8,8 +8,9 @@ rectangles blue, circles amber, each circle with a spoke that shows it
 turning; a dot marks every joint. The terrain is the problem's whole
 polyline (upstream's BipedalWalker grass), filled below, with faint
 vertical lines every metre behind it so that the camera's motion shows on
-flat ground too. The camera follows the root: it is at the frame's centre
-across and 1 m below it (robots grow upwards from their root), and the frame
+flat ground too. The camera follows the root across (it is at the frame's
+centre) and the ground under it upwards (the frame's bottom is 1 m below
+it, so the ground does not jump as the robot falls and bounces); the frame
 is 10 m across.
 """
 
@@ -25,7 +26,7 @@ from coopt.envs.rem2d.terrain import Terrain
 from coopt.envs.render import Canvas
 
 SPAN = 10.0  # metres across the frame
-LOOK_ABOVE = 1.0  # the frame's centre is this far above the root
+BELOW_GROUND = 1.0  # metres from the frame's bottom up to the ground under the root
 SKY = (222, 234, 246)
 MARKS = (204, 218, 234)
 GROUND = (128, 166, 96)
@@ -80,8 +81,10 @@ def pymunk_shapes(world) -> tuple[list[Shape], list[tuple[float, float]]]:  # wo
 def draw(world, terrain: Terrain, size: tuple[int, int]) -> np.ndarray:
     """The world's current state as an ``H x W x 3`` uint8 frame of ``size`` (width, height)."""
     shapes, joints = pymunk_shapes(world) if hasattr(world, "space") else box2d_shapes(world)
-    root = world.bodies[0].position
-    canvas = Canvas(size, (float(root[0]), float(root[1]) + LOOK_ABOVE), SPAN, SKY)
+    x = float(world.bodies[0].position[0])
+    xs, heights = zip(*terrain.points)
+    ground = float(np.interp(x, xs, heights))
+    canvas = Canvas(size, (x, ground - BELOW_GROUND + SPAN * size[1] / size[0] / 2), SPAN, SKY)
     canvas.marks(1.0, MARKS)
     _terrain(canvas, terrain)
     for index, shape in enumerate(shapes):
