@@ -150,3 +150,10 @@ class ParametricProblem(Problem):
         """Steps charged for one whole episode of ``length``: ``length`` unless the
         study's accounting for the problem charged more (gym-rem 2D: ``length + 1``)."""
         return length
+
+    def controller_targets(self, design: Design, params: np.ndarray, length: int) -> np.ndarray:
+        """The actions of the problem's Gymnasium view (``make_env(design, length)``) that the
+        controller ``params`` takes at each of ``length`` steps, ``(length, actions)``: played in the
+        view they replay ``episode(design, params, length, seed)`` (how ``coopt render`` replays a
+        logged controller). Optional: a problem without it cannot be replayed step by step."""
+        raise NotImplementedError(f"problem {self.name!r} does not give its controllers' targets step by step")

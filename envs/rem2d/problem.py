@@ -180,20 +180,28 @@ class Rem2DProblem(ParametricProblem):
         """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""
         _require_int("length", length, minimum=1)
         world = self.build_world(design)
-        params = np.asarray(params, dtype=float)
-        if params.shape != (N_PARAMS,):
-            raise ValueError(f"params must have shape ({N_PARAMS},), got {params.shape}")
-        if not np.all((params >= 0.0) & (params <= 1.0)):
-            raise ValueError("params must lie in [0, 1]")
-        modules = [visit.module for visit in encoding.iter_modules(design)]
-        targets = joint_targets(waves(params, modules, world.joint_modules), length)
-        rollout = run_episode(world, targets, self.params.motor_gain)
+        rollout = run_episode(world, self._targets(design, params, world.joint_modules, length), self.params.motor_gain)
         if rollout.unstable is not None:
             return EpisodeResult(
                 self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable
             )
         charged = rollout.steps + 1 if rollout.steps == length else rollout.steps
         return EpisodeResult(rollout.fitness, charged, rollout.steps)
+
+    def controller_targets(self, design: Design, params: np.ndarray, length: int) -> np.ndarray:
+        """Every built joint's target at every step, ``(length, joints)``: what :meth:`episode` drives
+        and the Gymnasium view's actions, joint for joint."""
+        _require_int("length", length, minimum=1)
+        return self._targets(design, params, self.build_world(design).joint_modules, length)
+
+    def _targets(self, design: Design, params: np.ndarray, joint_modules: list[int], length: int) -> np.ndarray:
+        params = np.asarray(params, dtype=float)
+        if params.shape != (N_PARAMS,):
+            raise ValueError(f"params must have shape ({N_PARAMS},), got {params.shape}")
+        if not np.all((params >= 0.0) & (params <= 1.0)):
+            raise ValueError("params must lie in [0, 1]")
+        modules = [visit.module for visit in encoding.iter_modules(design)]
+        return joint_targets(waves(params, modules, joint_modules), length)
 
     # -- Gymnasium view ------------------------------------------------------
 

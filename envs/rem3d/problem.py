@@ -165,24 +165,32 @@ class Rem3DProblem(ParametricProblem):
         """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`."""
         return Rem3DEnv(self, design, self.default_length if length is None else length, render_mode, render_size)
 
-    def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
-        """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""
+    def controller_targets(self, design: Design, params: np.ndarray, length: int) -> np.ndarray:
+        """Every assembled servo's target at every step, ``(length, servos)``: what :meth:`episode`
+        drives and the Gymnasium view's actions, servo for servo."""
+        return self._targets(self.assemble(design), params, length)
+
+    def _targets(self, assembly: Assembly, params: np.ndarray, length: int) -> np.ndarray:
         if isinstance(length, bool) or not isinstance(length, (int, np.integer)):
             raise TypeError(f"length must be an int, got {length!r}")
         if length < 1:
             raise ValueError(f"length must be >= 1, got {length}")
-        assembly = self.assemble(design)
         params = np.asarray(params, dtype=float)
         expected = n_controller_params(assembly.controller_rows)
         if params.shape != (expected,):
             raise ValueError(f"params must have shape ({expected},) for this design, got {params.shape}")
         if not np.all((params >= 0.0) & (params <= 1.0)):
             raise ValueError("params must lie in [0, 1]")
+        rows = params.reshape(assembly.controller_rows, PARAMS_PER_JOINT)[list(assembly.rows)]
+        return joint_targets(rows.ravel(), len(assembly.rows), length, DT, SERVO_LIMIT)
+
+    def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
+        """Simulate ``length`` steps; ``seed`` is unused (the episode is deterministic)."""
+        assembly = self.assemble(design)
+        targets = self._targets(assembly, params, length)
         if assembly.controller_rows == 0:
             return EpisodeResult(0.0, 0, 0)
-        robot = self._build(assembly)
-        rows = params.reshape(assembly.controller_rows, PARAMS_PER_JOINT)[list(assembly.rows)]
-        rollout = run_episode(robot, joint_targets(rows.ravel(), len(assembly.rows), length, DT, SERVO_LIMIT))
+        rollout = run_episode(self._build(assembly), targets)
         if rollout.unstable is not None:
             return EpisodeResult(
                 self.failure_fitness, rollout.steps, rollout.steps, failed=True, reason=rollout.unstable

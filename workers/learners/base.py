@@ -66,6 +66,16 @@ class TrainingOutcome:
 Stop = Callable[[TrainingProgress], bool]
 
 
+@dataclass(frozen=True)
+class Policy:
+    """A trained controller as the actions it takes in the problem's Gymnasium view: ``act(observation,
+    step)`` is the action at 0-based ``step``; ``length`` the most steps it was scored on, which is the
+    ``length`` the view's ``make_env`` takes (the view's episode may end sooner)."""
+
+    act: Callable[[np.ndarray, int], np.ndarray]
+    length: int
+
+
 class StopTraining(Exception):
     """Raised inside a training when its stop predicate fires; the learner returns what it reached."""
 
@@ -89,6 +99,12 @@ class Learner(Configurable, ABC):
         self, problem: Problem, design: Design, quantity: int, length: int, seed: int
     ) -> Iterator[TrainingProgress | TrainingOutcome]:
         """Train from scratch; yield progress, then exactly one outcome."""
+
+    def policy(self, problem: Problem, design: Design, controller: dict[str, Any], length: int) -> Policy:
+        """The outcome's ``controller`` (trained at ``length``) as a :class:`Policy` whose episode in the
+        problem's Gymnasium view scores the outcome's fitness (``coopt render`` replays it so).
+        Optional: a learner without it cannot have its controllers replayed."""
+        raise NotImplementedError(f"learner {self.name!r} cannot replay its controllers step by step")
 
 
 class Episodes:
@@ -215,6 +231,11 @@ class ParametricLearner(Learner):
             stopped = True
             yield episodes.progress()
         yield episodes.outcome(self.name, stopped_early=stopped)
+
+    def policy(self, problem: ParametricProblem, design: Design, controller: dict[str, Any], length: int) -> Policy:
+        """The best episode's parameters as the problem's joint targets, step by step (``controller_targets``)."""
+        targets = problem.controller_targets(design, np.asarray(controller["params"], dtype=float), length)
+        return Policy(lambda observation, step: targets[step], length)
 
     @abstractmethod
     def optimise(

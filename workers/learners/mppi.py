@@ -52,7 +52,7 @@ from pydantic import Field
 
 from coopt.envs.base import Design
 from coopt.envs.params import Params
-from coopt.workers.learners.base import Learner, TrainingOutcome, TrainingProgress
+from coopt.workers.learners.base import Learner, Policy, TrainingOutcome, TrainingProgress
 
 FIR = np.array([0.10422766377112629, 0.3239870556899027, 0.3658903830367387, 0.3239870556899027, 0.10422766377112629])
 HISTORY_STD = 0.05
@@ -107,6 +107,11 @@ class MPPI(Learner):
 
     def allowance(self, problem: ModelPredictiveProblem, quantity: int, length: int) -> int:
         return quantity * length + (self.params.first_samples if self.params.charge_first_update else 0)
+
+    def policy(self, problem: ModelPredictiveProblem, design: Design, controller: dict, length: int) -> Policy:
+        """The applied targets, one per control step: the executed trajectory (cut where it diverged)."""
+        inputs = np.asarray(controller["inputs"], dtype=float)
+        return Policy(lambda observation, step: inputs[step], len(inputs))
 
     def train(
         self, problem: ModelPredictiveProblem, design: Design, quantity: int, length: int, seed: int

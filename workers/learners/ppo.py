@@ -93,7 +93,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from coopt.envs.base import Design, EpisodeResult
 from coopt.envs.params import Params
-from coopt.workers.learners.base import Learner, Stop, TrainingOutcome, TrainingProgress
+from coopt.workers.learners.base import Learner, Policy, Stop, TrainingOutcome, TrainingProgress
 
 
 class RLProblem(Protocol):
@@ -158,6 +158,11 @@ class PPO(Learner):
 
     Params = PPOParams
     params: PPOParams
+
+    def policy(self, problem: RLProblem, design: Design, controller: dict[str, Any], length: int) -> Policy:
+        """The stored policy's deterministic actions, for at most the episode cap (as :func:`replay` plays it)."""
+        act = stored_actor(controller)
+        return Policy(lambda observation, step: act(observation), problem.episode_cap)
 
     def evaluations(self, quantity: int) -> int:
         """The most evaluation episodes a training of ``quantity`` can play: after updates 0, interval, ..."""
@@ -607,13 +612,18 @@ def run_episode(act: _Actor, env: gym.Env, cap: int, counter: _Counter | None = 
     return Evaluation(total, cap, False)
 
 
+def stored_actor(controller: dict[str, Any]) -> _Actor:
+    """A stored PPO controller's deterministic policy, its normaliser frozen as it was at the evaluation."""
+    policy = ActorCriticPolicy.load(io.BytesIO(base64.b64decode(controller["policy"])), device="cpu")
+    return _Actor(policy, _Normaliser.from_json(controller["normaliser"]))
+
+
 def replay(problem: RLProblem, design: Design, controller: dict[str, Any]) -> EpisodeResult:
     """Play a stored PPO controller's deterministic episode again (it scores its ``evaluation_return``)."""
     problem.validate(design)
-    policy = ActorCriticPolicy.load(io.BytesIO(base64.b64decode(controller["policy"])), device="cpu")
+    act = stored_actor(controller)
     env = problem.make_env(design)
     try:
-        act = _Actor(policy, _Normaliser.from_json(controller["normaliser"]))
         evaluation = run_episode(act, env, problem.episode_cap)
     finally:
         env.close()
