@@ -8,6 +8,7 @@ notebook or a script needs one import::
     folder = coopt.run("examples/quick-rem2d.yaml", out="runs")   # or a dict, or an ExperimentSpec
     frame = coopt.load(folder)                                    # the evaluation log, one row per training
     coopt.report(folder, confidence=0.9)                          # figures/ and summary.md, redrawn
+    coopt.render(folder)                                          # renders/: each configuration's best, as a GIF
     best = frame.loc[frame.fitness.idxmax()]
     env = coopt.make_env(best.problem, json.loads(best.design))   # a gymnasium.Env for that design
     frame = coopt.make_env(best.problem, json.loads(best.design), render_mode="rgb_array").render()
@@ -42,7 +43,7 @@ if TYPE_CHECKING:
     import gymnasium as gym
     import pandas as pd
 
-__all__ = ["Client", "ClientError", "ExperimentSpec", "SpecError", "load", "make_env", "report", "run"]
+__all__ = ["Client", "ClientError", "ExperimentSpec", "SpecError", "load", "make_env", "render", "report", "run"]
 
 SpecLike = Mapping[str, Any] | str | os.PathLike | ExperimentSpec
 
@@ -113,6 +114,26 @@ def report(
         reconstruct_retrain_end=reconstruct_retrain_end,
         as_study=as_study,
     )
+
+
+def render(
+    folder: str | os.PathLike,
+    *,
+    run: str | None = None,
+    design: int | None = None,
+    out: str | os.PathLike | None = None,
+    fps: float = 25,
+    size: tuple[int, int] = (480, 320),
+) -> list[Path]:
+    """Replay logged designs with their logged controllers and write their episodes, as ``coopt
+    render`` does; return the files written. ``design`` (a ``design_id``, with ``run`` if several runs
+    have it), else the best quality design of ``run``, else of each configuration; ``out`` (one
+    design; ``.gif`` or ``.png``) or ``folder/renders/``. Raises ``RenderError`` (a ValueError) for
+    bad input and for a replay whose fitness is not the logged one (then nothing is written)."""
+    from coopt.services.render import render as render_designs  # the simulators are imported only to render
+
+    written = render_designs(folder, run=run, design=design, out=out, fps=fps, size=size)
+    return [path for _, path in written]
 
 
 def make_env(

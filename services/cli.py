@@ -1,5 +1,5 @@
-"""The ``coopt`` command line: run an experiment to completion, redraw its report,
-serve the coordinator, and submit to it or ask it how things stand."""
+"""The ``coopt`` command line: run an experiment to completion, redraw its report, render what it
+found, serve the coordinator, and submit to it or ask it how things stand."""
 
 from __future__ import annotations
 
@@ -84,6 +84,27 @@ def _parser() -> argparse.ArgumentParser:
     )
     report.set_defaults(command=_report)
 
+    render = sub.add_parser(
+        "render",
+        help="replay a logged design with its logged controller and write its episode as a GIF (or a PNG still)",
+    )
+    render.add_argument("experiment_dir", type=Path)
+    render.add_argument("--run", default=None, help="the run (its run_id); default: the best of each configuration")
+    which = render.add_mutually_exclusive_group()
+    which.add_argument(
+        "--design", type=int, default=None, help="the design_id to render (with --run if it is in several)"
+    )
+    which.add_argument("--best", action="store_true", help="the best quality design (the default)")
+    render.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="FILE.gif or FILE.png (one design); default: DIR/renders/RUN-designID.gif",
+    )
+    render.add_argument("--fps", type=float, default=25.0, help="frames per second of simulated time (default 25)")
+    render.add_argument("--size", type=_size, default=(480, 320), help="WIDTHxHEIGHT in pixels (default 480x320)")
+    render.set_defaults(command=_render)
+
     limits = Limits()
     serve = sub.add_parser("serve", help="run the coordinator: REST API, dashboard, all experiments of --data")
     serve.add_argument(
@@ -117,6 +138,14 @@ def _parser() -> argparse.ArgumentParser:
     status.add_argument("--json", action="store_true", help="print the API's JSON")
     status.set_defaults(command=_status)
     return parser
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError("must be WIDTHxHEIGHT in pixels, e.g. 480x320") from None
+    return width, height
 
 
 def _positive(text: str) -> int:
@@ -209,6 +238,22 @@ def _report(args: argparse.Namespace) -> int:
         raise SpecError(str(err)) from None
     for path in paths:
         print(path)
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    """Write each chosen design's episode and print, per design, its run, id and the replayed
+    fitness beside the logged one; a replay that scores otherwise is bad input (exit 2, both numbers)."""
+    from coopt.services.render import RenderError, render
+
+    try:
+        written = render(
+            args.experiment_dir, run=args.run, design=args.design, out=args.out, fps=args.fps, size=args.size
+        )
+    except RenderError as err:
+        raise SpecError(str(err)) from None
+    for rendering, path in written:
+        print(f"{rendering.describe()} -> {path}")
     return 0
 
 

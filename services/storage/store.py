@@ -13,11 +13,11 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -28,6 +28,8 @@ from coopt.services.storage.writer_lock import WriterLock
 from coopt.strategies.budget import counts_for_quality
 from coopt.strategies.tasks import RETRAIN, SEARCH
 from coopt.workers.protocol import Result
+
+T = TypeVar("T")
 
 STORE_NAME = "state.sqlite"  # an experiment's store in its folder, as coopt run and coopt serve keep it
 
@@ -77,16 +79,31 @@ class StoredSummary:
 
 def stored_summary(path: Path) -> StoredSummary | None:
     """What the store at ``path`` holds, read from any process, while its writer runs or after it
-    has gone, without its lock; None without a store (no file, or no tables in it yet). Opened
-    read-write, never created: a read-only reader that closes last leaves the WAL's files behind
-    (it may not remove them)."""
-    try:
-        with closing(sqlite3.connect(f"file:{Path(path)}?mode=rw", uri=True)) as conn:
-            counts, runs = _row_counts(conn), _runs(conn)
-    except sqlite3.Error:  # no store yet, or no tables in it
+    has gone, without its lock; None without a store (no file, or no tables in it yet)."""
+    held = _read_existing(path, lambda conn: (_row_counts(conn), _runs(conn)))
+    if held is None:
         return None
+    counts, runs = held
     finished = sum(status == "finished" for _, _, status in runs)
     return StoredSummary(sum(rows for rows, _ in counts.values()), finished, len(runs))
+
+
+def stored_spec(path: Path) -> str | None:
+    """The spec (JSON) the store at ``path`` holds, read as :func:`stored_summary` reads; None
+    without a store or without a spec in it."""
+    row = _read_existing(path, lambda conn: conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone())
+    return None if row is None else row[0]
+
+
+def _read_existing(path: Path, read: Callable[[sqlite3.Connection], T]) -> T | None:
+    """``read`` of the store at ``path``, without its lock; None without a store (no file, or no tables
+    in it yet). Opened read-write, never created: a read-only reader that closes last leaves the
+    WAL's files behind (it may not remove them)."""
+    try:
+        with closing(sqlite3.connect(f"file:{Path(path)}?mode=rw", uri=True)) as conn:
+            return read(conn)
+    except sqlite3.Error:
+        return None
 
 
 def _row_counts(conn: sqlite3.Connection) -> dict[str, tuple[int, int]]:

@@ -1,0 +1,291 @@
+"""See what was found: replay a logged design with its logged controller and write its episode as a GIF.
+
+``coopt render DIR`` (and ``coopt.render``) reads the experiment's spec from
+its store and the rows from its evaluation log, rebuilds the problem with the
+spec's ``problem_params``, turns the row's ``controller`` into the actions it
+takes in the problem's Gymnasium view (the learner's :meth:`policy`: CMA-ES
+and DE through the problem's ``controller_targets``, MPPI's applied inputs,
+PPO's stored policy) and plays it there with ``render_mode="rgb_array"``, a
+frame every ``stride`` steps (the view's ``render_fps`` over the asked fps,
+rounded; the first and last states always). The replayed fitness is the
+view's (its last ``info["fitness"]``, or the return where the view has none:
+evogym's), and it must equal the logged one bit for bit: a rendering that
+does not show what was scored is worse than none, so nothing is written
+then (:class:`RenderError` with both numbers). A design whose simulation
+failed renders up to the failure, and says so.
+
+Which rows: ``design`` (a ``design_id``; with ``run`` when several runs have
+it) or else the best quality row - of ``run``, or of every configuration
+(strategy at a budget per design) when no run is named. Quality is the
+analysis's (:func:`~coopt.strategies.budget.on_quality_curve`): the search's
+fitness for ``single_phase``, the full-budget retrain's otherwise.
+
+Rendering runs only on request, in the calling process: training never draws.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from PIL import Image, ImageDraw, ImageFont
+from pydantic import ValidationError
+
+from coopt.envs.registry import make_problem
+from coopt.envs.render import DEFAULT_SIZE, MAX_SIDE, MIN_SIDE, check_size
+from coopt.services.analysis import LOG_NAME
+from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
+from coopt.services.storage.store import STORE_NAME, stored_spec
+from coopt.strategies.budget import on_quality_curve, quality_phase
+from coopt.workers.learners import make_learner
+
+DEFAULT_FPS = 25
+RENDERS_FOLDER = "renders"  # where the files go in the experiment's folder unless told
+FORMATS = (".gif", ".png")
+COLUMNS = (
+    "run_id",
+    "strategy",
+    "budget_per_design",
+    "phase",
+    "design_id",
+    "design",
+    "learner",
+    "length",
+    "fitness",
+    "controller",
+    "complexity",
+)
+CAPTION = (34, 34, 40)
+
+
+class RenderError(ValueError):
+    """Bad input to a rendering (it names the option or the file), or a replay that does not score the log."""
+
+
+@dataclass(frozen=True)
+class Rendering:
+    """One replayed row: what it is, what it scored, and its frames."""
+
+    run_id: str
+    design_id: int
+    phase: str
+    complexity: int
+    logged_fitness: float
+    replayed_fitness: float
+    steps: int
+    stride: int
+    render_fps: float
+    failed: bool
+    reason: str | None
+    frames: list[np.ndarray] = field(repr=False)
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of simulated time."""
+        return self.render_fps / self.stride
+
+    @property
+    def matches(self) -> bool:
+        return self.replayed_fitness == self.logged_fitness or (
+            math.isnan(self.replayed_fitness) and math.isnan(self.logged_fitness)
+        )
+
+    def describe(self) -> str:
+        """One line for a person: which row, both fitnesses at full precision, what failed."""
+        failed = f"; the simulation failed at step {self.steps}: {self.reason}" if self.failed else ""
+        return (
+            f"{self.run_id} design {self.design_id} ({self.phase}, complexity {self.complexity}):"
+            f" replayed fitness {self.replayed_fitness!r}, logged {self.logged_fitness!r};"
+            f" {len(self.frames)} frames of {self.steps} steps at {self.fps:.4g} fps{failed}"
+        )
+
+
+def render(
+    folder: str | Path,
+    *,
+    run: str | None = None,
+    design: int | None = None,
+    out: str | Path | None = None,
+    fps: float = DEFAULT_FPS,
+    size: tuple[int, int] = DEFAULT_SIZE,
+) -> list[tuple[Rendering, Path]]:
+    """Render the chosen rows of the experiment in ``folder`` (see the module docstring) and write
+    each to ``out`` (one row only) or ``folder/renders/<run_id>-design<id>.gif``; return what was
+    written. ``out``'s suffix picks the format: ``.gif`` the episode, ``.png`` its last frame."""
+    folder = Path(folder)
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
+        raise RenderError(f"--fps: must be a positive number, got {fps!r}")
+    try:
+        size = check_size(size)
+    except ValueError:
+        raise RenderError(f"--size: must be WIDTHxHEIGHT, each {MIN_SIDE} to {MAX_SIDE} pixels, got {size!r}") from None
+    if out is not None and Path(out).suffix.lower() not in FORMATS:
+        raise RenderError(f"--out: {out} must end in {' or '.join(FORMATS)}")
+    experiment = experiment_of(folder)
+    rows = chosen_rows(read_log(folder), run, design)
+    if out is not None and len(rows) > 1:
+        raise RenderError(
+            f"--out: {len(rows)} designs to render (the best of each configuration); name one with --run or"
+            " --design, or leave --out out to write them into the experiment's renders/"
+        )
+    renderings = [replay(experiment, row, fps, size) for row in rows]
+    wrong = [r for r in renderings if not r.matches]
+    if wrong:
+        raise RenderError(
+            "the replay does not score what was logged, so nothing was written: "
+            + "; ".join(r.describe() for r in wrong)
+        )
+    written = []
+    for rendering in renderings:
+        path = (
+            Path(out)
+            if out is not None
+            else folder / RENDERS_FOLDER / f"{rendering.run_id}-design{rendering.design_id}.gif"
+        )
+        write(rendering, path)
+        written.append((rendering, path))
+    return written
+
+
+def experiment_of(folder: Path) -> Experiment:
+    """The experiment whose store is in ``folder``, validated again (plug-ins must still import)."""
+    text = stored_spec(folder / STORE_NAME)
+    if text is None:
+        raise RenderError(f"{folder}: no experiment here (no {STORE_NAME} with a spec)")
+    try:
+        return validate(ExperimentSpec.model_validate_json(text))
+    except (SpecError, ValidationError) as error:
+        raise RenderError(f"{folder / STORE_NAME}: its spec no longer validates ({error})") from None
+
+
+def read_log(folder: Path) -> pd.DataFrame:
+    """The log's rows with the columns a rendering needs; RenderError naming the file if it has none."""
+    path = folder / LOG_NAME
+    if not path.is_file():
+        raise RenderError(f"no evaluation log: {path} does not exist (it is written as the runs finish)")
+    try:
+        frame = pd.read_parquet(path)
+    except (OSError, ValueError) as error:
+        raise RenderError(f"{path} is not a readable Parquet file: {error}") from None
+    missing = [c for c in COLUMNS if c not in frame.columns]
+    if missing:
+        raise RenderError(f"{path} lacks column(s) {', '.join(missing)}")
+    if frame.empty:
+        raise RenderError(f"{path} has no rows: nothing to render")
+    if "rung_budget" not in frame.columns:
+        frame["rung_budget"] = 1.0  # a log written before rungs existed: every retrain was at the full budget
+    return frame
+
+
+def _quality(frame: pd.DataFrame) -> pd.Series:
+    """Which rows count for their run's quality (the analysis's rule)."""
+    phases = frame["strategy"].map({name: quality_phase(name) for name in frame["strategy"].unique()})
+    return pd.Series(on_quality_curve(phases, frame["phase"], frame["rung_budget"]), index=frame.index)
+
+
+def chosen_rows(frame: pd.DataFrame, run: str | None, design: int | None) -> list[pd.Series]:
+    """The rows to render: ``design`` of ``run``, or the best quality row of ``run`` or of each configuration."""
+    if run is not None:
+        runs = list(dict.fromkeys(frame["run_id"]))
+        if run not in runs:
+            raise RenderError(f"--run: no run {run!r} in the log; its runs: {', '.join(runs)}")
+        frame = frame[frame["run_id"] == run]
+    quality = _quality(frame)
+    if design is not None:
+        rows = frame[frame["design_id"] == design]
+        if rows.empty:
+            where = f"run {run}" if run is not None else "the log"
+            raise RenderError(f"--design: no design {design} in {where}")
+        runs = list(dict.fromkeys(rows["run_id"]))
+        if len(runs) > 1:
+            raise RenderError(
+                f"--design: design {design} is in {len(runs)} runs ({', '.join(runs)}); name one with --run"
+            )
+        # its quality row if it has one (a retrained design: the retrain), else its last row
+        best = rows[quality[rows.index]] if quality[rows.index].any() else rows
+        return [best.iloc[-1]]
+    candidates = frame[quality]
+    if candidates.empty:
+        where = f"run {run}" if run is not None else "the log"
+        raise RenderError(f"{where} has no quality rows yet (a two-phase run's quality is its retrains)")
+    groups = (
+        [candidates]
+        if run is not None
+        else [g for _, g in candidates.groupby(["strategy", "budget_per_design"], sort=False)]
+    )
+    return [group.loc[group["fitness"].idxmax()] for group in groups]
+
+
+def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, int]) -> Rendering:
+    """Play ``row``'s controller on its design in the problem's view, drawing a frame every stride."""
+    problem = make_problem(experiment.spec.problem, experiment.problem_params)
+    learner = make_learner(str(row["learner"]), experiment.learner_params)
+    design: dict[str, Any] = json.loads(row["design"])
+    try:
+        policy = learner.policy(problem, design, json.loads(row["controller"]), int(row["length"]))
+        env = problem.make_env(design, policy.length, render_mode="rgb_array", render_size=size)
+    except (NotImplementedError, ValueError, TypeError) as error:
+        raise RenderError(f"{row['run_id']} design {row['design_id']}: cannot replay it ({error})") from None
+    render_fps = float(env.metadata["render_fps"])
+    stride = max(1, round(render_fps / fps))
+    try:
+        observation, _ = env.reset(seed=0)
+        frames = [env.render()]
+        total, info, step, ended = 0.0, {}, 0, False
+        while step < policy.length and not ended:
+            observation, reward, terminated, truncated, info = env.step(policy.act(observation, step))
+            total += float(reward)
+            step += 1
+            ended = terminated or truncated
+            if step % stride == 0 or ended or step == policy.length:
+                frames.append(env.render())
+    finally:
+        env.close()
+    fitness = float(info["fitness"]) if "fitness" in info else total
+    failed = bool(info.get("failed") or info.get("unstable"))
+    reason = info.get("reason") or ("simulation unstable" if info.get("unstable") else None)
+    return Rendering(
+        run_id=str(row["run_id"]),
+        design_id=int(row["design_id"]),
+        phase=str(row["phase"]),
+        complexity=int(row["complexity"]),
+        logged_fitness=float(row["fitness"]),
+        replayed_fitness=fitness,
+        steps=step,
+        stride=stride,
+        render_fps=render_fps,
+        failed=failed,
+        reason=reason,
+        frames=_captioned(frames, stride, render_fps, step),
+    )
+
+
+def _captioned(frames: Sequence[np.ndarray], stride: int, render_fps: float, steps: int) -> list[np.ndarray]:
+    """Each frame with its simulated time in the corner (which also keeps a GIF from merging two
+    frames of a robot at rest into one)."""
+    font = ImageFont.load_default(size=max(10, frames[0].shape[0] // 24))
+    captioned = []
+    for k, frame in enumerate(frames):
+        step = min(k * stride, steps)
+        image = Image.fromarray(frame)
+        ImageDraw.Draw(image).text((6, 4), f"{step / render_fps:6.2f} s", fill=CAPTION, font=font)
+        captioned.append(np.asarray(image))
+    return captioned
+
+
+def write(rendering: Rendering, path: Path) -> None:
+    """The episode as a looping GIF (one frame per stride), or its last frame as a PNG."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.fromarray(frame) for frame in rendering.frames]
+    if path.suffix.lower() == ".png":
+        images[-1].save(path)
+        return
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=round(1000 / rendering.fps), loop=0, optimize=False
+    )
