@@ -23,8 +23,9 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
-$(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/install-chromium.sh \
-          scripts/install-render-libs.sh envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
+$(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/apt-install.sh \
+          scripts/install-chromium.sh scripts/install-render-libs.sh \
+          envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
 	$(PY) -m pip install --quiet torch==2.13.0

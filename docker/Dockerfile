@@ -48,8 +48,8 @@ FROM base AS runtime
 RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libglu1-mesa libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 curl \
  && rm -rf /var/lib/apt/lists/*
-COPY scripts/install-render-libs.sh /tmp/
-RUN bash /tmp/install-render-libs.sh && rm -rf /var/lib/apt/lists/* /tmp/install-render-libs.sh
+COPY scripts/apt-install.sh scripts/install-render-libs.sh /tmp/scripts/
+RUN bash /tmp/scripts/install-render-libs.sh && rm -rf /var/lib/apt/lists/* /tmp/scripts
 COPY --from=evogym /app/.cache/wheels/ /tmp/wheels/
 COPY --from=coopt /app/wheels/ /tmp/wheels/
 RUN pip install --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels \

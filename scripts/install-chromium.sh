@@ -7,10 +7,4 @@ set -euo pipefail
 if [ -x /usr/bin/chromium ]; then
     exit 0
 fi
-if [ "$(id -u)" -ne 0 ]; then
-    echo "install-chromium.sh: /usr/bin/chromium is missing; run as root to install Debian's chromium" >&2
-    exit 1
-fi
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq
-apt-get install -y -qq --no-install-recommends chromium chromium-driver
+exec bash "$(dirname "$0")/apt-install.sh" "the dashboard test's /usr/bin/chromium" chromium chromium-driver

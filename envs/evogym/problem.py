@@ -15,6 +15,7 @@ a learner that crashes outright scores what upstream gives an exploding body.
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +25,6 @@ from coopt.envs.base import Complexity, Design, Problem, redraw
 from coopt.envs.evogym import design as encoding
 from coopt.envs.evogym.walker import EPISODE_CAP, INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_walker
 from coopt.envs.params import Params
-from coopt.envs.render import DEFAULT_SIZE
 
 
 class EvogymParams(Params):
@@ -92,17 +92,11 @@ class EvogymProblem(Problem):
 
     # -- reinforcement-learning view ----------------------------------------
 
-    def make_env(
-        self,
-        design: Design,
-        length: int | None = None,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> gym.Env:
+    def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> gym.Env:
         """A fresh Walker-v0 for ``design``; ``info["unstable"]`` marks an episode the simulator ended.
 
         Evogym's ``length`` is the PPO rollout, which Walker-v0's episodes do not depend on (they end at
         500 steps, or at the goal, or when the simulation goes unstable), so it changes nothing here; it
-        is taken so that every problem's ``make_env`` accepts a spec's knobs. ``render_mode="rgb_array"``
-        draws the voxels headless (:mod:`.render`)."""
-        return make_walker(encoding.body_of(design), render_mode, render_size)
+        is taken so that every problem's ``make_env`` accepts a spec's knobs. ``rendering``
+        (``render_mode="rgb_array"``, ``render_size``) draws the voxels headless (:mod:`.render`)."""
+        return make_walker(encoding.body_of(design), **rendering)

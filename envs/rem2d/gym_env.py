@@ -27,6 +27,7 @@ step): :mod:`.render`, the engine's bodies and the terrain, the camera on the ro
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from coopt.envs.gym_view import Advance, DesignEnv
 from coopt.envs.rem2d import render
 from coopt.envs.rem2d.episode import CHECK_INTERVAL, EXIT_X, ends_episode, instability
 from coopt.envs.rem2d.world import DT
-from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
+from coopt.envs.render import RENDER_MODES
 
 TARGET_BOUND = math.pi + 1.0
 
@@ -43,20 +44,11 @@ TARGET_BOUND = math.pi + 1.0
 class Rem2DEnv(DesignEnv):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": round(1 / DT)}
 
-    def __init__(
-        self,
-        problem,  # Rem2DProblem
-        design: Design,
-        length: int,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> None:
+    def __init__(self, problem, design: Design, length: int, **rendering: Any) -> None:  # problem: Rem2DProblem
         self.problem, self.design = problem, design
         self._world = problem.build_world(design)
         joints = len(self._world.joint_modules)
-        super().__init__(
-            joints, TARGET_BOUND, 6 + 2 * joints, length, problem.failure_fitness, render_mode, render_size
-        )
+        super().__init__(joints, TARGET_BOUND, 6 + 2 * joints, length, problem.failure_fitness, **rendering)
         self._best_x = 0.0
 
     def _start(self) -> np.ndarray:

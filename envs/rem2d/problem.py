@@ -45,7 +45,6 @@ from coopt.envs.rem2d.geometry import layout
 from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.envs.rem2d.terrain import make_terrain
 from coopt.envs.rem2d.world import MAX_MOTOR_TORQUE, World, build_world
-from coopt.envs.render import DEFAULT_SIZE
 
 Engine = Literal["box2d", "pymunk"]
 ENGINES: tuple[str, ...] = get_args(Engine)
@@ -205,15 +204,10 @@ class Rem2DProblem(ParametricProblem):
 
     # -- Gymnasium view ------------------------------------------------------
 
-    def make_env(
-        self,
-        design: Design,
-        length: int | None = None,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> Rem2DEnv:
-        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 424): :mod:`.gym_env`."""
-        return Rem2DEnv(self, design, self.default_length if length is None else length, render_mode, render_size)
+    def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> Rem2DEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 424): :mod:`.gym_env`;
+        ``rendering`` (``render_mode``, ``render_size``) as :class:`~coopt.envs.gym_view.DesignEnv` takes them."""
+        return Rem2DEnv(self, design, self.default_length if length is None else length, **rendering)
 
     def episode_charge(self, length: int) -> int:
         """The study's ``length + 1`` env steps per whole episode (see the module docstring)."""

@@ -25,6 +25,8 @@ camera following the root.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pybullet as pb
 
@@ -34,20 +36,13 @@ from coopt.envs.rem3d import render
 from coopt.envs.rem3d.assembly import SERVO_FORCE, SERVO_LIMIT
 from coopt.envs.rem3d.episode import CHECK_INTERVAL, distance_from_origin, instability
 from coopt.envs.rem3d.world import DT, BulletWorld, Robot
-from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
+from coopt.envs.render import RENDER_MODES
 
 
 class Rem3DEnv(DesignEnv):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": round(1 / DT)}
 
-    def __init__(
-        self,
-        problem,  # Rem3DProblem
-        design: Design,
-        length: int,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> None:
+    def __init__(self, problem, design: Design, length: int, **rendering: Any) -> None:  # problem: Rem3DProblem
         if problem.assemble(design).controller_rows == 0:
             raise ValueError(
                 "design: the genome has no servos, so there is nothing to control (the problem scores it 0)"
@@ -56,9 +51,7 @@ class Rem3DEnv(DesignEnv):
         self._world = BulletWorld()  # its own pybullet client, so envs and the problem's episodes never share one
         self._robot = self._world.build(self._assembly)
         servos = len(self._robot.joints)
-        super().__init__(
-            servos, SERVO_LIMIT, 13 + 2 * servos, length, problem.failure_fitness, render_mode, render_size
-        )
+        super().__init__(servos, SERVO_LIMIT, 13 + 2 * servos, length, problem.failure_fitness, **rendering)
         self._first = 0.0
         self._painted: Robot | None = None  # the robot whose links render.paint coloured
 

@@ -46,7 +46,6 @@ from coopt.envs.rem3d.episode import run_episode
 from coopt.envs.rem3d.gym_env import Rem3DEnv
 from coopt.envs.rem3d.variation import crossover_designs, mutate_design
 from coopt.envs.rem3d.world import DT, BulletWorld, Robot
-from coopt.envs.render import DEFAULT_SIZE
 
 
 class Rem3DParams(Params):
@@ -155,15 +154,10 @@ class Rem3DProblem(ParametricProblem):
             self._world = BulletWorld()
         return self._world.build(assembly)
 
-    def make_env(
-        self,
-        design: Design,
-        length: int | None = None,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> Rem3DEnv:
-        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`."""
-        return Rem3DEnv(self, design, self.default_length if length is None else length, render_mode, render_size)
+    def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> Rem3DEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`;
+        ``rendering`` (``render_mode``, ``render_size``) as :class:`~coopt.envs.gym_view.DesignEnv` takes them."""
+        return Rem3DEnv(self, design, self.default_length if length is None else length, **rendering)
 
     def controller_targets(self, design: Design, params: np.ndarray, length: int) -> np.ndarray:
         """Every assembled servo's target at every step, ``(length, servos)``: what :meth:`episode`

@@ -29,6 +29,7 @@ the first ``render()`` and freed by ``close()``.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -36,7 +37,7 @@ from mujoco import rollout
 
 from coopt.envs.base import Design
 from coopt.envs.gym_view import Advance, DesignEnv
-from coopt.envs.render import DEFAULT_SIZE, RENDER_MODES
+from coopt.envs.render import RENDER_MODES
 from coopt.envs.robogrammar.render import Renderer
 from coopt.envs.robogrammar.simulation import STATE, TIMESTEP
 
@@ -44,21 +45,12 @@ from coopt.envs.robogrammar.simulation import STATE, TIMESTEP
 class RoboGrammarEnv(DesignEnv):
     metadata = {"render_modes": list(RENDER_MODES)}
 
-    def __init__(
-        self,
-        problem,  # RoboGrammarProblem
-        design: Design,
-        length: int,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> None:
+    def __init__(self, problem, design: Design, length: int, **rendering: Any) -> None:  # problem: RoboGrammarProblem
         self._view = problem.rollout_model(design)
         model = self._view.model
         # one frame per control step: the metadata of this view, whose control step is the problem's
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / (self._view.substeps * TIMESTEP)}
-        super().__init__(
-            model.nu, math.pi, model.nq + model.nv, length, problem.failure_fitness, render_mode, render_size
-        )
+        super().__init__(model.nu, math.pi, model.nq + model.nv, length, problem.failure_fitness, **rendering)
         self._renderer: Renderer | None = None
         self._data = mujoco.MjData(model)
         self._state = self._view.initial_state.copy()

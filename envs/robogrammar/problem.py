@@ -37,7 +37,6 @@ from pydantic import Field
 
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
 from coopt.envs.params import Params
-from coopt.envs.render import DEFAULT_SIZE
 from coopt.envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
 from coopt.envs.robogrammar.graph import GrammarError
 from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
@@ -200,16 +199,10 @@ class RoboGrammarProblem(Problem):
             keep_above_bound=self.params.above_bound == "keep",
         )
 
-    def make_env(
-        self,
-        design: Design,
-        length: int | None = None,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = DEFAULT_SIZE,
-    ) -> RoboGrammarEnv:
-        """A Gymnasium Env simulating ``design`` for ``length`` control steps (default 128): :mod:`.gym_env`."""
-        length = self.default_length if length is None else length
-        return RoboGrammarEnv(self, design, length, render_mode, render_size)
+    def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> RoboGrammarEnv:
+        """A Gymnasium Env simulating ``design`` for ``length`` control steps (default 128): :mod:`.gym_env`;
+        ``rendering`` (``render_mode``, ``render_size``) as :class:`~coopt.envs.gym_view.DesignEnv` takes them."""
+        return RoboGrammarEnv(self, design, self.default_length if length is None else length, **rendering)
 
     def replay(self, design: Design, inputs: np.ndarray) -> EpisodeResult:
         """Play an open-loop sequence of joint targets (one row per control step), e.g. a trained controller's."""
