@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pandas as pd
 from PIL import Image, ImageDraw, ImageFont
@@ -44,6 +45,7 @@ from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError
 from coopt.services.storage.store import STORE_NAME, stored_spec
 from coopt.strategies.budget import on_quality_curve, quality_phase
 from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import Policy
 
 DEFAULT_FPS = 25
 RENDERS_FOLDER = "renders"  # where the files go in the experiment's folder unless told
@@ -69,40 +71,52 @@ class RenderError(ValueError):
 
 
 @dataclass(frozen=True)
-class Rendering:
-    """One replayed row: what it is, what it scored, and its frames."""
+class Playback:
+    """One episode played in a rendering view: its frames, what it scored, how far it got."""
 
-    run_id: str
-    design_id: int
-    phase: str
-    complexity: int
-    logged_fitness: float
-    replayed_fitness: float
+    frames: list[np.ndarray] = field(repr=False)
+    fitness: float
     steps: int
-    stride: int
-    render_fps: float
+    stride: int  # steps between frames
+    render_fps: float  # the view's: steps per second of simulated time
     failed: bool
     reason: str | None
-    frames: list[np.ndarray] = field(repr=False)
 
     @property
     def fps(self) -> float:
         """Frames per second of simulated time."""
         return self.render_fps / self.stride
 
+
+@dataclass(frozen=True)
+class Rendering:
+    """One replayed row: what it is, what it logged, and its playback."""
+
+    run_id: str
+    design_id: int
+    phase: str
+    complexity: int
+    logged_fitness: float
+    playback: Playback
+
+    @property
+    def replayed_fitness(self) -> float:
+        return self.playback.fitness
+
     @property
     def matches(self) -> bool:
-        return self.replayed_fitness == self.logged_fitness or (
-            math.isnan(self.replayed_fitness) and math.isnan(self.logged_fitness)
-        )
+        """The replay scored the logged fitness, bit for bit."""
+        replayed, logged = self.replayed_fitness, self.logged_fitness
+        return replayed == logged or (math.isnan(replayed) and math.isnan(logged))
 
     def describe(self) -> str:
         """One line for a person: which row, both fitnesses at full precision, what failed."""
-        failed = f"; the simulation failed at step {self.steps}: {self.reason}" if self.failed else ""
+        played = self.playback
+        failed = f"; the simulation failed at step {played.steps}: {played.reason}" if played.failed else ""
         return (
             f"{self.run_id} design {self.design_id} ({self.phase}, complexity {self.complexity}):"
             f" replayed fitness {self.replayed_fitness!r}, logged {self.logged_fitness!r};"
-            f" {len(self.frames)} frames of {self.steps} steps at {self.fps:.4g} fps{failed}"
+            f" {len(played.frames)} frames of {played.steps} steps at {played.fps:.4g} fps{failed}"
         )
 
 
@@ -148,7 +162,7 @@ def render(
             if out is not None
             else folder / RENDERS_FOLDER / f"{rendering.run_id}-design{rendering.design_id}.gif"
         )
-        write(rendering, path)
+        write(rendering.playback, path)
         written.append((rendering, path))
     return written
 
@@ -232,6 +246,20 @@ def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, 
         env = problem.make_env(design, policy.length, render_mode="rgb_array", render_size=size)
     except (NotImplementedError, ValueError, TypeError) as error:
         raise RenderError(f"{row['run_id']} design {row['design_id']}: cannot replay it ({error})") from None
+    return Rendering(
+        run_id=str(row["run_id"]),
+        design_id=int(row["design_id"]),
+        phase=str(row["phase"]),
+        complexity=int(row["complexity"]),
+        logged_fitness=float(row["fitness"]),
+        playback=play(env, policy, fps),
+    )
+
+
+def play(env: gym.Env, policy: Policy, fps: float) -> Playback:
+    """Play ``policy`` in ``env`` (made with ``render_mode="rgb_array"``) from its reset, for at most
+    ``policy.length`` steps, drawing a frame every stride and at the end; closes ``env``. The
+    fitness is the view's last ``info["fitness"]``, or the episode's return where it has none."""
     render_fps = float(env.metadata["render_fps"])
     stride = max(1, round(render_fps / fps))
     try:
@@ -247,22 +275,14 @@ def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, 
                 frames.append(env.render())
     finally:
         env.close()
-    fitness = float(info["fitness"]) if "fitness" in info else total
-    failed = bool(info.get("failed") or info.get("unstable"))
-    reason = info.get("reason") or ("simulation unstable" if info.get("unstable") else None)
-    return Rendering(
-        run_id=str(row["run_id"]),
-        design_id=int(row["design_id"]),
-        phase=str(row["phase"]),
-        complexity=int(row["complexity"]),
-        logged_fitness=float(row["fitness"]),
-        replayed_fitness=fitness,
+    return Playback(
+        frames=_captioned(frames, stride, render_fps, step),
+        fitness=float(info["fitness"]) if "fitness" in info else total,
         steps=step,
         stride=stride,
         render_fps=render_fps,
-        failed=failed,
-        reason=reason,
-        frames=_captioned(frames, stride, render_fps, step),
+        failed=bool(info.get("failed") or info.get("unstable")),
+        reason=info.get("reason") or ("simulation unstable" if info.get("unstable") else None),
     )
 
 
@@ -279,13 +299,13 @@ def _captioned(frames: Sequence[np.ndarray], stride: int, render_fps: float, ste
     return captioned
 
 
-def write(rendering: Rendering, path: Path) -> None:
+def write(playback: Playback, path: Path) -> None:
     """The episode as a looping GIF (one frame per stride), or its last frame as a PNG."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    images = [Image.fromarray(frame) for frame in rendering.frames]
+    images = [Image.fromarray(frame) for frame in playback.frames]
     if path.suffix.lower() == ".png":
         images[-1].save(path)
         return
     images[0].save(
-        path, save_all=True, append_images=images[1:], duration=round(1000 / rendering.fps), loop=0, optimize=False
+        path, save_all=True, append_images=images[1:], duration=round(1000 / playback.fps), loop=0, optimize=False
     )

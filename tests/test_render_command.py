@@ -74,10 +74,11 @@ def test_a_trained_controller_replays_to_its_fitness_bit_for_bit(problem, learne
         }
     )
     rendering = replay(spec, row, fps=25, size=(120, 80))
+    played = rendering.playback
     assert rendering.replayed_fitness == outcome.fitness and rendering.matches
-    assert rendering.steps == (steps or rendering.steps) and rendering.failed == outcome.failed
-    assert len(rendering.frames) == 1 + -(-rendering.steps // rendering.stride)  # the start, every stride, the end
-    assert all(frame.shape == (80, 120, 3) and frame.dtype == np.uint8 for frame in rendering.frames)
+    assert played.steps == (steps or played.steps) and played.failed == outcome.failed
+    assert len(played.frames) == 1 + -(-played.steps // played.stride)  # the start, every stride, the end
+    assert all(frame.shape == (80, 120, 3) and frame.dtype == np.uint8 for frame in played.frames)
 
 
 def coopt_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
