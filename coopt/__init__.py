@@ -128,12 +128,12 @@ def render(
     """Replay logged designs with their logged controllers and write their episodes, as ``coopt
     render`` does; return the files written. ``design`` (a ``design_id``, with ``run`` if several runs
     have it), else the best quality design of ``run``, else of each configuration; ``out`` (one
-    design; ``.gif`` or ``.png``) or ``folder/renders/``. Raises ``RenderError`` (a ValueError) for
+    design; ``.gif`` or ``.png``) or ``folder/renders/`` (with ``best-designs.png``, stills of each
+    configuration's best, when neither run nor design is named). Raises ``RenderError`` (a ValueError) for
     bad input and for a replay whose fitness is not the logged one (then nothing is written)."""
     from coopt.services.render import render as render_designs  # the simulators are imported only to render
 
-    written = render_designs(folder, run=run, design=design, out=out, fps=fps, size=size)
-    return [path for _, path in written]
+    return render_designs(folder, run=run, design=design, out=out, fps=fps, size=size).paths
 
 
 def make_env(

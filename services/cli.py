@@ -252,8 +252,10 @@ def _render(args: argparse.Namespace) -> int:
         )
     except RenderError as err:
         raise SpecError(str(err)) from None
-    for rendering, path in written:
+    for rendering, path in written.designs:
         print(f"{rendering.describe()} -> {path}")
+    if written.sheet is not None:
+        print(f"stills of each configuration's best design -> {written.sheet}")
     return 0
 
 

@@ -43,12 +43,14 @@ from coopt.envs.render import DEFAULT_SIZE, MAX_SIDE, MIN_SIDE, check_size
 from coopt.services.analysis import LOG_NAME
 from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
 from coopt.services.storage.store import STORE_NAME, stored_spec
-from coopt.strategies.budget import on_quality_curve, quality_phase
+from coopt.strategies.budget import configuration_label, on_quality_curve, quality_phase
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import Policy
 
 DEFAULT_FPS = 25
 RENDERS_FOLDER = "renders"  # where the files go in the experiment's folder unless told
+SHEET_NAME = "best-designs.png"
+CAPTION_HEIGHT = 22
 FORMATS = (".gif", ".png")
 COLUMNS = (
     "run_id",
@@ -94,6 +96,7 @@ class Rendering:
 
     run_id: str
     design_id: int
+    configuration: str  # its strategy at its budget per design, as the report labels it
     phase: str
     complexity: int
     logged_fitness: float
@@ -120,6 +123,19 @@ class Rendering:
         )
 
 
+@dataclass(frozen=True)
+class Written:
+    """What a rendering wrote: each design's file, and the sheet of stills of them all (when it
+    drew each configuration's best)."""
+
+    designs: list[tuple[Rendering, Path]]
+    sheet: Path | None = None
+
+    @property
+    def paths(self) -> list[Path]:
+        return [path for _, path in self.designs] + ([self.sheet] if self.sheet is not None else [])
+
+
 def render(
     folder: str | Path,
     *,
@@ -128,10 +144,12 @@ def render(
     out: str | Path | None = None,
     fps: float = DEFAULT_FPS,
     size: tuple[int, int] = DEFAULT_SIZE,
-) -> list[tuple[Rendering, Path]]:
+) -> Written:
     """Render the chosen rows of the experiment in ``folder`` (see the module docstring) and write
     each to ``out`` (one row only) or ``folder/renders/<run_id>-design<id>.gif``; return what was
-    written. ``out``'s suffix picks the format: ``.gif`` the episode, ``.png`` its last frame."""
+    written. ``out``'s suffix picks the format: ``.gif`` the episode, ``.png`` its last frame.
+    Drawing each configuration's best (no run, design or out named) also writes
+    ``folder/renders/best-designs.png``, :func:`sheet`'s stills of them all."""
     folder = Path(folder)
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
         raise RenderError(f"--fps: must be a positive number, got {fps!r}")
@@ -164,7 +182,40 @@ def render(
         )
         write(rendering.playback, path)
         written.append((rendering, path))
-    return written
+    if run is None and design is None and out is None:
+        path = folder / RENDERS_FOLDER / SHEET_NAME
+        sheet(renderings, path)
+        return Written(written, path)
+    return Written(written)
+
+
+def sheet(renderings: Sequence[Rendering], path: Path, stills: int = 4) -> None:
+    """A PNG with one row per rendering: a caption (its configuration, run, design, fitness and
+    complexity), then ``stills`` frames evenly along its episode, the first and the last among them,
+    at half size: what each configuration found, side by side."""
+    font = ImageFont.load_default(size=14)
+    rows = []
+    for rendering in renderings:
+        frames = rendering.playback.frames
+        picked = [frames[round(k)] for k in np.linspace(0, len(frames) - 1, min(stills, len(frames)))]
+        height, width = picked[0].shape[:2]
+        small = [Image.fromarray(frame).resize((width // 2, height // 2), Image.Resampling.BOX) for frame in picked]
+        row = Image.new("RGB", (stills * (width // 2), height // 2 + CAPTION_HEIGHT), "white")
+        caption = (
+            f"{rendering.configuration}: {rendering.run_id} design {rendering.design_id} ({rendering.phase}),"
+            f" fitness {rendering.logged_fitness:.4g}, complexity {rendering.complexity}"
+        )
+        ImageDraw.Draw(row).text((4, 3), caption, fill=CAPTION, font=font)
+        for k, image in enumerate(small):
+            row.paste(image, (k * (width // 2), CAPTION_HEIGHT))
+        rows.append(row)
+    picture = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows)), "white")
+    top = 0
+    for row in rows:
+        picture.paste(row, (0, top))
+        top += row.height
+    path.parent.mkdir(parents=True, exist_ok=True)
+    picture.save(path)
 
 
 def experiment_of(folder: Path) -> Experiment:
@@ -249,6 +300,7 @@ def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, 
     return Rendering(
         run_id=str(row["run_id"]),
         design_id=int(row["design_id"]),
+        configuration=configuration_label(str(row["strategy"]), float(row["budget_per_design"])),
         phase=str(row["phase"]),
         complexity=int(row["complexity"]),
         logged_fitness=float(row["fitness"]),

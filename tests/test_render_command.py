@@ -104,8 +104,11 @@ def test_coopt_render_writes_each_configurations_best_as_a_gif_of_what_was_score
     done = coopt_cli("render", str(folder), cwd=folder)
     assert done.returncode == 0, done.stderr
     log = coopt.load(folder)
-    lines = done.stdout.strip().splitlines()
+    *lines, last = done.stdout.strip().splitlines()
     assert len(lines) == 2  # one per configuration
+    assert last == f"stills of each configuration's best design -> {folder / 'renders' / 'best-designs.png'}"
+    with Image.open(folder / "renders" / "best-designs.png") as sheet:
+        assert sheet.size == (4 * 240, 2 * (160 + 22))  # a row per configuration: a caption, 4 stills at half size
     for line in lines:
         run_id, _, design_id = line.split(" (")[0].split()
         path = Path(line.rsplit(" -> ", 1)[1])
@@ -158,6 +161,7 @@ def test_one_design_as_a_still_or_a_smaller_gif(folder, tmp_path):
     frames = gif_frames(small)
     assert len(frames) == 1 + 100 // 5 and frames[0].shape == (96, 160, 3)  # a frame every 5 steps at 10 fps
     assert coopt.render(folder, run=first.run_id, out=tmp_path / "api.gif") == [tmp_path / "api.gif"]
+    assert not (tmp_path / "renders").exists()  # the sheet is for each configuration's best only
 
 
 @pytest.mark.parametrize(
