@@ -1,7 +1,7 @@
 """``coopt render``: a logged design replayed with its logged controller scores its logged fitness bit
 for bit (every learner, every problem), and ``coopt run`` then ``coopt render`` on a tiny gym-rem 2D
 experiment writes GIFs and stills that open with the expected frames; bad input is exit 2, named,
-and a replay that scores otherwise writes nothing."""
+a replay that scores otherwise writes nothing, and a failed simulation renders up to its failure."""
 
 from __future__ import annotations
 
@@ -18,10 +18,13 @@ import yaml
 from PIL import Image, ImageSequence
 
 import coopt
+from coopt.envs.gym_view import Advance
 from coopt.envs.registry import make_problem
+from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.services.experiment.spec import validate
-from coopt.services.render import replay
+from coopt.services.render import Rendering, play, replay
 from coopt.workers.learners import make_learner
+from coopt.workers.learners.base import Policy
 from tests.service_harness import TINY
 
 SPEC = {**TINY, "name": "seen", "seeds": [1]}  # single_phase @ 1 and retrain_every_new_best @ 0.5, length 100
@@ -204,3 +207,23 @@ def test_a_replay_that_does_not_score_the_log_writes_nothing_and_shows_both_numb
     assert "the replay does not score what was logged, so nothing was written" in done.stderr
     assert f"replayed fitness {true!r}, logged {true + 1e-9!r}" in done.stderr
     assert not (copy / "renders").exists()
+
+
+class BlowsUp(Rem2DEnv):
+    """A gym-rem 2D view whose simulation goes unstable at its 5th step."""
+
+    def _advance(self, action, t):
+        advance = super()._advance(action, t)
+        return advance if t < 4 else Advance(advance.observation, advance.fitness, unstable="runaway: module 0 (test)")
+
+
+def test_a_failed_simulation_renders_up_to_the_failure_and_says_so():
+    problem = make_problem("rem2d", {})
+    design = problem.sample_design(np.random.default_rng(0))
+    env = BlowsUp(problem, design, 50, render_mode="rgb_array")
+    played = play(env, Policy(lambda observation, step: np.zeros(env.action_space.shape), 50), fps=25)
+    assert (played.steps, played.failed, played.reason) == (5, True, "runaway: module 0 (test)")
+    assert played.fitness == problem.failure_fitness and len(played.frames) == 1 + 2 + 1  # steps 0, 2, 4 and 5
+    rendering = Rendering("r", 1, "single_phase @ 1", "search", 3, problem.failure_fitness, played)
+    assert rendering.matches
+    assert rendering.describe().endswith("; the simulation failed at step 5: runaway: module 0 (test)")
