@@ -1,6 +1,6 @@
 """Evogym voxel bodies: the design encoding, sampling, mutation and validation.
 
-A design is ``{"body": [[t, ...], ...]}``: a 5x5 grid of voxel types
+A design is ``{"body": [[t, ...], ...]}``: a grid of voxel types, 5x5 by default
 (0 empty, 1 rigid, 2 soft, 3 horizontal actuator, 4 vertical actuator), row 0
 at the top, as evogym lays out ``body`` arrays. Every voxel touches its
 neighbours (evogym's full connectivity), so the grid is the whole design.
@@ -18,7 +18,7 @@ from evogym import get_full_connectivity, has_actuator, hashable, is_connected
 
 from coopt.envs.base import Design, InvalidDesign
 
-SHAPE = (5, 5)
+SHAPE = (5, 5)  # the study's, and evogym's examples' ``structure_shape`` on every task
 VOXEL_NAMES = {0: "empty", 1: "rigid", 2: "soft", 3: "horizontal actuator", 4: "vertical actuator"}
 ACTUATORS = (3, 4)
 # evogym's voxel distribution for sampling and mutation: ``pd = get_uniform(5); pd[0] = 0.6``, which
@@ -27,17 +27,17 @@ ACTUATORS = (3, 4)
 VOXEL_PROBABILITIES = np.array([0.6, 0.2, 0.2, 0.2, 0.2]) / 1.4
 
 
-def body_of(design: Design) -> np.ndarray:
-    """The design's body as an int array; raises :class:`InvalidDesign` naming the broken rule."""
+def body_of(design: Design, shape: tuple[int, int] = SHAPE) -> np.ndarray:
+    """The design's body (``shape``, rows x columns) as an int array; raises :class:`InvalidDesign`
+    naming the broken rule."""
     if not isinstance(design, dict) or set(design) != {"body"}:
         keys = sorted(design) if isinstance(design, dict) else type(design).__name__
         raise InvalidDesign(f"design must be a mapping with the single key 'body', got {keys}")
     rows = design["body"]
     if not isinstance(rows, (list, tuple)) or not all(isinstance(r, (list, tuple)) for r in rows):
         raise InvalidDesign("body must be a list of rows of voxel types")
-    shape = (len(rows), *{len(r) for r in rows})
-    if shape != SHAPE:
-        raise InvalidDesign(f"body must be {SHAPE[0]}x{SHAPE[1]} voxels, got rows of lengths {[len(r) for r in rows]}")
+    if (len(rows), *{len(r) for r in rows}) != tuple(shape):
+        raise InvalidDesign(f"body must be {shape[0]}x{shape[1]} voxels, got rows of lengths {[len(r) for r in rows]}")
     for i, row in enumerate(rows):
         for j, voxel in enumerate(row):
             if isinstance(voxel, bool) or not isinstance(voxel, (int, np.integer)) or voxel not in VOXEL_NAMES:
@@ -62,10 +62,10 @@ def is_valid_body(body: np.ndarray) -> bool:
     return bool(is_connected(body) and has_actuator(body))
 
 
-def sample_body(rng: np.random.Generator) -> np.ndarray:
-    """evogym's ``sample_robot((5, 5))``: redraw every voxel until the body is valid."""
+def sample_body(rng: np.random.Generator, shape: tuple[int, int] = SHAPE) -> np.ndarray:
+    """evogym's ``sample_robot(shape)``: redraw every voxel until the body is valid."""
     while True:
-        body = rng.choice(len(VOXEL_PROBABILITIES), size=SHAPE, p=VOXEL_PROBABILITIES)
+        body = rng.choice(len(VOXEL_PROBABILITIES), size=shape, p=VOXEL_PROBABILITIES)
         if is_valid_body(body):
             return body
 
@@ -78,7 +78,7 @@ def mutate_body(body: np.ndarray, rng: np.random.Generator, rate: float, attempt
     """
     child = np.array(body, dtype=int)
     for _ in range(attempts):
-        redraw = rng.random(SHAPE) < rate
+        redraw = rng.random(child.shape) < rate
         child[redraw] = rng.choice(len(VOXEL_PROBABILITIES), size=int(redraw.sum()), p=VOXEL_PROBABILITIES)
         if is_valid_body(child):
             return child
@@ -86,7 +86,7 @@ def mutate_body(body: np.ndarray, rng: np.random.Generator, rate: float, attempt
 
 
 def body_key(body: np.ndarray) -> str:
-    """evogym's ``hashable``: the 25 voxel types as a string, row by row."""
+    """evogym's ``hashable``: the voxel types as a string, row by row."""
     return hashable(body)
 
 

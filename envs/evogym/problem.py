@@ -1,12 +1,16 @@
-"""Evogym Walker-v0 as a coopt problem: 5x5 voxel soft robots walking on flat ground.
+"""Evogym as a coopt problem: voxel soft robots on any of evogym's tasks, Walker-v0 by default.
 
-Design: a 5x5 voxel grid (:mod:`.design`). Control: a policy trained from
-scratch by reinforcement learning through :meth:`EvogymProblem.make_env`, the
-problem's Gymnasium view (:mod:`.walker`). One step is one Walker-v0 step: one
-action, then 30 physics updates (recorded as ``physics_steps``).
+Task: ``task``, one of evogym's 32 registered env ids (:mod:`.tasks`); the
+study's is Walker-v0 (flat ground), and a spec without ``task`` runs it.
+Design: a voxel grid, 5x5 unless ``body_shape`` says otherwise (:mod:`.design`).
+Control: a policy trained from scratch by reinforcement learning through
+:meth:`EvogymProblem.make_env`, the problem's Gymnasium view (:mod:`.env`),
+whose observations and actions are the task's own. One step is one env step:
+one action, then 30 physics updates (recorded as ``physics_steps``).
 
 quantity = PPO updates (default 1000), length = the PPO rollout in steps
-(default 128), as in the study. Episodes themselves are capped at 500 steps.
+(default 128), as in the study. Episodes themselves are capped by the task
+(evogym's ``max_episode_steps``: 500 for Walker-v0, 300 to 1000 for the others).
 
 Failure fitness is -3.0, evogym's own penalty for a step that goes unstable:
 a learner that crashes outright scores what upstream gives an exploding body.
@@ -15,7 +19,7 @@ a learner that crashes outright scores what upstream gives an exploding body.
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Any
+from typing import Annotated, Any
 
 import gymnasium as gym
 import numpy as np
@@ -23,12 +27,28 @@ from pydantic import Field
 
 from coopt.envs.base import Complexity, Design, Problem, redraw
 from coopt.envs.evogym import design as encoding
-from coopt.envs.evogym.walker import EPISODE_CAP, INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_walker
+from coopt.envs.evogym.env import INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_task_env
+from coopt.envs.evogym.tasks import STUDY_TASK, Task, task_spec
 from coopt.envs.params import Params
+
+Side = Annotated[int, Field(ge=1, le=32)]
 
 
 class EvogymParams(Params):
-    """Evogym's mutation, as its GA runs it."""
+    """The task, the body's grid, and evogym's mutation as its GA runs it."""
+
+    task: Task = Field(
+        STUDY_TASK,
+        description=(
+            "the evogym task (its registered env id) the robots are trained on; its world, observations, reward,"
+            " episode ends and cap are evogym's (docs/tasks.md); Walker-v0 is the study's"
+        ),
+    )
+    body_shape: tuple[Side, Side] = Field(
+        encoding.SHAPE,
+        strict=False,  # [rows, columns] from JSON or YAML; each side still a strict int
+        description="the body's voxel grid as [rows, columns], evogym's structure_shape (its examples use 5x5)",
+    )
 
     mutation_rate: float = Field(0.1, gt=0, le=1, description="the chance that mutation redraws each voxel")
     mutation_attempts: int = Field(
@@ -37,27 +57,31 @@ class EvogymParams(Params):
 
 
 class EvogymProblem(Problem):
-    """Walker-v0 with evogym's GA design space; its keyword parameters are :class:`EvogymParams`."""
+    """An evogym task with evogym's GA design space; its keyword parameters are :class:`EvogymParams`."""
 
     name = "evogym"
     default_quantity = 1000
     default_length = 128
     quantity_unit = "PPO updates"
-    step_unit = "Walker-v0 step (30 physics updates)"
+    step_unit = "task env step (30 physics updates)"
     failure_fitness = INSTABILITY_PENALTY
     default_learner = "ppo"
     default_search = "evogym_ga"
     default_search_params = MappingProxyType({"population": 25})
-    episode_cap = EPISODE_CAP
     physics_substeps = PHYSICS_SUBSTEPS
 
     Params = EvogymParams
     params: EvogymParams
 
+    @property
+    def episode_cap(self) -> int:
+        """The task's own cap on an episode's steps (Walker-v0's 500)."""
+        return task_spec(self.params.task).episode_cap
+
     # -- design space -------------------------------------------------------
 
     def sample_design(self, rng: np.random.Generator) -> Design:
-        return encoding.design_of(encoding.sample_body(rng))
+        return encoding.design_of(encoding.sample_body(rng, self.params.body_shape))
 
     def mutate(self, design: Design, rng: np.random.Generator) -> Design:
         """A child of ``design``: evogym's mutation, started again from the parent until it succeeds."""
@@ -70,21 +94,23 @@ class EvogymProblem(Problem):
         are sparse): evogym's GA then picks another random survivor, so the
         GA calls this rather than :meth:`mutate`.
         """
-        child = encoding.mutate_body(
-            encoding.body_of(design), rng, self.params.mutation_rate, self.params.mutation_attempts
-        )
+        child = encoding.mutate_body(self.body(design), rng, self.params.mutation_rate, self.params.mutation_attempts)
         return None if child is None else encoding.design_of(child)
 
+    def body(self, design: Design) -> np.ndarray:
+        """The design's body, checked against evogym's rules and this problem's ``body_shape``."""
+        return encoding.body_of(design, self.params.body_shape)
+
     def validate(self, design: Design) -> None:
-        encoding.body_of(design)
+        self.body(design)
 
     def design_key(self, design: Design) -> str:
         """evogym's hash of the body, which the GA uses to never train a body twice."""
-        return encoding.body_key(encoding.body_of(design))
+        return encoding.body_key(self.body(design))
 
     def complexity(self, design: Design) -> Complexity:
         """Actuator voxels (the study's controller size), plus non-empty voxels and connections."""
-        body = encoding.body_of(design)
+        body = self.body(design)
         return Complexity(
             value=int(np.isin(body, encoding.ACTUATORS).sum()),
             detail={"voxels": int((body != 0).sum()), "connections": int(encoding.connections(body).shape[1])},
@@ -93,10 +119,10 @@ class EvogymProblem(Problem):
     # -- reinforcement-learning view ----------------------------------------
 
     def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> gym.Env:
-        """A fresh Walker-v0 for ``design``; ``info["unstable"]`` marks an episode the simulator ended.
+        """A fresh env of the task for ``design``; ``info["unstable"]`` marks an episode the simulator ended.
 
-        Evogym's ``length`` is the PPO rollout, which Walker-v0's episodes do not depend on (they end at
-        500 steps, or at the goal, or when the simulation goes unstable), so it changes nothing here; it
-        is taken so that every problem's ``make_env`` accepts a spec's knobs. ``rendering``
+        Evogym's ``length`` is the PPO rollout, which the task's episodes do not depend on (Walker-v0's
+        end at 500 steps, or at the goal, or when the simulation goes unstable), so it changes nothing
+        here; it is taken so that every problem's ``make_env`` accepts a spec's knobs. ``rendering``
         (``render_mode="rgb_array"``, ``render_size``) draws the voxels headless (:mod:`.render`)."""
-        return make_walker(encoding.body_of(design), **rendering)
+        return make_task_env(self.params.task, self.body(design), **rendering)

@@ -1,4 +1,4 @@
-"""A frame of Walker-v0: the robot's voxels drawn from the simulator's point masses, in evogym's colours.
+"""A frame of an Evogym task: its voxels drawn from the simulator's point masses, in evogym's colours.
 
 evogym's own viewer (``render_mode="rgb_array"`` upstream) draws with
 OpenGL through a GLFW window, so it needs a display (evogym's CI runs it
@@ -10,20 +10,26 @@ dark grey, soft light grey, horizontal actuators orange and vertical ones
 blue, each shaded by its strain (the mean length of the two sides it
 stretches over their rest length) through evogym's own colour tables
 (``Colors.h``, :data:`ORANGE`, :data:`BLUE`), the robot's outline in
-evogym's dark blue, the ground's fixed voxels dark grey, the background
-and its voxel grid as evogym's. The camera follows the robot's centre of
-mass across, 3.2 m (32 voxels) wide, the ground near the frame's bottom.
+evogym's dark blue, fixed voxels dark grey, the background and its voxel
+grid as evogym's. A task's other objects are drawn the same way: terrain
+made only of fixed voxels from its grid cells (it never moves), any other
+object (a package, a beam, a soft bridge, loose blocks) through its own
+point masses, outlined, under the robot. The camera follows the robot's
+centre of mass across, 3.2 m (32 voxels) wide, with the top of the fixed
+voxels under the robot near the frame's bottom, and moves up when the robot
+climbs out of the frame's top.
 
 Which point masses are a voxel's corners is not in evogym's Python API:
 :func:`layout` follows ``ObjectCreator::read_object_from_array``,
 which numbers the points as it walks the voxels row by row from the top,
-sharing a corner with a connected neighbour already walked
-(``tests/test_render.py`` checks the corners against the points' rest
-positions). The robot's points come first (evogym loads the robot first).
+sharing a corner with a connected neighbour already walked, for any
+object (``tests/test_render.py`` checks the corners against the points'
+rest positions, of robots and of a package).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -38,7 +44,7 @@ GRID = (204, 204, 204)
 EDGE = (0, 63, 92)
 FIXED = RIGID = (38, 38, 38)
 SOFT = (191, 191, 191)
-RIGID_TYPE, SOFT_TYPE, HORIZONTAL, VERTICAL = 1, 2, 3, 4
+RIGID_TYPE, SOFT_TYPE, HORIZONTAL, VERTICAL, FIXED_TYPE = 1, 2, 3, 4, 5
 # Colors.h's tables at the indices setColorInterval uses: 0..50 for a stretched actuator, 50..100 compressed.
 ORANGE = (
     (1.0, 0.96078, 0.92156), (0.99968, 0.95603, 0.91237), (0.99936, 0.95127, 0.90318), (0.99904, 0.94652, 0.89399),
@@ -166,21 +172,64 @@ def layout(body: np.ndarray, connections: np.ndarray) -> Layout:
     return _layout(rows, pairs)
 
 
-def draw(sim, body: np.ndarray, connections: np.ndarray, ground: list[tuple[int, int]], size: tuple[int, int]):
+@dataclass(frozen=True)
+class Scene:
+    """A task's world but the robot: its fixed terrain's cells and its other objects.
+
+    ``fixed``: the world grid cells (x, y, y up) of objects made only of fixed voxels;
+    ``objects``: every other object's name, body (row 0 at the top) and connections."""
+
+    fixed: tuple[tuple[int, int], ...]
+    objects: tuple[tuple[str, np.ndarray, np.ndarray], ...]
+
+    @classmethod
+    def of(cls, world) -> Scene:
+        """The scene of an ``evogym.EvoWorld`` whose robot is the object named ``robot``."""
+        fixed, objects = [], []
+        for name, obj in world.objects.items():
+            if name == "robot":
+                continue
+            if np.all(obj.grid[obj.grid != 0] == FIXED_TYPE):
+                fixed.extend((obj.pos.x + x, obj.pos.y + y) for y, x in zip(*np.nonzero(obj.grid)))
+            else:
+                objects.append((name, obj.get_structure(), obj.get_connections()))
+        return cls(tuple(fixed), tuple(objects))
+
+    def floor(self, points: np.ndarray) -> float:
+        """The top (m) of the highest fixed voxel under ``points`` (the robot's) and not above their
+        lowest by more than half a voxel: what the robot stands on; their lowest when none is."""
+        left, right, lowest = points[0].min(), points[0].max(), points[1].min()
+        tops = [
+            (y + 1) * VOXEL
+            for x, y in self.fixed
+            if left - VOXEL <= x * VOXEL <= right and (y + 1) * VOXEL <= lowest + VOXEL / 2
+        ]
+        return max(tops, default=float(lowest))
+
+
+def draw(sim, body: np.ndarray, connections: np.ndarray, scene: Scene, size: tuple[int, int]):
     """The simulation's current state as an ``H x W x 3`` uint8 frame of ``size``.
 
-    ``sim`` is the EvoGymBase env (its ``object_pos_at_time``), ``ground`` the world grid cells
-    (x, y, y up) of the fixed voxels."""
-    points = sim.object_pos_at_time(sim.get_time(), "robot")  # (2, points)
-    top = max(y for _, y in ground) + 1 if ground else 0
+    ``sim`` is the EvoGymBase env (its ``object_pos_at_time``), ``body`` and ``connections`` the robot's."""
+    time = sim.get_time()
+    points = sim.object_pos_at_time(time, "robot")  # (2, points)
     span_high = SPAN * size[1] / size[0]
-    canvas = Canvas(size, (float(np.mean(points[0])), top * VOXEL - BELOW_GROUND + span_high / 2), SPAN, BACKGROUND)
+    bottom = max(scene.floor(points) - BELOW_GROUND, float(points[1].max()) + VOXEL - span_high)
+    canvas = Canvas(size, (float(np.mean(points[0])), bottom + span_high / 2), SPAN, BACKGROUND)
     canvas.marks(VOXEL, GRID, horizontal=True)
     low, high = canvas.x_range
-    for x, y in ground:
+    for x, y in scene.fixed:
         if low - VOXEL <= x * VOXEL <= high:
             cell = [(x * VOXEL, y * VOXEL), ((x + 1) * VOXEL, y * VOXEL)]
             canvas.polygon([*cell, ((x + 1) * VOXEL, (y + 1) * VOXEL), (x * VOXEL, (y + 1) * VOXEL)], FIXED)
+    for name, structure, links in scene.objects:
+        _voxels(canvas, sim.object_pos_at_time(time, name), structure, links)
+    _voxels(canvas, points, body, connections)
+    return canvas.frame()
+
+
+def _voxels(canvas: Canvas, points: np.ndarray, body: np.ndarray, connections: np.ndarray) -> None:
+    """An object's voxels through its point masses ``points``, coloured by type, its surface outlined."""
     voxels = layout(body, connections)
     quads = {cell: points[:, list(indices)].T for cell, (indices, _) in voxels.items()}
     for (row, column), quad in quads.items():
@@ -190,14 +239,13 @@ def draw(sim, body: np.ndarray, connections: np.ndarray, ground: list[tuple[int,
         for outside, (a, b) in zip(surface, ((0, 1), (1, 2), (2, 3), (3, 0))):
             if outside:
                 canvas.line([quad[a], quad[b]], EDGE, width=1.0)
-    return canvas.frame()
 
 
 def _colour(kind: int, quad: np.ndarray) -> tuple[int, int, int]:
     """evogym's colour of a voxel of ``kind`` whose corners (top left, top right, bottom right,
     bottom left) stand at ``quad``: an actuator's by the strain of the sides it stretches
     (``setColorInterval``; its last index, 100, would read past the table, so it stops at 99)."""
-    if kind == RIGID_TYPE:
+    if kind in (RIGID_TYPE, FIXED_TYPE):
         return RIGID
     if kind == SOFT_TYPE:
         return SOFT
