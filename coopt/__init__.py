@@ -149,7 +149,8 @@ def make_env(
 
     ``length`` sets the episode length where it is the problem's episode
     (rem2d, rem3d: steps; robogrammar: control steps; evogym's episodes are
-    Walker-v0's 500 steps whatever its rollout length); ``quantity`` is the
+    its task's own, Walker-v0's 500 steps, whatever its rollout length; ``task`` picks the task as in a
+    spec); ``quantity`` is the
     learner's and changes nothing here. Observations and actions are each
     problem's ``gym_env`` module's; the README's "Python" section lists them.
     Without ``length`` the episode is the problem's ``default_length``, passed

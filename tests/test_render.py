@@ -1,6 +1,7 @@
 """Every problem's view renders (``render_mode="rgb_array"``): an H x W x 3 uint8 frame of the
 current state, not blank, that changes as the robot moves; rendering leaves the episode as it is;
-bad render modes and sizes are named; evogym's voxels are drawn through the right point masses."""
+bad render modes and sizes are named; evogym's voxels (a robot's, a package's) are drawn through the
+right point masses, on every evogym task."""
 
 from __future__ import annotations
 
@@ -27,8 +28,20 @@ CASES = [
     ("rem3d", {"length": 240}, 240),
     ("robogrammar", {"length": 12}, 12),
     ("evogym", {}, 30),
+    ("evogym", {"task": "Carrier-v0"}, 30),  # a package, drawn through its own points
+    ("evogym", {"task": "BridgeWalker-v0"}, 30),  # a soft bridge of soft and fixed voxels
+    ("evogym", {"task": "Climber-v0"}, 30),  # a chimney of fixed voxels
 ]
-IDS = ["rem2d-box2d", "rem2d-pymunk", "rem3d", "robogrammar", "evogym"]
+IDS = [
+    "rem2d-box2d",
+    "rem2d-pymunk",
+    "rem3d",
+    "robogrammar",
+    "evogym",
+    "evogym-carrier",
+    "evogym-bridge",
+    "evogym-climber",
+]
 
 
 def design_of(problem: str, params: dict) -> Design:
@@ -133,6 +146,27 @@ def test_evogym_voxels_are_drawn_through_their_own_corner_points():
         sim = env.unwrapped
         points = sim.object_pos_at_time(sim.get_time(), "robot")
         voxels = layout(body, connections(body))
+        assert 1 + max(max(corners) for corners, _ in voxels.values()) == points.shape[1]
+        rows, columns = np.nonzero(body)
+        left, top = points[0].min() - columns.min() * VOXEL, points[1].max() + rows.min() * VOXEL
+        for (row, column), (corners, _) in voxels.items():
+            rest = np.array([[column, -row], [column + 1, -row], [column + 1, -row - 1], [column, -row - 1]])
+            np.testing.assert_allclose(points[:, list(corners)].T, rest * VOXEL + [left, top], atol=1e-9)
+        env.close()
+
+
+def test_evogym_objects_are_drawn_through_their_own_corner_points():
+    """A task's other objects (Carrier-v0's package, BridgeWalker-v0's bridge) too: each voxel's corners,
+    as :func:`layout` numbers the object's points, stand where that voxel's corners are at rest."""
+    for task, name in (("Carrier-v0", "package"), ("BridgeWalker-v0", "new_object_2")):
+        problem = make_problem("evogym", {"task": task})
+        env = coopt.make_env("evogym", problem.sample_design(np.random.default_rng(0)), task=task)
+        env.reset(seed=0)
+        sim = env.unwrapped
+        obj = sim.world.objects[name]
+        body = obj.get_structure()
+        points = sim.object_pos_at_time(sim.get_time(), name)
+        voxels = layout(body, obj.get_connections())
         assert 1 + max(max(corners) for corners, _ in voxels.values()) == points.shape[1]
         rows, columns = np.nonzero(body)
         left, top = points[0].min() - columns.min() * VOXEL, points[1].max() + rows.min() * VOXEL

@@ -23,12 +23,12 @@ from typing import Annotated, Any
 
 import gymnasium as gym
 import numpy as np
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator
 
 from coopt.envs.base import Complexity, Design, Problem, redraw
 from coopt.envs.evogym import design as encoding
 from coopt.envs.evogym.env import INSTABILITY_PENALTY, PHYSICS_SUBSTEPS, make_task_env
-from coopt.envs.evogym.tasks import STUDY_TASK, Task, task_spec
+from coopt.envs.evogym.tasks import STUDY_TASK, Task, misfit, task_spec
 from coopt.envs.params import Params
 
 Side = Annotated[int, Field(ge=1, le=32)]
@@ -54,6 +54,15 @@ class EvogymParams(Params):
     mutation_attempts: int = Field(
         50, ge=1, description="how many accumulated redraws one mutation tries before giving up on a parent"
     )
+
+    @field_validator("body_shape")
+    @classmethod
+    def _the_body_fits_the_task(cls, shape: tuple[int, int], info: ValidationInfo) -> tuple[int, int]:
+        # every task takes evogym's 5x5 (tests/test_evogym_tasks.py); another grid is checked here
+        task = info.data.get("task")
+        if shape != encoding.SHAPE and task is not None and (reason := misfit(task, shape)):
+            raise ValueError(reason)
+        return shape
 
 
 class EvogymProblem(Problem):

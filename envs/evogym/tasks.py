@@ -10,7 +10,12 @@ task), the actions (one target in [0.6, 1.6] per actuator voxel), the reward,
 when an episode ends (its own cap, ``max_episode_steps``, from 300 to 1000
 steps) and the other objects in the world (simulated by evogym itself, so
 their fidelity is evogym's). Every task therefore takes the GA's bodies and
-PPO as Walker-v0 does, and none is left out.
+PPO as Walker-v0 does. One is left out (:data:`LEFT_OUT`): Traverser-v0,
+whose world has a one-voxel block, for which evogym 2.0's ``EvoSim`` passes
+the simulator an uninitialised connection array (``np.empty((2, 1))``,
+evogym/sim.py:84-85): its garbage indices crash the process at random
+(a segmentation fault in tests/test_evogym_tasks.py, in the third env a
+process built).
 
 Body shape: evogym's examples run every task at 5x5 (``structure_shape``,
 examples/run_ga.py and the paper's benchmark), and every task builds and
@@ -19,8 +24,9 @@ default everywhere; :class:`~coopt.envs.evogym.problem.EvogymParams`'s
 ``body_shape`` sets another grid for any task, as ``structure_shape`` does
 upstream.
 
-:data:`TASKS` lists the ids in evogym's order; a test checks it against
-evogym's registry, so an evogym that adds or drops a task fails loudly.
+:data:`TASKS` lists the ids in evogym's order; a test checks it and
+:data:`LEFT_OUT` against evogym's registry, so an evogym that adds or drops
+a task fails loudly.
 """
 
 from __future__ import annotations
@@ -46,7 +52,6 @@ Task = Literal[
     "Hurdler-v0",
     "GapJumper-v0",
     "PlatformJumper-v0",
-    "Traverser-v0",
     "Lifter-v0",
     "Carrier-v0",
     "Carrier-v1",
@@ -67,6 +72,12 @@ Task = Literal[
 ]
 TASKS: tuple[str, ...] = get_args(Task)
 STUDY_TASK = "Walker-v0"
+LEFT_OUT = {
+    "Traverser-v0": (
+        "its one-voxel block gets an uninitialised connection array from evogym 2.0 (np.empty((2, 1)),"
+        " evogym/sim.py:84-85), which crashes the process at random"
+    )
+}
 
 
 @dataclass(frozen=True)
@@ -92,3 +103,18 @@ def task_spec(name: str) -> TaskSpec:
         raise ValueError(f"task: unknown task {name!r}; known: {', '.join(TASKS)}")
     spec = evogym_registrations()[name]
     return TaskSpec(name, gym.envs.registration.load_env_creator(spec.entry_point), int(spec.max_episode_steps))
+
+
+def misfit(name: str, shape: tuple[int, int]) -> str | None:
+    """Why a ``shape`` (rows, columns) body cannot start ``name``, or None when it can.
+
+    A task places the body's whole grid at its start and refuses one that overlaps the terrain
+    (Climber-v0's chimney is 5 voxels wide, Carrier-v0's start 5 high): evogym's own check, on a
+    grid of actuators, since only the grid's extent counts."""
+    import numpy as np
+
+    try:
+        task_spec(name).env_class(np.full(shape, 3)).close()
+    except ValueError as error:
+        return f"a {shape[0]}x{shape[1]} body does not fit {name}'s start ({error})"
+    return None
