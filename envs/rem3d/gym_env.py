@@ -48,15 +48,16 @@ class Rem3DEnv(DesignEnv):
                 "design: the genome has no servos, so there is nothing to control (the problem scores it 0)"
             )
         self._assembly = problem.assemble(design)
+        self._task = problem.params.task
         self._world = BulletWorld()  # its own pybullet client, so envs and the problem's episodes never share one
-        self._robot = self._world.build(self._assembly)
+        self._robot = self._world.build(self._assembly, self._task)
         servos = len(self._robot.joints)
         super().__init__(servos, SERVO_LIMIT, 13 + 2 * servos, length, problem.failure_fitness, **rendering)
         self._first = 0.0
         self._painted: Robot | None = None  # the robot whose links render.paint coloured
 
     def _start(self) -> np.ndarray:
-        self._robot = self._world.build(self._assembly)
+        self._robot = self._world.build(self._assembly, self._task)
         return self._observe()
 
     def _advance(self, action: np.ndarray, t: int) -> Advance:

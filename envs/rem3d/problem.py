@@ -4,7 +4,8 @@ Design: a direct tree encoding of ``rect`` and ``servo`` modules
 (:mod:`.design`), varied by the study's add / remove / rotate mutation and
 subtree crossover (:mod:`.variation`). Assembly (:mod:`.assembly`) leaves
 out modules that overlap another module or the plane, and builds the rest
-as one pybullet multibody (:mod:`.world`).
+as one pybullet multibody (:mod:`.world`), on the flat plane or, with
+``task``, on one of gym-rem's arenas (:mod:`.arena`).
 Control: a sinusoid per servo, 4 parameters each, trained from scratch
 (:mod:`.controller`).
 Episode: ``length`` steps of 1/240 s; fitness is the study's, the root's XY
@@ -40,6 +41,7 @@ from coopt.envs.base import Complexity, Design, EpisodeResult, ParametricProblem
 from coopt.envs.module_tree import count_modules
 from coopt.envs.params import Params
 from coopt.envs.rem3d import design as encoding
+from coopt.envs.rem3d.arena import STUDY_TASK, Task, missing_heightmap
 from coopt.envs.rem3d.assembly import SERVO_LIMIT, Assembly, assemble
 from coopt.envs.rem3d.controller import PARAMS_PER_JOINT, joint_targets, n_controller_params
 from coopt.envs.rem3d.episode import run_episode
@@ -49,7 +51,22 @@ from coopt.envs.rem3d.world import DT, BulletWorld, Robot
 
 
 class Rem3DParams(Params):
-    """gym-rem 3D's mutation."""
+    """The task, and gym-rem 3D's mutation."""
+
+    task: Task = Field(
+        STUDY_TASK,
+        description=(
+            "gym-rem's 3D env (its registered id): the flat ModularLocomotion3D-v0, the study's, or an arena on a"
+            " heightmap (docs/tasks.md); the robot, its spawn, motors and fitness are the same on every one"
+        ),
+    )
+
+    @field_validator("task")
+    @classmethod
+    def _the_heightmap_is_here(cls, task: str) -> str:
+        if reason := missing_heightmap(task):
+            raise ValueError(reason)
+        return task
 
     morph_mutation_prob: float = Field(
         0.1,
@@ -152,7 +169,7 @@ class Rem3DProblem(ParametricProblem):
     def _build(self, assembly: Assembly) -> Robot:
         if self._world is None:
             self._world = BulletWorld()
-        return self._world.build(assembly)
+        return self._world.build(assembly, self.params.task)
 
     def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> Rem3DEnv:
         """A Gymnasium Env simulating ``design`` for ``length`` steps (default 4800), on its own pybullet client: :mod:`.gym_env`;

@@ -20,6 +20,9 @@ comes from the box and mass. The multibody has no hard joint limits
 (neither has the study's); the controller keeps its targets within
 +-SERVO_LIMIT.
 
+On an arena (:mod:`.arena`) the heightfield is loaded after the robot is
+built and the plane removed, as gym-rem's ``reset`` does (abstract_three.py:236-243).
+
 Servo motors: position control with force SERVO_FORCE and maximum velocity
 SERVO_MAX_VELOCITY. ``setJointMotorControlArray`` has no maximum velocity
 argument, but pybullet keeps a motor's velocity clamp until it is set again,
@@ -37,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from coopt.envs.rem3d.arena import ARENAS, STUDY_TASK, load_arena
 from coopt.envs.rem3d.assembly import PLANE_HALF_EXTENTS, SERVO_FORCE, SERVO_MAX_VELOCITY, SHAPES, Assembly
 
 DT = 1.0 / 240.0
@@ -64,8 +68,9 @@ class BulletWorld:
             raise RuntimeError("pybullet could not start a DIRECT physics client")
         weakref.finalize(self, _disconnect, self.client)
 
-    def build(self, assembly: Assembly) -> Robot:
-        """Reset the world: plane, gravity, time step and ``assembly`` as one multibody."""
+    def build(self, assembly: Assembly, task: str = STUDY_TASK) -> Robot:
+        """Reset the world: plane, gravity, time step and ``assembly`` as one multibody; on an
+        arena ``task``, its heightfield in place of the plane."""
         cid = self.client
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0.0, 0.0, GRAVITY, physicsClientId=cid)
@@ -122,6 +127,9 @@ class BulletWorld:
                 maxVelocity=SERVO_MAX_VELOCITY,
                 physicsClientId=cid,
             )
+        if task in ARENAS:
+            load_arena(cid, task)
+            pb.removeBody(plane, physicsClientId=cid)
         return Robot(cid, body, joints)
 
 
