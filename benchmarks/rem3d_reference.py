@@ -32,6 +32,11 @@ serves here too):
 The full comparison:
 
     .venv/bin/python benchmarks/rem3d_reference.py --study "$STUDY" [--bodies 120] [--pairs 50] [--length 480] [--full 4]
+
+``--task`` compares on one of gym-rem's arenas instead of the flat env (envs/rem3d/arena.py;
+its heightmap fetched first with scripts/fetch_gym_rem_heightmaps.py --study "$STUDY"): coopt's
+``Rem3DProblem(task=...)`` against the study's episode on that arena's env
+(benchmarks/rem3d_reference/study_env.py says how, since the study's eval only ever makes the flat one).
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ from scipy.stats import spearmanr
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from coopt.envs.base import Design  # noqa: E402
+from coopt.envs.rem3d.arena import STUDY_TASK, TASKS  # noqa: E402
 from coopt.envs.rem3d.design import ROTATIONS, sample_design  # noqa: E402
 from coopt.envs.rem3d.problem import Rem3DProblem  # noqa: E402
 
@@ -110,10 +116,10 @@ def study_folder(parser: argparse.ArgumentParser, study: Path) -> Path:
     return (study / FRAMEWORK).resolve()
 
 
-def reference(framework: Path, bodies: list[Design], episodes: list[dict]) -> dict:
+def reference(framework: Path, task: str, bodies: list[Design], episodes: list[dict]) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "reference.json"
-        request = {"study": str(framework), "out": str(out), "bodies": bodies, "episodes": episodes}
+        request = {"study": str(framework), "out": str(out), "task": task, "bodies": bodies, "episodes": episodes}
         subprocess.run(
             [sys.executable, str(HERE / "rem3d_reference" / "study_env.py")],
             input=json.dumps(request),
@@ -138,9 +144,11 @@ def main() -> None:
         required=True,
         help=f"the folder where the study's repository is unpacked (commit {STUDY_COMMIT[:7]})",
     )
+    parser.add_argument("--task", choices=TASKS, default=STUDY_TASK, help="the gym-rem 3D env (default: the flat one)")
     args = parser.parse_args()
     framework = study_folder(parser, args.study)
-    problem = Rem3DProblem()
+    problem = Rem3DProblem(task=args.task)
+    print("task:", args.task)
     rng = np.random.default_rng(args.seed)
     bodies = [sample_design(rng) for _ in range(args.bodies)]
     bodies = [design if i < args.bodies // 2 else rotated(design, rng) for i, design in enumerate(bodies)]
@@ -153,7 +161,7 @@ def main() -> None:
         if n:
             length = args.length if len(episodes) < args.pairs else args.full_length
             episodes.append({"design": design, "params": rng.uniform(0.0, 1.0, n).tolist(), "length": length})
-    ref = reference(framework, bodies, episodes)
+    ref = reference(framework, args.task, bodies, episodes)
 
     half = args.bodies // 2
     for label, chunk in (("rotation 0", slice(0, half)), ("random rotations", slice(half, None))):

@@ -4,13 +4,19 @@ Runs in a separate process under coopt's venv (pybullet), importing the
 study's gym_rem and modular_er from the study checkout at run time; nothing
 of that code is copied here (it has no licence). Modules it imports but the
 measured path never uses are stubbed: ``gym`` (``gym.Env``, ``gym.spaces.Box``,
-``register``; ``gym.make`` returns the plain ``ModularEnv``, which is what
-``ModularLocomotion3D-v0`` registers, gym_rem/__init__.py:10), ``nevergrad``
+``register``; ``gym.make`` returns the env class the request's ``task``
+registers, gym_rem/__init__.py:9-18: the plain ``ModularEnv`` for
+``ModularLocomotion3D-v0``, ``ColosseumEnv`` etc. for the arenas), ``nevergrad``
 (only the controller search uses it) and ``matplotlib`` (animations);
 ``time.sleep`` is made a no-op (eval.py:375 sleeps 1 s per episode).
 
-stdin: JSON ``{"study": path, "out": path, "bodies": [design, ...],
-"episodes": [{"design", "params", "length"}, ...]}``. Writes to ``out``:
+stdin: JSON ``{"study": path, "out": path, "task": id, "bodies": [design, ...],
+"episodes": [{"design", "params", "length"}, ...]}`` (``task`` optional, the flat
+env by default). The study's ``_evaluate_individual`` ignores its ``env``
+argument and always makes ``ModularLocomotion3D-v0`` (eval.py:359, 370), so
+the study never ran an arena through it; here the stubbed ``gym.make``
+makes the requested task's env whatever the name, which is that episode on
+the arena. Writes to ``out``:
 ``{"bodies": [{"links": [[x, y, z], ...], "axes": [[x, y, z] or null, ...]}],
 "episodes": [{"fitness", "joints"}], "seconds": s}``, link 0 the base, every
 link's world centre of mass and each link's joint axis in the world (null for
@@ -28,8 +34,23 @@ import sys
 import time
 import types
 
+# gym_rem/__init__.py:9-18: each 3D id and the class it registers (gym_rem.envs)
+TASK_CLASSES = {
+    "ModularLocomotion3D-v0": "Env3D",
+    "ModularColosseum3D-v0": "ColosseumEnv",
+    "ModularRipple3D-v0": "RippleEnv",
+    "ModularDitch3D-v0": "DitchEnv",
+    "ModularSquareDitch3D-v0": "SquareDitchEnv",
+}
 
-def _stub_modules() -> None:
+
+def _task_env(task: str):
+    import gym_rem.envs
+
+    return getattr(gym_rem.envs, TASK_CLASSES[task])()
+
+
+def _stub_modules(task: str) -> None:
     gym = types.ModuleType("gym")
     gym.Env = object
     spaces = types.ModuleType("gym.spaces")
@@ -42,10 +63,8 @@ def _stub_modules() -> None:
     gym.envs = envs
 
     def make(name):
-        from gym_rem.envs.abstract_three import ModularEnv
-
-        assert name == "ModularLocomotion3D-v0", name
-        return ModularEnv()
+        assert name == "ModularLocomotion3D-v0", name  # the only env the study's eval makes
+        return _task_env(task)
 
     gym.make = make
     nevergrad = types.ModuleType("nevergrad")
@@ -97,10 +116,10 @@ class _Budget:
 def main() -> None:
     request = json.load(sys.stdin)
     sys.path.insert(0, request["study"])
-    _stub_modules()
+    task = request.get("task", "ModularLocomotion3D-v0")
+    _stub_modules(task)
     import numpy as np
     import pybullet as pb
-    from gym_rem.envs.abstract_three import ModularEnv
     from gym_rem.morph.three import Rect, Servo
     from gym_rem.morph.three.rect import Connection as RectSite
     from gym_rem.morph.three.servo import Connection as ServoSite
@@ -118,7 +137,7 @@ def main() -> None:
         return module
 
     def body(gene: dict) -> dict:
-        env = ModularEnv()
+        env = _task_env(task)
         env.reset(morphology=_Individual(tree(gene)).morphology, max_size=20)  # configs/shared.cfg:14
         client, uid = env.client, env.multi_id
         links = [list(client.getBasePositionAndOrientation(uid)[0])]
