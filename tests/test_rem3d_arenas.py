@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 from coopt.envs.rem3d.arena import ARENAS, HEIGHTMAPS_VARIABLE, STUDY_TASK, TASKS, heightmap_path, load_arena
+from coopt.envs.rem3d.arena import surface as arena_surface
 from coopt.envs.rem3d.problem import Rem3DProblem
 from coopt.services.experiment.spec import validate
 
@@ -67,10 +68,12 @@ def test_the_heightfield_is_the_png_at_gym_rems_scale_and_position(client, task)
     red = np.asarray(Image.open(heightmap_path(task)))[..., 0].astype(float) / 255
     assert red.shape == (512, 512)
     middle = (red.min() + red.max()) / 2
+    grid_x, grid_y, grid_z = arena_surface(task)
     for i, j in ((100, 200), (256, 256), (400, 30), (17, 490), (300, 311)):
         x, y = (i - 511 / 2) * arena.scale[0], (j - 511 / 2) * arena.scale[1]
         expected = (red[j, 511 - i] - middle) * arena.scale[2] + arena.position[2]
         assert surface(client, x, y) == pytest.approx(expected, abs=1e-6)
+        assert (grid_x[i], grid_y[j], grid_z[j, i]) == pytest.approx((x, y, expected), abs=1e-9)  # what render draws
 
 
 @needs_heightmaps

@@ -19,6 +19,7 @@ from coopt.envs.evogym.render import VOXEL, layout
 from coopt.envs.registry import make_problem
 from coopt.envs.rem2d.gym_env import Rem2DEnv
 from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.envs.rem3d.arena import heightmap_path
 from coopt.envs.robogrammar import render as robogrammar_render
 
 # (problem, problem_params, steps to play): enough steps for every robot to move visibly
@@ -27,6 +28,14 @@ CASES = [
     ("rem2d", {"length": 60, "engine": "pymunk"}, 60),
     ("rem3d", {"length": 240}, 240),
     ("robogrammar", {"length": 12}, 12),
+    pytest.param(
+        "rem3d",
+        {"length": 240, "task": "ModularRipple3D-v0"},  # the arena's ground drawn as a mesh, no part of the physics
+        240,
+        marks=pytest.mark.skipif(
+            not heightmap_path("ModularRipple3D-v0").is_file(), reason="run scripts/fetch_gym_rem_heightmaps.py first"
+        ),
+    ),
     ("evogym", {}, 30),
     ("evogym", {"task": "Carrier-v0"}, 30),  # a package, drawn through its own points
     ("evogym", {"task": "BridgeWalker-v0"}, 30),  # a soft bridge of soft and fixed voxels
@@ -37,6 +46,7 @@ IDS = [
     "rem2d-pymunk",
     "rem3d",
     "robogrammar",
+    "rem3d-ripple",
     "evogym",
     "evogym-carrier",
     "evogym-bridge",

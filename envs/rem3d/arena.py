@@ -39,7 +39,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, get_args
 
+import numpy as np
 import pybullet as pb
+from PIL import Image
 
 Task = Literal[
     "ModularLocomotion3D-v0",
@@ -101,3 +103,16 @@ def load_arena(client: int, task: str) -> int:
     terrain = pb.createMultiBody(0.0, shape, physicsClientId=client)
     pb.resetBasePositionAndOrientation(terrain, arena.position, (0.0, 0.0, 0.0, 1.0), physicsClientId=client)
     return terrain
+
+
+def surface(task: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``task``'s ground as pybullet builds it from the PNG (see the module's docstring): the grid
+    points' x (per column i), y (per row j) and heights z[j, i], in world metres."""
+    arena = ARENAS[task]
+    red = np.asarray(Image.open(heightmap_path(task)).convert("RGB"))[..., 0].astype(float) / 255.0
+    rows, columns = red.shape
+    height = red[:, ::-1]  # grid point (i, j) is pixel (j, w - 1 - i)
+    z = (height - (height.min() + height.max()) / 2.0) * arena.scale[2] + arena.position[2]
+    x = (np.arange(columns) - (columns - 1) / 2.0) * arena.scale[0] + arena.position[0]
+    y = (np.arange(rows) - (rows - 1) / 2.0) * arena.scale[1] + arena.position[1]
+    return x, y, z

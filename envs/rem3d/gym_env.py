@@ -82,7 +82,7 @@ class Rem3DEnv(DesignEnv):
 
     def _frame(self, size: tuple[int, int]) -> np.ndarray:
         if self._painted is not self._robot:
-            render.paint(self._robot, self._assembly)
+            render.paint(self._robot, self._assembly, self._task)
             self._painted = self._robot
         return render.draw(self._robot, size)
 

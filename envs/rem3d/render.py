@@ -14,6 +14,14 @@ background pixel's ray meets z = 0 (the plane's top, up to its 0.5 mm): a
 which the fitness (the root's horizontal distance) is measured, so the
 motion shows though the camera follows the root. The camera looks at the
 root from 0.8 m, 30 degrees above the ground, from behind and to the side.
+
+On an arena (:mod:`.arena`) pybullet's own visual of the heightfield (every
+grid point, its default checker texture stretched over the whole arena) cost
+ten times the robot, so :func:`paint` hides it too and adds a mesh through
+every 4th grid point of the same surface (:func:`~coopt.envs.rem3d.arena.surface`),
+with normals for TinyRenderer's shading, as a body with no collision shape
+(it takes no part in the physics). The checker is then drawn only where a
+ray misses the arena (beyond its 7.7 m square).
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from functools import lru_cache
 import numpy as np
 import pybullet as pb
 
+from coopt.envs.rem3d.arena import ARENAS, STUDY_TASK, surface
 from coopt.envs.rem3d.assembly import SHAPES, Assembly
 from coopt.envs.rem3d.world import Robot
 
@@ -46,15 +55,44 @@ LIGHT_TILE, DARK_TILE, FAR_GROUND = (
 SKY = np.array([222, 234, 246], dtype=np.uint8)
 ORIGIN = np.array([60, 60, 60], dtype=np.uint8)
 ORIGIN_RADIUS = 0.02
+TERRAIN = (0.86, 0.86, 0.83, 1.0)
+MESH_STRIDE = 4  # grid points: a 128 x 128 mesh of a 512 x 512 heightmap, 46 ms a 480 x 320 frame
 
 
-def paint(robot: Robot, assembly: Assembly) -> None:
-    """Colour every link of a freshly built ``robot`` by its module's kind and hide the plane (visuals only)."""
+def paint(robot: Robot, assembly: Assembly, task: str = STUDY_TASK) -> None:
+    """Colour every link of a freshly built ``robot`` by its module's kind and hide the plane, or on an
+    arena give its ground a visual (visuals only)."""
     client = robot.client
-    pb.changeVisualShape(pb.getBodyUniqueId(0, physicsClientId=client), -1, rgbaColor=HIDDEN, physicsClientId=client)
+    for serial in range(pb.getNumBodies(physicsClientId=client)):  # the plane, or the arena's own visual
+        ground = pb.getBodyUniqueId(serial, physicsClientId=client)
+        if ground != robot.body:
+            pb.changeVisualShape(ground, -1, rgbaColor=HIDDEN, physicsClientId=client)
+    if task in ARENAS:
+        vertices, normals, indices = _terrain_mesh(task)
+        visual = pb.createVisualShape(
+            pb.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, rgbaColor=TERRAIN, physicsClientId=client
+        )
+        pb.createMultiBody(0.0, -1, visual, physicsClientId=client)
     for link, part in enumerate(assembly.links):
         colour = ROOT if link == 0 else KIND_COLOURS[SHAPES[part.shape].kind]
         pb.changeVisualShape(robot.body, link - 1, rgbaColor=colour, physicsClientId=client)
+
+
+@lru_cache(maxsize=4)
+def _terrain_mesh(task: str) -> tuple[list, list, list]:
+    """Vertices, normals and triangle indices through every ``MESH_STRIDE``-th point of the arena's surface."""
+    x, y, z = surface(task)
+    rows, columns = np.arange(0, len(y), MESH_STRIDE), np.arange(0, len(x), MESH_STRIDE)
+    heights = z[np.ix_(rows, columns)]
+    gx, gy = np.meshgrid(x[columns], y[rows])
+    dz_dy, dz_dx = np.gradient(heights, y[rows], x[columns])
+    normals = np.stack([-dz_dx, -dz_dy, np.ones_like(heights)], axis=-1)
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    n = len(columns)
+    corner = np.arange((len(rows) - 1) * n).reshape(len(rows) - 1, n)[:, :-1].ravel()
+    triangles = np.stack([corner, corner + 1, corner + n + 1, corner, corner + n + 1, corner + n], axis=1)
+    vertices = np.stack([gx, gy, heights], axis=-1).reshape(-1, 3)
+    return vertices.tolist(), normals.reshape(-1, 3).tolist(), triangles.ravel().tolist()
 
 
 def draw(robot: Robot, size: tuple[int, int]) -> np.ndarray:
