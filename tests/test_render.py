@@ -143,6 +143,17 @@ def test_a_view_that_does_not_render_says_so():
         coopt.make_env(f"{__name__}:SilentRem2D", design, render_mode="rgb_array")
 
 
+def assert_corners_at_rest(points: np.ndarray, body: np.ndarray, links: np.ndarray) -> None:
+    """Each voxel's corners, as :func:`layout` numbers an object's ``points``, stand at that voxel's corners."""
+    voxels = layout(body, links)
+    assert 1 + max(max(corners) for corners, _ in voxels.values()) == points.shape[1]
+    rows, columns = np.nonzero(body)
+    left, top = points[0].min() - columns.min() * VOXEL, points[1].max() + rows.min() * VOXEL
+    for (row, column), (corners, _) in voxels.items():
+        rest = np.array([[column, -row], [column + 1, -row], [column + 1, -row - 1], [column, -row - 1]])
+        np.testing.assert_allclose(points[:, list(corners)].T, rest * VOXEL + [left, top], atol=1e-9)
+
+
 def test_evogym_voxels_are_drawn_through_their_own_corner_points():
     """Each voxel's four corners, as :func:`layout` numbers the robot's points, stand where that
     voxel's corners are at rest, for sampled bodies of every shape."""
@@ -155,13 +166,7 @@ def test_evogym_voxels_are_drawn_through_their_own_corner_points():
         env.reset(seed=0)
         sim = env.unwrapped
         points = sim.object_pos_at_time(sim.get_time(), "robot")
-        voxels = layout(body, connections(body))
-        assert 1 + max(max(corners) for corners, _ in voxels.values()) == points.shape[1]
-        rows, columns = np.nonzero(body)
-        left, top = points[0].min() - columns.min() * VOXEL, points[1].max() + rows.min() * VOXEL
-        for (row, column), (corners, _) in voxels.items():
-            rest = np.array([[column, -row], [column + 1, -row], [column + 1, -row - 1], [column, -row - 1]])
-            np.testing.assert_allclose(points[:, list(corners)].T, rest * VOXEL + [left, top], atol=1e-9)
+        assert_corners_at_rest(points, body, connections(body))
         env.close()
 
 
@@ -176,13 +181,7 @@ def test_evogym_objects_are_drawn_through_their_own_corner_points():
         obj = sim.world.objects[name]
         body = obj.get_structure()
         points = sim.object_pos_at_time(sim.get_time(), name)
-        voxels = layout(body, obj.get_connections())
-        assert 1 + max(max(corners) for corners, _ in voxels.values()) == points.shape[1]
-        rows, columns = np.nonzero(body)
-        left, top = points[0].min() - columns.min() * VOXEL, points[1].max() + rows.min() * VOXEL
-        for (row, column), (corners, _) in voxels.items():
-            rest = np.array([[column, -row], [column + 1, -row], [column + 1, -row - 1], [column, -row - 1]])
-            np.testing.assert_allclose(points[:, list(corners)].T, rest * VOXEL + [left, top], atol=1e-9)
+        assert_corners_at_rest(points, body, obj.get_connections())
         env.close()
 
 
