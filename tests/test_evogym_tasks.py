@@ -18,13 +18,10 @@ from coopt.envs.evogym.design import connections
 from coopt.envs.evogym.env import make_task_env
 from coopt.envs.evogym.problem import EvogymProblem
 from coopt.envs.evogym.tasks import LEFT_OUT, STUDY_TASK, TASKS, evogym_registrations, task_spec
-from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.spec import validate
-from coopt.services.storage.evaluation_log import TIMING_COLUMNS
-from coopt.services.storage.store import ExperimentStore
-from coopt.workers.actor import Trainer
 from coopt.workers.learners.base import TrainingOutcome
 from coopt.workers.learners.ppo import PPO
+from tests.in_process import in_process_rows
 
 EPISODE = 16  # the short episodes the PPO check plays, so 32 tasks stay cheap
 
@@ -180,23 +177,18 @@ SPEC = {
 }
 
 
-def in_process_rows(spec: dict, folder) -> pd.DataFrame:
-    """The experiment driven one task at a time in this process (no Ray), as the dispatcher drives it."""
-    folder.mkdir()
-    store = ExperimentStore(folder / "state.sqlite")
-    engine, trainer = ExperimentEngine(validate(spec), store), Trainer("in-process")
-    while (task := engine.next_task()) is not None:
-        engine.flush()
-        engine.on_result(list(trainer.train(task))[-1])
-        engine.flush()
-    assert engine.done
-    store.export_parquet(folder / "evaluations.parquet")
-    store.close()
-    return pd.read_parquet(folder / "evaluations.parquet").drop(columns=list(TIMING_COLUMNS))
-
-
 def test_a_spec_naming_the_studys_task_writes_the_rows_of_one_that_does_not(tmp_path):
     plain = in_process_rows(SPEC, tmp_path / "plain")
     named = {**SPEC, "problem_params": {**SPEC["problem_params"], "task": "Walker-v0"}}
     pd.testing.assert_frame_equal(plain, in_process_rows(named, tmp_path / "named"))
     assert len(plain) >= 2 and not plain["failed"].any()
+
+
+def test_another_task_runs_end_to_end(tmp_path):
+    rows = in_process_rows(
+        {**SPEC, "name": "evogym-upstepper", "problem_params": {**SPEC["problem_params"], "task": "UpStepper-v0"}},
+        tmp_path / "upstepper",
+    )
+    assert len(rows) >= 2 and np.isfinite(rows["fitness"]).all()
+    # every evaluation episode at most UpStepper-v0's 600 steps, beyond Walker-v0's 500 cap
+    assert ((rows["steps"] - 2 * 16 >= 1) & (rows["steps"] - 2 * 16 <= 600)).all()

@@ -9,6 +9,7 @@ The heightmaps are the study's files, not shipped (envs/rem3d/arena.py): the are
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pybullet as pb
 import pytest
 from PIL import Image
@@ -17,6 +18,7 @@ from coopt.envs.rem3d.arena import ARENAS, HEIGHTMAPS_VARIABLE, STUDY_TASK, TASK
 from coopt.envs.rem3d.arena import surface as arena_surface
 from coopt.envs.rem3d.problem import Rem3DProblem
 from coopt.services.experiment.spec import validate
+from tests.in_process import in_process_rows
 
 HERE = all(heightmap_path(task).is_file() for task in ARENAS)
 needs_heightmaps = pytest.mark.skipif(not HERE, reason="run scripts/fetch_gym_rem_heightmaps.py first")
@@ -116,6 +118,31 @@ SPEC = {
     "seeds": 1,
     "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
 }
+
+
+TINY = {
+    **SPEC,
+    "total_steps": 1_200,
+    "problem_params": {"quantity": 2, "length": 100},
+    "search_params": {"population": 4},
+}
+
+
+def test_the_flat_task_named_writes_the_rows_of_a_spec_without_it(tmp_path):
+    plain = in_process_rows(TINY, tmp_path / "plain")
+    named = in_process_rows(
+        {**TINY, "problem_params": {**TINY["problem_params"], "task": STUDY_TASK}}, tmp_path / "named"
+    )
+    pd.testing.assert_frame_equal(plain, named)
+    assert len(plain) >= 4
+
+
+@needs_heightmaps
+def test_an_arena_runs_end_to_end(tmp_path):
+    rows = in_process_rows(
+        {**TINY, "problem_params": {**TINY["problem_params"], "task": "ModularRipple3D-v0"}}, tmp_path / "ripple"
+    )
+    assert len(rows) >= 4 and not rows["failed"].any() and np.isfinite(rows["fitness"]).all()
 
 
 def test_an_unknown_task_or_a_missing_heightmap_is_refused_naming_the_field(monkeypatch, tmp_path):
