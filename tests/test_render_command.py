@@ -66,6 +66,8 @@ def test_a_trained_controller_replays_to_its_fitness_bit_for_bit(problem, learne
     row = pd.Series(
         {
             "run_id": "r",
+            "strategy": "single_phase",
+            "budget_per_design": 1.0,
             "design_id": 3,
             "phase": "search",
             "complexity": instance.complexity(design).value,
