@@ -40,6 +40,7 @@ from coopt.envs.gym_view import Advance, DesignEnv
 from coopt.envs.render import RENDER_MODES
 from coopt.envs.robogrammar.render import Renderer
 from coopt.envs.robogrammar.simulation import STATE, TIMESTEP
+from coopt.envs.robogrammar.tasks import task
 
 
 class RoboGrammarEnv(DesignEnv):
@@ -47,6 +48,7 @@ class RoboGrammarEnv(DesignEnv):
 
     def __init__(self, problem, design: Design, length: int, **rendering: Any) -> None:  # problem: RoboGrammarProblem
         self._view = problem.rollout_model(design)
+        self._flat = task(problem.params.task).flat
         model = self._view.model
         # one frame per control step: the metadata of this view, whose control step is the problem's
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / (self._view.substeps * TIMESTEP)}
@@ -77,7 +79,7 @@ class RoboGrammarEnv(DesignEnv):
 
     def _frame(self, size: tuple[int, int]) -> np.ndarray:
         if self._renderer is None:
-            self._renderer = Renderer(self._view.model, size)
+            self._renderer = Renderer(self._view.model, size, checker=self._flat)
         return self._renderer.draw(self._state, STATE)
 
     def close(self) -> None:

@@ -42,13 +42,24 @@ from coopt.envs.robogrammar.graph import GrammarError
 from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
 from coopt.envs.robogrammar.robot import Robot, build_robot, describe_collisions
 from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial_state
+from coopt.envs.robogrammar.tasks import BUILDERS, DEFAULT_TASK, task
 
 DESIGN_KEYS = {"rules", "graph"}
 
 
-class RoboGrammarParams(Params):
-    """RoboGrammar's derivations, simulation and instability bound."""
+TaskName = Literal[tuple(BUILDERS)]  # upstream's task class names (examples/design_search/tasks.py)
 
+
+class RoboGrammarParams(Params):
+    """RoboGrammar's task, derivations, simulation and instability bound."""
+
+    task: TaskName = Field(
+        DEFAULT_TASK,
+        description=(
+            "the terrain and objective, by RoboGrammar's task class name (examples/design_search/tasks.py);"
+            " the study's is FlatTerrainTask"
+        ),
+    )
     max_rules: int = Field(40, ge=1, description="longest rule sequence, the study's MCTS depth")
     substeps: int = Field(16, ge=1, description="physics steps per control step")
     result_bound: float = Field(
@@ -72,7 +83,7 @@ class RoboGrammarParams(Params):
 
 
 class RoboGrammarProblem(Problem):
-    """RoboGrammar on flat terrain, simulated with MuJoCo; its keyword parameters are :class:`RoboGrammarParams`."""
+    """RoboGrammar on one of its tasks' terrains, simulated with MuJoCo; its keyword parameters are :class:`RoboGrammarParams`."""
 
     name = "robogrammar"
     default_quantity = 64
@@ -187,9 +198,10 @@ class RoboGrammarProblem(Problem):
     # -- the model-predictive view (MPPI) ----------------------------------------------
 
     def rollout_model(self, design: Design) -> RolloutModel:
-        """The design as a MuJoCo model at rest on the floor, with the task's objective."""
+        """The design as a MuJoCo model at rest on the task's terrain, with the task's objective and horizon."""
         self.validate(design)
-        model = build_model(self.robot(design))
+        terrain = task(self.params.task)
+        model = build_model(self.robot(design), terrain)
         return RolloutModel(
             model,
             initial_state(model),
@@ -197,6 +209,8 @@ class RoboGrammarProblem(Problem):
             self.result_bound,
             self.failure_fitness,
             keep_above_bound=self.params.above_bound == "keep",
+            objective=terrain.objective,
+            horizon=terrain.horizon,
         )
 
     def make_env(self, design: Design, length: int | None = None, **rendering: Any) -> RoboGrammarEnv:

@@ -13,10 +13,10 @@ display). PyOpenGL binds one platform per process, so a process that
 already uses another one cannot render here (the error says which).
 
 Drawn on top of MuJoCo's scene, nothing of which touches the model or the
-simulation: the robot's base link red and its other links blue, the floor
-light grey with a darker 0.2 m checker (extra scene geoms, a few
-millimetres thick, around the base) so the motion shows though the camera
-follows the base, and a sky where nothing was drawn. The world is y up
+simulation: the robot's base link red and its other links blue, the
+terrain light grey, on a flat task's floor a darker 0.2 m checker (extra
+scene geoms, a few millimetres thick, around the base) so the motion shows
+though the camera follows the base, and a sky where nothing was drawn. The world is y up
 (RoboGrammar's), so the camera is placed here rather than by MuJoCo's free
 camera (z up): 1.6 m from the robot's centre of mass, 25 degrees above the
 floor, beside and a little behind the robot (it walks towards +x), with a
@@ -72,8 +72,9 @@ def _gl_context(width: int, height: int):
 class Renderer:
     """Draws states of one model; holds an OpenGL context (free it with :meth:`close`)."""
 
-    def __init__(self, model: mujoco.MjModel, size: tuple[int, int]) -> None:
-        self.model, self.size = model, size
+    def __init__(self, model: mujoco.MjModel, size: tuple[int, int], checker: bool = True) -> None:
+        """``checker``: draw the checker on the plane y = 0 (only where that plane is the ground)."""
+        self.model, self.size, self.checker = model, size, checker
         width, height = size
         # The offscreen buffer's size is read from the model (visual settings only: no physics).
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
@@ -104,7 +105,8 @@ class Renderer:
             scene.flags[flag] = 0
         centre = data.subtree_com[1].copy()  # body 0 is the world, body 1 the robot's base link
         self._colour(scene)
-        self._checker(scene, centre)
+        if self.checker:
+            self._checker(scene, centre)
         self._aim(scene, centre)
         width, height = self.size
         viewport = mujoco.MjrRect(0, 0, width, height)

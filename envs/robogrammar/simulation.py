@@ -1,7 +1,12 @@
 """A placed robot as a MuJoCo model, built at run time with MjSpec, and the model-predictive view of it.
 
-World (RoboGrammar's FlatTerrainTask): y up, gravity -9.81, dt 1/240, a box
-floor of half extents 40 x 1 x 10 centred at y = -1 (its top at y = 0).
+World: y up, gravity -9.81, dt 1/240, and the task's terrain (``tasks.py``;
+the study's FlatTerrainTask is a box floor of half extents 40 x 1 x 10
+centred at y = -1, its top at y = 0): static boxes in the world body, and a
+heightfield as a MuJoCo hfield turned so that its elevation is +y, with
+Bullet's vertices (its heights set after compiling, since MuJoCo rescales
+the data it is given to [0, 1]; stored as float32, Bullet's as doubles) and
+the same split of each grid cell into two triangles.
 
 Links are bodies with explicit mass and Bullet's capsule inertia, frames at
 their centres; hinges sit at the child's start; fixed joints weld. Contacts
@@ -10,9 +15,9 @@ other except rigidly attached links (MuJoCo never collides bodies welded
 together) and a hinged child with its direct parent (explicit excludes;
 MuJoCo's own parent filter is off because it would also exclude the parent's
 welded neighbours, which Bullet lets collide). Friction is combined as Bullet
-does for the floor, link x floor = 0.9 x 0.5 = 0.45 (the floor has priority;
-every link of the shipped grammar has friction 0.9); between links MuJoCo
-takes the larger, 0.9 (Bullet: 0.81).
+does for the terrain, link x prop, e.g. 0.9 x 0.5 = 0.45 (the terrain has
+priority; every link of the shipped grammar has friction 0.9); between links
+MuJoCo takes the larger, 0.9 (Bullet: 0.81).
 
 Joint motors, calibrated against Bullet's ``btMultiBodyJointMotor``, which
 RoboGrammar drives with position target q*, kp 0.01, velocity target 0,
@@ -58,11 +63,12 @@ import numpy as np
 
 from coopt.envs.robogrammar.geometry import quat_conj, quat_matrix, quat_mul
 from coopt.envs.robogrammar.robot import Robot
+from coopt.envs.robogrammar.tasks import DEFAULT_TASK, Heightfield, Objective, Task, task
 
 TIMESTEP = 1.0 / 240.0
 GRAVITY = (0.0, -9.81, 0.0)
-FLOOR_HALF_EXTENTS = (40.0, 1.0, 10.0)
-FLOOR_FRICTION = 0.5
+HFIELD_TO_Y_UP = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # -90 degrees about x: local z -> +y, local y -> -z
+HFIELD_BASE = 0.5  # depth of the hfield's solid below its lowest point (Bullet's has none; nothing goes there)
 # RoboGrammar's joint defaults (graph.h), in Bullet's units
 MOTOR_KP = 0.01
 MOTOR_KD = 0.5
@@ -78,7 +84,9 @@ def mujoco_gains(effective_inertia: np.ndarray, timestep: float = TIMESTEP) -> t
     return kp, kv
 
 
-def build_model(robot: Robot) -> mujoco.MjModel:
+def build_model(robot: Robot, terrain: Task | None = None) -> mujoco.MjModel:
+    """``robot`` at rest on ``terrain`` (default the study's flat floor) as a compiled MuJoCo model."""
+    terrain = task(DEFAULT_TASK) if terrain is None else terrain
     spec = mujoco.MjSpec()
     spec.option.timestep = TIMESTEP
     spec.option.gravity = GRAVITY
@@ -88,14 +96,18 @@ def build_model(robot: Robot) -> mujoco.MjModel:
         | mujoco.mjtDisableBit.mjDSBL_WARMSTART
         | mujoco.mjtDisableBit.mjDSBL_AUTORESET
     )
-    spec.worldbody.add_geom(
-        name="floor",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=FLOOR_HALF_EXTENTS,
-        pos=(0.0, -FLOOR_HALF_EXTENTS[1], 0.0),
-        friction=(robot.links[0].friction * FLOOR_FRICTION, 0.005, 0.0001),
-        priority=1,
-    )
+    link_friction = robot.links[0].friction
+    for i, box in enumerate(terrain.boxes):
+        spec.worldbody.add_geom(
+            name="floor" if i == 0 else f"prop{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=box.half_extents,
+            pos=box.centre,
+            friction=(link_friction * box.friction, 0.005, 0.0001),
+            priority=1,
+        )
+    if terrain.heightfield is not None:
+        _add_heightfield(spec, terrain.heightfield, link_friction)
     bodies = []
     for i, link in enumerate(robot.links):
         parent = spec.worldbody if link.parent < 0 else bodies[link.parent]
@@ -136,11 +148,47 @@ def build_model(robot: Robot) -> mujoco.MjModel:
             )
         bodies.append(body)
     model = spec.compile()
+    if terrain.heightfield is not None:
+        model.hfield_data[:] = _hfield_data(terrain.heightfield).ravel()
     kp, kv = mujoco_gains(_effective_inertia(model))
     model.actuator_gainprm[:, 0] = kp
     model.actuator_biasprm[:, 1] = -kp
     model.actuator_biasprm[:, 2] = -kv
     return model
+
+
+def _add_heightfield(spec: mujoco.MjSpec, field: Heightfield, link_friction: float) -> None:
+    """The heightfield as an hfield geom: its grid over x and z, its elevation 2 x half_extents_y up from the bottom."""
+    half_x, half_y, half_z = field.half_extents
+    rows, columns = field.heights.shape
+    spec.add_hfield(
+        name="terrain",
+        size=(half_x, half_z, 2.0 * half_y, HFIELD_BASE),
+        nrow=columns,
+        ncol=rows,
+        userdata=_hfield_data(field).ravel().tolist(),
+    )
+    x, y, z = field.centre
+    spec.worldbody.add_geom(
+        name="terrain",
+        type=mujoco.mjtGeom.mjGEOM_HFIELD,
+        hfieldname="terrain",
+        pos=(x, y - half_y, z),
+        quat=HFIELD_TO_Y_UP,
+        friction=(link_friction * field.friction, 0.005, 0.0001),
+        priority=1,
+    )
+
+
+def _hfield_data(field: Heightfield) -> np.ndarray:
+    """Bullet's heights (x along rows, z along columns) in MuJoCo's layout: row r at local y, i.e. world z, reversed.
+
+    MuJoCo's grid rows run along the hfield's local y, which the turn to y up
+    makes world -z; its columns along x. Each cell is split along the same
+    diagonal as Bullet's (sim.cpp's btHeightfieldTerrainShape without flipped
+    quad edges: from (x + 1, z) to (x, z + 1)).
+    """
+    return field.heights[:, ::-1].T
 
 
 def _relative_pose(robot: Robot, parent: int, child: int):
@@ -167,7 +215,8 @@ class RolloutModel:
     ``initial_state`` is the full physics state (``mjSTATE_FULLPHYSICS``) of
     the robot at rest on the floor; controls are joint target angles, one per
     actuated hinge (``model.nu``). A control step holds one target for
-    ``substeps`` physics steps.
+    ``substeps`` physics steps. ``objective`` and ``horizon`` are the task's:
+    its reward's weights and the control steps it has MPPI plan ahead.
     """
 
     model: mujoco.MjModel
@@ -176,20 +225,24 @@ class RolloutModel:
     result_bound: float
     failure_fitness: float
     keep_above_bound: bool = False
+    objective: Objective = Objective()
+    horizon: int = 16
 
     def rewards(self, states: np.ndarray) -> np.ndarray:
         """RoboGrammar's per-step objective for states of shape (..., nstate) after each physics step.
 
-        -2 x (x component of the base's x axis) + 2 x (y component of its up
-        axis) + 2 x (forward velocity of the base's centre). The robot starts
-        turned 180 degrees about y, so standing still scores 4.
+        direction x (x component of the base's x axis) + up x (y component of
+        its up axis) + velocity x (forward velocity of the base's centre); the
+        study's task weights them -2, 2, 2. The robot starts turned 180 degrees
+        about y, so standing still scores 4 there.
         """
         nq = self.model.nq
         _, x, y, z = (states[..., 4 + k] for k in range(4))  # the base quaternion, after time and position
         x_axis_x = 1.0 - 2.0 * (y * y + z * z)
         up_y = 1.0 - 2.0 * (x * x + z * z)
         forward = states[..., 1 + nq]  # the free joint's world-frame linear velocity, x
-        return -2.0 * x_axis_x + 2.0 * up_y + 2.0 * forward
+        weights = self.objective
+        return weights.direction * x_axis_x + weights.up * up_y + weights.velocity * forward
 
     def score(self, rewards: np.ndarray) -> tuple[float, str | None]:
         """Fitness of a trajectory and why it is flagged, if it is.

@@ -66,6 +66,7 @@ class RolloutModel(Protocol):
     model: mujoco.MjModel  # controls = model.nu joint targets
     initial_state: np.ndarray  # mjSTATE_FULLPHYSICS
     substeps: int  # physics steps per control step
+    horizon: int  # control steps a sample plans ahead, unless the learner is told (the task's)
 
     def rewards(self, states: np.ndarray) -> np.ndarray:
         """Objective after each physics step, for states of shape (..., nstate)."""
@@ -93,7 +94,14 @@ class MPPIParams(Params):
     charge_first_update: bool = Field(
         False, description="charge that first update's samples (the study did not count them)"
     )
-    horizon: int = Field(16, ge=2, description="control steps each sample plans ahead")
+    horizon: int | None = Field(
+        None,
+        ge=2,
+        description=(
+            "control steps each sample plans ahead; by default the task's (RoboGrammar: 16, its wall tasks 32,"
+            " as tasks.py sets them)"
+        ),
+    )
     kappa: float = Field(1.0, gt=0, description="the weights' temperature: exp(kappa (R - max R))")
     discount: float = Field(0.99, gt=0, le=1, description="discount per control step of a sample's return")
 
@@ -168,7 +176,7 @@ class _Planner:
         self.pool = pool
         self.data = [mujoco.MjData(self.model) for _ in range(params.threads)]
         self.state = view.initial_state.copy()
-        horizon, nu = params.horizon, self.model.nu
+        horizon, nu = params.horizon or view.horizon, self.model.nu
         self.plan = np.zeros((horizon, nu))
         self.history = np.zeros((horizon, nu))
         self.discounts = params.discount ** np.arange(horizon)
