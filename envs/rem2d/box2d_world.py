@@ -8,8 +8,11 @@ the same world, so the same design and controller give the same trajectory:
 - a fresh ``b2World()`` per episode: gravity (0, -10), sleeping allowed,
   warm starting and continuous collision on (the library's defaults,
   Modular2DEnv.py:586);
-- the terrain first: one static body per segment, each with one edge fixture
-  of friction 2.5, category 0x0001 (Modular2DEnv.py:169-175, 306-317);
+- the terrain first: a hardcore terrain's obstacles, one static body per
+  polygon of friction 2.5 in the order the generator made them
+  (Modular2DEnv.py:161-167, 236-290), then one static body per segment,
+  each with one edge fixture of friction 2.5, category 0x0001
+  (Modular2DEnv.py:169-175, 306-317);
 - then the modules in visit order, each a dynamic body with one fixture of
   density 1, friction 0.1, restitution 0, category 0x0020 and mask 0x0001
   (so modules touch the ground and never each other): a rectangle
@@ -114,6 +117,10 @@ class Box2DWorld:
 def build_box2d_world(design: Design, terrain: Terrain, max_motor_torque: float = MAX_MOTOR_TORQUE) -> Box2DWorld:
     """The (validated) design's built modules at their spawn poses, on the whole terrain, motors at rest."""
     world = Box2D.b2World()
+    for polygon in terrain.obstacles:
+        world.CreateStaticBody(
+            fixtures=fixtureDef(shape=polygonShape(vertices=list(polygon)), friction=TERRAIN_FRICTION)
+        )
     points = terrain.points
     for a, b in zip(points, points[1:]):
         edge = fixtureDef(shape=edgeShape(vertices=[a, b]), friction=TERRAIN_FRICTION, categoryBits=GROUND_CATEGORY)

@@ -79,6 +79,13 @@ class Rem2DParams(Params):
         ge=0,
         description="seed of the fixed rough terrain; 4 is upstream's (env.seed(4)), through gym's seeding",
     )
+    hardcore: bool = Field(
+        False,
+        description=(
+            "upstream's Modular2DEnv.hardcore, its generator's other option (BipedalWalkerHardcore's obstacles):"
+            " stumps, pits and stairs along the rough ground, drawn from the same seed; the study's is false"
+        ),
+    )
     param_mutation_prob: float = Field(
         0.01, ge=0, le=1, description="upstream's mutation_prob: the chance of mutating each sinusoid gene"
     )
@@ -130,7 +137,7 @@ class Rem2DProblem(ParametricProblem):
         self.rates = encoding.MutationRates(
             self.params.param_mutation_prob, self.params.morph_mutation_prob, self.params.mutation_sigma
         )
-        self.terrain = make_terrain(self.params.terrain_seed)
+        self.terrain = make_terrain(self.params.terrain_seed, self.params.hardcore)
 
     # -- design space -------------------------------------------------------
 

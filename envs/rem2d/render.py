@@ -114,3 +114,7 @@ def _terrain(canvas: Canvas, terrain: Terrain) -> None:
         return
     canvas.polygon([*edge, (edge[-1][0], bottom), (edge[0][0], bottom)], GROUND)
     canvas.line(edge, GROUND_EDGE, width=2.0)
+    for polygon in terrain.obstacles:  # a hardcore terrain's stumps, pit walls and stairs
+        if max(x for x, _ in polygon) >= low - 1.0 and min(x for x, _ in polygon) <= high + 1.0:
+            canvas.polygon(list(polygon), GROUND)
+            canvas.line([*polygon, polygon[0]], GROUND_EDGE, width=2.0)

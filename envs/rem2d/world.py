@@ -80,7 +80,7 @@ _STATE_FIELDS = (
 
 
 class Ground:
-    """The terrain's segments, added to the space chunk by chunk.
+    """The terrain's segments (and a hardcore terrain's obstacles), added to the space chunk by chunk.
 
     :meth:`cover` guarantees ground under an x interval; chunks once added stay.
     Physically this is the full terrain as long as no module gets past the
@@ -94,12 +94,23 @@ class Ground:
         self._points = terrain.points
         self._n_chunks = math.ceil((len(self._points) - 1) / CHUNK_SEGMENTS)
         self._chunk_width = CHUNK_SEGMENTS * TERRAIN_STEP
+        # a hardcore terrain's obstacles: those each chunk overlaps, and those already in the space
+        self._obstacles = terrain.obstacles
+        self._overlapping: dict[int, list[int]] = {}
+        for i, polygon in enumerate(terrain.obstacles):
+            xs = [x for x, _ in polygon]
+            for chunk in range(self._chunk_of(min(xs)), self._chunk_of(max(xs)) + 1):
+                self._overlapping.setdefault(chunk, []).append(i)
+        self._obstacles_added: set[int] = set()
         self.first_chunk = self.end_chunk = 0  # chunks [first_chunk, end_chunk) are in the space
+
+    def _chunk_of(self, x: float) -> int:
+        """The chunk whose x interval holds ``x``, clamped to the terrain's."""
+        return min(max(int(x // self._chunk_width), 0), self._n_chunks - 1)
 
     def cover(self, x_low: float, x_high: float) -> None:
         """Make sure every terrain segment overlapping ``[x_low, x_high]`` is in the space."""
-        first = min(max(int(x_low // self._chunk_width), 0), self._n_chunks - 1)
-        end = min(max(int(x_high // self._chunk_width), 0), self._n_chunks - 1) + 1
+        first, end = self._chunk_of(x_low), self._chunk_of(x_high) + 1
         if self.first_chunk == self.end_chunk:
             self._add(first, end)
             self.first_chunk, self.end_chunk = first, end
@@ -123,6 +134,14 @@ class Ground:
             segment.friction = friction
             segment.filter = GROUND_FILTER
             segments.append(segment)
+        for chunk in range(first_chunk, end_chunk):
+            for i in self._overlapping.get(chunk, ()):
+                if i not in self._obstacles_added:
+                    self._obstacles_added.add(i)
+                    shape = pymunk.Poly(self._space.static_body, self._obstacles[i])
+                    shape.friction = friction
+                    shape.filter = GROUND_FILTER
+                    segments.append(shape)
         self._space.add(*segments)
 
 
