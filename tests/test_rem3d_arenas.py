@@ -154,3 +154,20 @@ def test_an_unknown_task_or_a_missing_heightmap_is_refused_naming_the_field(monk
     ):
         validate({**SPEC, "problem_params": {"task": "ModularRipple3D-v0"}})
     validate({**SPEC, "problem_params": {"task": STUDY_TASK}})  # the flat task needs no file
+
+
+def test_a_heightmap_becomes_the_heightfield_the_loader_documents(client, tmp_path, monkeypatch):
+    """Runs without the study's files: a made-up PNG (not square, random heights) in the heightmaps folder
+    loads as arena.py says pybullet maps pixels to heights, at the arena's scale and position."""
+    task = "ModularDitch3D-v0"  # an arena with a position
+    arena, (w, h) = ARENAS[task], (40, 24)
+    red = np.random.default_rng(5).integers(10, 240, size=(h, w)).astype(np.uint8)
+    monkeypatch.setenv(HEIGHTMAPS_VARIABLE, str(tmp_path))
+    Image.fromarray(np.stack([red, red, red], axis=-1)).save(tmp_path / arena.heightmap)
+    load_arena(client, task)
+    values = red.astype(float) / 255
+    middle = (values.min() + values.max()) / 2
+    for i, j in ((3, 4), (20, 12), (38, 1), (9, 22), (25, 17)):
+        x, y = (i - (w - 1) / 2) * arena.scale[0], (j - (h - 1) / 2) * arena.scale[1]
+        expected = (values[j, w - 1 - i] - middle) * arena.scale[2] + arena.position[2]
+        assert surface(client, x, y) == pytest.approx(expected, abs=1e-6)
