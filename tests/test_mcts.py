@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+
 import numpy as np
 import pytest
 
@@ -113,3 +116,51 @@ def test_needs_a_grammar_problem_checked_params_and_matching_tells(problem):
     search.ask(0.0)
     with pytest.raises(ValueError, match="exactly one fitness"):
         search.tell([1.0, 2.0])
+
+
+# ---- the designs of seeded runs, pinned ------------------------------------------------
+# Recorded before the matching was cached (2026-12-22): any change to what MCTS asks, in
+# which order, or to what it does with a told result changes these digests. Each told
+# result is a fixed function of the ask's index and the design, with failed tries (the
+# penalty fitness, a result above the bound) mixed in, so retries are pinned too; in the
+# cramped problems (few rules, few tries) many nodes are blocked.
+
+
+def told(index: int, rules: list[str]) -> float:
+    if index % 11 == 5:
+        return -10.0  # the penalty fitness: a failed try
+    if index % 17 == 8:
+        return 12.0  # above the result bound: a failed try
+    return sum(rule.endswith("_joint") for rule in rules) + 0.01 * len(rules)
+
+
+def history(problem, seed, asks, **params) -> tuple[list, int, int]:
+    """The (rules, told result) of each design asked, the tree's size and its blocked nodes."""
+    search = MCTS(problem, np.random.default_rng(seed), **params)
+    designs = []
+    for index in range(asks):
+        batch = search.ask(0.0)
+        if not batch:
+            break
+        result = told(index, batch[0]["rules"])
+        designs.append((batch[0]["rules"], result))
+        search.tell([result])
+    return designs, len(search.nodes), len(search.blocked)
+
+
+@pytest.mark.parametrize(
+    ("problem_params", "seed", "search_params", "pinned"),
+    [
+        ({}, 0, {}, (60, 52, 0, "322a6f047ccecc9f")),
+        ({}, 1, {}, (60, 48, 0, "eaa40e937671a34b")),
+        ({}, 2, {}, (60, 50, 0, "406cdcd726c5cc13")),
+        ({"max_rules": 8}, 0, {"max_tries": 3}, (200, 61, 40, "bc6bd7e32f706d2a")),
+        ({"max_rules": 10}, 1, {"max_tries": 5}, (200, 153, 76, "ff57988d16611ce0")),
+    ],
+)
+def test_seeded_runs_ask_the_designs_pinned_before_the_matching_was_cached(problem_params, seed, search_params, pinned):
+    designs, nodes, blocked = history(
+        RoboGrammarProblem(**problem_params), seed, 200 if problem_params else 60, **search_params
+    )
+    digest = hashlib.sha256(json.dumps(designs).encode()).hexdigest()[:16]
+    assert (len(designs), nodes, blocked, digest) == pinned

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sqlite3
 from pathlib import Path
@@ -62,3 +63,28 @@ def test_logged_controllers_replay_to_their_logged_fitness(folder):
     for row in frame[~frame.failed].itertuples():
         inputs = np.array(json.loads(row.controller)["inputs"])
         assert problem.replay(json.loads(row.design), inputs).fitness == pytest.approx(row.fitness, abs=1e-12)
+
+
+def test_the_rows_are_those_pinned_before_the_matching_was_cached(folder):
+    # recorded 2026-12-22, before MCTS cached its grammar matching: run, phase, design id, the
+    # design's rule sequence (a digest of it) and its fitness
+    frame = pq.read_table(folder / "evaluations.parquet").to_pandas().sort_values(["run_id", "phase", "design_id"])
+    rows = [
+        (row.run_id, row.phase, row.design_id, hashlib.sha256(row.design.encode()).hexdigest()[:12], row.fitness)
+        for row in frame.itertuples()
+    ]
+    assert [row[:4] for row in rows] == [row[:4] for row in PINNED_ROWS]
+    assert [row[4] for row in rows] == pytest.approx([row[4] for row in PINNED_ROWS], rel=1e-12)
+
+
+PINNED_ROWS = [
+    ("retrain_every_new_best-0.5-s1", "retrain", 0, "61f8a4f795ab", 4.012539739789492),
+    ("retrain_every_new_best-0.5-s1", "retrain", 2, "4b640daa212f", 4.00141059331003),
+    ("retrain_every_new_best-0.5-s1", "search", 0, "61f8a4f795ab", 3.9879395700337774),
+    ("retrain_every_new_best-0.5-s1", "search", 1, "1130b60443ca", 3.373774504751847),
+    ("retrain_every_new_best-0.5-s1", "search", 2, "4b640daa212f", 4.000964661238581),
+    ("single_phase-1-s1", "search", 0, "61f8a4f795ab", 4.012539739789492),
+    ("single_phase-1-s1", "search", 1, "1130b60443ca", 3.3465631329854997),
+    ("single_phase-1-s1", "search", 2, "4b640daa212f", 4.00141059331003),
+    ("single_phase-1-s1", "search", 3, "e920ad4965e5", 3.999810355723796),
+]
