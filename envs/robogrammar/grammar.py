@@ -59,8 +59,13 @@ class Grammar:
         return Derivation((), Graph((Node("robot", NodeAttrs(label="robot")),)))
 
     def applicable(self, graph: Graph) -> list[str]:
-        """Names of the rules with at least one applicable match in ``graph``, in file order."""
-        return [name for name, rule in self.rules.items() if first_applicable_match(rule, graph) is not None]
+        """Names of the rules with at least one applicable match in ``graph``, in file order (remembered by
+        ``graph``, as each rule's first match is: listing them again, or stepping by one, matches nothing)."""
+        if self not in graph.memo:
+            graph.memo[self] = tuple(
+                name for name, rule in self.rules.items() if first_applicable_match(rule, graph) is not None
+            )
+        return list(graph.memo[self])
 
     def step(self, derivation: Derivation, name: str) -> Derivation:
         """Apply rule ``name`` at its first applicable match."""

@@ -36,6 +36,11 @@ class NodeAttrs:
     density: float = 1.0  # mass per unit length, as in RoboGrammar
     friction: float = 0.9
 
+    @cached_property
+    def token(self) -> str:
+        """A digest of these attributes, made once: graph keys are built from it."""
+        return hashlib.sha1(repr(self).encode()).hexdigest()[:16]
+
 
 @dataclass(frozen=True)
 class EdgeAttrs:
@@ -47,6 +52,11 @@ class EdgeAttrs:
     rotation: Quaternion = IDENTITY  # RoboGrammar's joint_rot ("axis_angle")
     axis: Vector = (0.0, 0.0, 1.0)  # hinge axis in the child's frame
     mirror: bool = False  # mirror this subtree across the xy plane
+
+    @cached_property
+    def token(self) -> str:
+        """A digest of these attributes, made once: graph keys are built from it."""
+        return hashlib.sha1(repr(self).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -80,40 +90,23 @@ class Graph:
         incoming: list[list[str]] = [[] for _ in self.nodes]
         outgoing: list[list[str]] = [[] for _ in self.nodes]
         for edge in self.edges:
-            incoming[edge.head].append(repr(edge.attrs))
-            outgoing[edge.tail].append(repr(edge.attrs))
+            incoming[edge.head].append(edge.attrs.token)
+            outgoing[edge.tail].append(edge.attrs.token)
         nodes = [
-            repr((node.name, node.attrs, sorted(incoming[i]), sorted(outgoing[i]))) for i, node in enumerate(self.nodes)
+            (node.name, node.attrs.token, tuple(sorted(incoming[i])), tuple(sorted(outgoing[i])))
+            for i, node in enumerate(self.nodes)
         ]
-        edges = [repr((nodes[e.tail], nodes[e.head], e.attrs)) for e in self.edges]
-        blob = repr((sorted(nodes), sorted(edges)))
+        # an edge's ends by their rank among the distinct node descriptions, as good as the descriptions
+        rank = {node: r for r, node in enumerate(sorted(set(nodes)))}
+        edges = sorted((rank[nodes[e.tail]], rank[nodes[e.head]], e.attrs.token) for e in self.edges)
+        blob = repr((sorted(nodes), edges))
         return hashlib.sha1(blob.encode()).hexdigest()
 
     @cached_property
-    def edges_between(self) -> dict[tuple[int, int], tuple[int, ...]]:
-        """Indices of the edges from tail to head, keyed by (tail, head), in edge order."""
-        index: dict[tuple[int, int], list[int]] = {}
-        for n, edge in enumerate(self.edges):
-            index.setdefault((edge.tail, edge.head), []).append(n)
-        return {pair: tuple(edges) for pair, edges in index.items()}
-
-    @cached_property
-    def neighbours(self) -> tuple[dict[int, tuple[int, ...]], dict[int, tuple[int, ...]]]:
-        """(successors, predecessors) of each node, ascending."""
-        out: dict[int, set[int]] = {}
-        into: dict[int, set[int]] = {}
-        for edge in self.edges:
-            out.setdefault(edge.tail, set()).add(edge.head)
-            into.setdefault(edge.head, set()).add(edge.tail)
-        return ({n: tuple(sorted(v)) for n, v in out.items()}, {n: tuple(sorted(v)) for n, v in into.items()})
-
-    @cached_property
-    def nodes_labelled(self) -> dict[str, tuple[int, ...]]:
-        """Indices of the nodes carrying each label, in node order."""
-        index: dict[str, list[int]] = {}
-        for i, node in enumerate(self.nodes):
-            index.setdefault(node.attrs.label, []).append(i)
-        return {label: tuple(nodes) for label, nodes in index.items()}
+    def memo(self) -> dict[Any, Any]:
+        """Results of pure functions of this graph, kept with it (what matching indexes, its first match per
+        rule pattern, the rules applicable to it): a graph is immutable, so each is computed once."""
+        return {}
 
     def nonterminals(self) -> list[str]:
         """Names of the nodes and edges still to be rewritten (empty for a complete robot)."""

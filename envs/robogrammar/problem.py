@@ -27,6 +27,7 @@ result as the design's fitness (``above_bound="keep"``).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -123,6 +124,7 @@ class RoboGrammarProblem(Problem):
         return self.grammar.step(derivation, rule)
 
     def design_of(self, derivation: Derivation) -> Design:
+        _remember(derivation)  # a search checks the design next: its derivation need not be derived again
         return {"rules": list(derivation.rules), "graph": derivation.graph.to_json()}
 
     # -- design space ----------------------------------------------------------------
@@ -230,9 +232,24 @@ class RoboGrammarProblem(Problem):
         return EpisodeResult(fitness, len(inputs), controls.shape[1], failed=reason is not None, reason=reason)
 
 
-@lru_cache(maxsize=4096)
+_DERIVATIONS: OrderedDict[tuple[str, ...], Derivation] = OrderedDict()  # the most recent, by rule sequence
+_KEPT = 4096
+
+
 def _derive(rules: tuple[str, ...]) -> Derivation:
-    return shipped_grammar().derive(rules)
+    """The shipped grammar's derivation of ``rules``, kept among the most recent few thousand."""
+    derivation = _DERIVATIONS.get(rules)
+    if derivation is None:
+        derivation = shipped_grammar().derive(rules)
+    _remember(derivation)
+    return derivation
+
+
+def _remember(derivation: Derivation) -> None:
+    _DERIVATIONS[derivation.rules] = derivation
+    _DERIVATIONS.move_to_end(derivation.rules)
+    if len(_DERIVATIONS) > _KEPT:
+        _DERIVATIONS.popitem(last=False)
 
 
 @lru_cache(maxsize=1024)

@@ -14,8 +14,9 @@ one particular robot only if that order is reproduced exactly.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from functools import cache, cached_property
+from typing import Any
 
 from coopt.envs.robogrammar.dot import DotGraph
 from coopt.envs.robogrammar.graph import (
@@ -37,6 +38,11 @@ class Rule:
     rhs: Graph
     common_nodes: tuple[tuple[int, int, NodeAttrs], ...]  # (lhs index, rhs index, attributes of the rule's node)
     common_edges: tuple[tuple[int, int], ...]  # (lhs edge, rhs edge) sharing an id
+
+    @cached_property
+    def pattern(self) -> Pattern:
+        kept = {lhs for lhs, _, _ in self.common_nodes}
+        return compile_pattern(self.lhs, tuple(i for i in range(len(self.lhs.nodes)) if i not in kept))
 
 
 @dataclass(frozen=True)
@@ -96,78 +102,183 @@ def rule_from_dot(graph: DotGraph) -> Rule:
     )
 
 
-def find_matches(pattern: Graph, target: Graph) -> Iterator[Match]:
-    """Injective label-respecting embeddings of ``pattern`` in ``target``, in RoboGrammar's order.
+class Pattern:
+    """A rule's left-hand side compiled once for matching, with the nodes of it the rule removes.
 
-    Pattern nodes are assigned in order, each to the lowest-numbered target
-    node still consistent, backtracking depth first: matches come out in
-    lexicographic order of their node mappings.
+    Matching is what a design search spends its time on (every state of every
+    rollout lists its applicable rules), so what depends on the pattern alone
+    is worked out here once, and each target graph remembers its first
+    applicable match per pattern (in ``Graph.memo``): a graph is matched
+    against a pattern at most once, however often it is asked (a tree node's
+    state on every descent, a step after the applicable rules were listed).
+    Only the pattern's required labels matter, so rules with the same ones and
+    the same removed nodes share a Pattern (:func:`compile_pattern`): the
+    shipped grammar's four body-joint rules, its six limb-joint rules and its
+    two body rules are matched once each.
     """
-    mapping: list[int] = []
-    labels = [node.attrs.require_label for node in pattern.nodes]
-    everywhere = [target.nodes_labelled.get(label, ()) if label else range(len(target.nodes)) for label in labels]
-    # pattern edges to check once node i is assigned: those to itself and to nodes assigned before it
-    checks = [
-        [e for e in pattern.edges if (e.head == i and e.tail <= i) or (e.tail == i and e.head < i)]
-        for i in range(len(pattern.nodes))
-    ]
-    successors, predecessors = target.neighbours
 
-    def candidates(i: int):
-        """Target nodes that could take pattern node i, ascending (neighbours of an assigned node if linked)."""
-        for edge in checks[i]:
-            if edge.tail != i:
-                return successors.get(mapping[edge.tail], ())
-            if edge.head != i:
-                return predecessors.get(mapping[edge.head], ())
-        return everywhere[i]
+    def __init__(
+        self, labels: tuple[str, ...], edges: tuple[tuple[int, int, str], ...], removed: tuple[int, ...]
+    ) -> None:
+        self.labels, self.edges, self.removed = labels, edges, removed
+        self.node_labels = {label for label in labels if label}
+        self.edge_labels = {label for _, _, label in edges if label}
+        # pattern edges to check once node i is assigned: those to itself and to nodes assigned before it
+        self.checks = tuple(
+            tuple((t, h, label) for t, h, label in edges if (h == i and t <= i) or (t == i and h < i))
+            for i in range(len(labels))
+        )
+        # where node i's candidates come from (each ascending, a superset of the nodes that can take it):
+        # the successors or predecessors of a node assigned before it, else the nodes with its label, else
+        # the tails or heads of the target's edges with the label a pattern edge at i requires, else all
+        self.sources: list[tuple[str, Any]] = []
+        for i, label in enumerate(labels):
+            linked = [
+                ("successors", t) if t != i else ("predecessors", h) for t, h, _ in self.checks[i] if (t, h) != (i, i)
+            ]
+            ends = [
+                ("tails" if t == i else "heads", edge_label) for t, h, edge_label in edges if edge_label and i in (t, h)
+            ]
+            self.sources.append(
+                linked[0] if linked else ("labelled", label) if label else ends[0] if ends else ("all", None)
+            )
 
-    def consistent(i: int, j: int) -> bool:
-        if j in mapping or (labels[i] and target.nodes[j].attrs.label != labels[i]):
-            return False
-        for edge in checks[i]:
-            tail = j if edge.tail == i else mapping[edge.tail]
-            head = j if edge.head == i else mapping[edge.head]
-            if not _covered(target, tail, head, edge.attrs.require_label):
-                return False
-        return True
+    def first_applicable(self, target: Graph) -> Match | None:
+        """The first match the rule can be applied at (None if there is none), remembered by ``target``."""
+        memo = target.memo
+        if self not in memo:
+            index = _index(target)
+            if self.node_labels <= index.labelled.keys() and self.edge_labels <= index.ends.keys():
+                memo[self] = self._extend(target, index, [], self.is_applicable)
+            else:
+                memo[self] = None  # a required label is nowhere in the target
+        return memo[self]
 
-    def extend() -> Iterator[Match]:
+    def matches(self, target: Graph) -> list[Match]:
+        """Every injective label-respecting embedding in ``target``, in RoboGrammar's order."""
+        found: list[Match] = []
+        self._extend(target, _index(target), [], lambda _, match: found.append(match) is not None)
+        return found
+
+    def is_applicable(self, target: Graph, match: Match) -> bool:
+        """The dangling-edge condition: no edge outside the match may touch a node the rule removes."""
+        if not self.removed:
+            return True
+        incident = _index(target).incident
+        matched_edges = {n for edges in match.edges for n in edges}
+        return not any(n not in matched_edges for i in self.removed for n in incident.get(match.nodes[i], ()))
+
+    def _extend(self, target: Graph, index: _Index, mapping: list[int], accept) -> Match | None:
+        """The first match extending ``mapping`` that ``accept(target, match)`` takes, None if none does.
+
+        Pattern nodes are assigned in order, each to the lowest-numbered target
+        node still consistent, backtracking depth first: matches come in
+        lexicographic order of their node mappings.
+        """
         i = len(mapping)
-        if i == len(pattern.nodes):
-            yield _complete(pattern, target, tuple(mapping))
-            return
-        for j in candidates(i):
-            if consistent(i, j):
+        if i == len(self.labels):
+            match = Match(
+                tuple(mapping), tuple(index.covered(mapping[t], mapping[h], label) for t, h, label in self.edges)
+            )
+            return match if accept(target, match) else None
+        source, key = self.sources[i]
+        if source == "successors":
+            candidates = index.successors.get(mapping[key], ())
+        elif source == "predecessors":
+            candidates = index.predecessors.get(mapping[key], ())
+        elif source == "labelled":
+            candidates = index.labelled.get(key, ())
+        elif source == "all":
+            candidates = range(len(target.nodes))
+        else:
+            candidates = index.ends.get(key, ((), ()))[0 if source == "tails" else 1]
+        label = self.labels[i]
+        for j in candidates:
+            if j in mapping or (label and target.nodes[j].attrs.label != label):
+                continue
+            if all(
+                index.covered(j if t == i else mapping[t], j if h == i else mapping[h], lab)
+                for t, h, lab in self.checks[i]
+            ):
                 mapping.append(j)
-                yield from extend()
+                found = self._extend(target, index, mapping, accept)
                 mapping.pop()
-
-    yield from extend()
-
-
-def _covered(target: Graph, tail: int, head: int, label: str) -> tuple[int, ...]:
-    """Target edges from tail to head with the required label (any label if none is required)."""
-    edges = target.edges_between.get((tail, head), ())
-    return tuple(n for n in edges if target.edges[n].attrs.label == label) if label else edges
+                if found is not None:
+                    return found
+        return None
 
 
-def _complete(pattern: Graph, target: Graph, nodes: tuple[int, ...]) -> Match:
-    edges = tuple(_covered(target, nodes[e.tail], nodes[e.head], e.attrs.require_label) for e in pattern.edges)
-    return Match(nodes, edges)
+class _Index:
+    """What matching looks up in a target graph, built in one pass over it and kept in its memo."""
+
+    def __init__(self, graph: Graph) -> None:
+        labelled: dict[str, list[int]] = {}
+        for i, node in enumerate(graph.nodes):
+            labelled.setdefault(node.attrs.label, []).append(i)
+        successors: dict[int, set[int]] = {}
+        predecessors: dict[int, set[int]] = {}
+        between: dict[tuple[int, int], list[int]] = {}
+        ends: dict[str, tuple[set[int], set[int]]] = {}
+        incident: dict[int, list[int]] = {}
+        self.edge_labels = [edge.attrs.label for edge in graph.edges]
+        for n, edge in enumerate(graph.edges):
+            tail, head = edge.tail, edge.head
+            successors.setdefault(tail, set()).add(head)
+            predecessors.setdefault(head, set()).add(tail)
+            between.setdefault((tail, head), []).append(n)
+            tails, heads = ends.setdefault(edge.attrs.label, (set(), set()))
+            tails.add(tail)
+            heads.add(head)
+            incident.setdefault(tail, []).append(n)
+            if head != tail:
+                incident.setdefault(head, []).append(n)
+        self.labelled = labelled  # nodes carrying each label, ascending
+        self.successors = {n: sorted(v) for n, v in successors.items()}  # ascending
+        self.predecessors = {n: sorted(v) for n, v in predecessors.items()}
+        self.between = {pair: tuple(edges) for pair, edges in between.items()}  # edges tail -> head, in edge order
+        self.ends = {label: (sorted(t), sorted(h)) for label, (t, h) in ends.items()}  # per label: tails, heads
+        self.incident = incident  # edges touching each node, in edge order
+
+    def covered(self, tail: int, head: int, label: str) -> tuple[int, ...]:
+        """Target edges from tail to head with the required label (any label if none is required)."""
+        edges = self.between.get((tail, head), ())
+        return tuple(n for n in edges if self.edge_labels[n] == label) if label else edges
 
 
-def is_applicable(rule: Rule, target: Graph, match: Match) -> bool:
-    """The dangling-edge condition: no edge outside the match may touch a node the rule removes."""
-    removed = set(match.nodes) - {match.nodes[lhs] for lhs, _, _ in rule.common_nodes}
-    matched_edges = {n for edges in match.edges for n in edges}
-    return not any(
-        n not in matched_edges and (e.tail in removed or e.head in removed) for n, e in enumerate(target.edges)
-    )
+def _index(graph: Graph) -> _Index:
+    memo = graph.memo
+    if _Index not in memo:
+        memo[_Index] = _Index(graph)
+    return memo[_Index]
+
+
+def compile_pattern(lhs: Graph, removed: tuple[int, ...] = ()) -> Pattern:
+    """The Pattern of ``lhs`` (only its nodes' and edges' required labels matter), one per distinct pattern."""
+    labels = tuple(node.attrs.require_label for node in lhs.nodes)
+    edges = tuple((e.tail, e.head, e.attrs.require_label) for e in lhs.edges)
+    return _pattern(labels, edges, removed)
+
+
+@cache
+def _pattern(labels: tuple[str, ...], edges: tuple[tuple[int, int, str], ...], removed: tuple[int, ...]) -> Pattern:
+    return Pattern(labels, edges, removed)
+
+
+def find_matches(pattern: Graph, target: Graph) -> list[Match]:
+    """Injective label-respecting embeddings of ``pattern`` in ``target``, in RoboGrammar's order."""
+    return compile_pattern(pattern).matches(target)
 
 
 def first_applicable_match(rule: Rule, target: Graph) -> Match | None:
-    return next((m for m in find_matches(rule.lhs, target) if is_applicable(rule, target, m)), None)
+    return rule.pattern.first_applicable(target)
+
+
+@cache
+def _merged(node: NodeAttrs, rule: NodeAttrs) -> NodeAttrs:
+    """A kept node's attributes after the rewrite (one object per distinct result, so its text is made once)."""
+    merged = copy_non_defaults(node, rule)
+    # A node the rule required by label takes the rule's label, even an empty one.
+    return replace(merged, label=rule.label if rule.require_label else merged.label, require_label="")
 
 
 def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:
@@ -183,9 +294,7 @@ def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:
     for lhs, rhs, attrs in rule.common_nodes:
         target_node = match.nodes[lhs]
         node = target.nodes[target_node]
-        merged = copy_non_defaults(node.attrs, attrs)
-        # A node the rule required by label takes the rule's label, even an empty one.
-        merged = replace(merged, label=attrs.label if attrs.require_label else merged.label, require_label="")
+        merged = _merged(node.attrs, attrs)
         target_to_result[target_node] = rhs_to_result[rhs] = len(nodes)
         nodes.append(Node(node.name, merged))
     common_rhs = {rhs for _, rhs, _ in rule.common_nodes}

@@ -79,14 +79,24 @@ class Robot:
         return i
 
     def self_collisions(self) -> list[tuple[int, int, float]]:
-        """Pairs of links that may collide and overlap in the rest pose, with the overlap depth."""
+        """Pairs of links that may collide and overlap in the rest pose, with the overlap depth.
+
+        A pair whose centres are farther apart than their half lengths and radii
+        together, by a margin far above rounding, cannot overlap and is not
+        measured (the triangle inequality bounds the axes' distance from below).
+        """
         found = []
-        roots = [self.rigid_root(i) for i in range(len(self.links))]
-        for i in range(len(self.links)):
-            for j in range(i + 1, len(self.links)):
-                if roots[i] == roots[j] or self.links[j].parent == i or self.links[i].parent == j:
+        n = len(self.links)
+        roots = [self.rigid_root(i) for i in range(n)]
+        ends = [self.endpoints(i) for i in range(n)]
+        reach = np.array([link.length / 2 + link.radius for link in self.links])
+        apart = np.linalg.norm(self.positions[:, None, :] - self.positions[None, :, :], axis=-1)
+        near = apart - reach[:, None] - reach[None, :] <= 1e-6
+        for i in range(n):
+            for j in range(i + 1, n):
+                if not near[i, j] or roots[i] == roots[j] or self.links[j].parent == i or self.links[i].parent == j:
                     continue
-                gap = segment_distance(*self.endpoints(i), *self.endpoints(j))
+                gap = segment_distance(*ends[i], *ends[j])
                 depth = self.links[i].radius + self.links[j].radius - gap
                 if depth > 1e-9:
                     found.append((i, j, depth))
@@ -154,7 +164,8 @@ def _tree(graph: Graph) -> list[Link]:
 
 def _normalise_body_mass(links: list[Link]) -> list[Link]:
     """All body segments together weigh what one does (the last one found, as in the study)."""
-    body = [i for i, link in enumerate(links) if np.isclose(link.radius, BODY_RADIUS)]
+    # np.isclose's test (rtol 1e-5, atol 1e-8), on Python floats
+    body = [i for i, link in enumerate(links) if abs(link.radius - BODY_RADIUS) <= 1e-8 + 1e-5 * BODY_RADIUS]
     if not body:
         return links
     target = links[body[-1]].mass
