@@ -46,6 +46,7 @@ class Grammar:
         self.rules = {rule.name: rule for rule in rules}
         if len(self.rules) != len(rules):
             raise GrammarError("rule names must be unique")
+        self._patterns = list(dict.fromkeys(rule.pattern for rule in rules))  # each distinct one once
 
     @classmethod
     def from_dot(cls, text: str) -> Grammar:
@@ -62,9 +63,8 @@ class Grammar:
         """Names of the rules with at least one applicable match in ``graph``, in file order (remembered by
         ``graph``, as each rule's first match is: listing them again, or stepping by one, matches nothing)."""
         if self not in graph.memo:
-            graph.memo[self] = tuple(
-                name for name, rule in self.rules.items() if first_applicable_match(rule, graph) is not None
-            )
+            matched = {pattern: pattern.first_applicable(graph) is not None for pattern in self._patterns}
+            graph.memo[self] = tuple(name for name, rule in self.rules.items() if matched[rule.pattern])
         return list(graph.memo[self])
 
     def step(self, derivation: Derivation, name: str) -> Derivation:

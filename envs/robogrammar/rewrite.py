@@ -148,7 +148,7 @@ class Pattern:
         memo = target.memo
         if self not in memo:
             index = _index(target)
-            if self.node_labels <= index.labelled.keys() and self.edge_labels <= index.ends.keys():
+            if self.node_labels <= index.labelled.keys() and self.edge_labels <= index.labelled_edges.keys():
                 memo[self] = self._extend(target, index, [], self.is_applicable)
             else:
                 memo[self] = None  # a required label is nowhere in the target
@@ -164,9 +164,13 @@ class Pattern:
         """The dangling-edge condition: no edge outside the match may touch a node the rule removes."""
         if not self.removed:
             return True
-        incident = _index(target).incident
+        index = _index(target)
         matched_edges = {n for edges in match.edges for n in edges}
-        return not any(n not in matched_edges for i in self.removed for n in incident.get(match.nodes[i], ()))
+        return not any(
+            n not in matched_edges
+            for i in self.removed
+            for n in (*index.out_edges[match.nodes[i]], *index.in_edges[match.nodes[i]])
+        )
 
     def _extend(self, target: Graph, index: _Index, mapping: list[int], accept) -> Match | None:
         """The first match extending ``mapping`` that ``accept(target, match)`` takes, None if none does.
@@ -182,18 +186,8 @@ class Pattern:
             )
             return match if accept(target, match) else None
         source, key = self.sources[i]
-        if source == "successors":
-            candidates = index.successors.get(mapping[key], ())
-        elif source == "predecessors":
-            candidates = index.predecessors.get(mapping[key], ())
-        elif source == "labelled":
-            candidates = index.labelled.get(key, ())
-        elif source == "all":
-            candidates = range(len(target.nodes))
-        else:
-            candidates = index.ends.get(key, ((), ()))[0 if source == "tails" else 1]
         label = self.labels[i]
-        for j in candidates:
+        for j in index.candidates(source, mapping[key] if source in ("successors", "predecessors") else key):
             if j in mapping or (label and target.nodes[j].attrs.label != label):
                 continue
             if all(
@@ -209,40 +203,46 @@ class Pattern:
 
 
 class _Index:
-    """What matching looks up in a target graph, built in one pass over it and kept in its memo."""
+    """What matching looks up in a target graph: one pass over it, the rest on demand; kept in its memo."""
 
     def __init__(self, graph: Graph) -> None:
-        labelled: dict[str, list[int]] = {}
+        self.nodes = graph.nodes
+        self.labelled: dict[str, list[int]] = {}  # nodes carrying each label, ascending
         for i, node in enumerate(graph.nodes):
-            labelled.setdefault(node.attrs.label, []).append(i)
-        successors: dict[int, set[int]] = {}
-        predecessors: dict[int, set[int]] = {}
-        between: dict[tuple[int, int], list[int]] = {}
-        ends: dict[str, tuple[set[int], set[int]]] = {}
-        incident: dict[int, list[int]] = {}
-        self.edge_labels = [edge.attrs.label for edge in graph.edges]
+            self.labelled.setdefault(node.attrs.label, []).append(i)
+        self.tails = [e.tail for e in graph.edges]
+        self.heads = [e.head for e in graph.edges]
+        self.edge_labels = [e.attrs.label for e in graph.edges]
+        self.out_edges: list[list[int]] = [[] for _ in graph.nodes]  # in edge order
+        self.in_edges: list[list[int]] = [[] for _ in graph.nodes]
+        self.labelled_edges: dict[str, list[int]] = {}
         for n, edge in enumerate(graph.edges):
-            tail, head = edge.tail, edge.head
-            successors.setdefault(tail, set()).add(head)
-            predecessors.setdefault(head, set()).add(tail)
-            between.setdefault((tail, head), []).append(n)
-            tails, heads = ends.setdefault(edge.attrs.label, (set(), set()))
-            tails.add(tail)
-            heads.add(head)
-            incident.setdefault(tail, []).append(n)
-            if head != tail:
-                incident.setdefault(head, []).append(n)
-        self.labelled = labelled  # nodes carrying each label, ascending
-        self.successors = {n: sorted(v) for n, v in successors.items()}  # ascending
-        self.predecessors = {n: sorted(v) for n, v in predecessors.items()}
-        self.between = {pair: tuple(edges) for pair, edges in between.items()}  # edges tail -> head, in edge order
-        self.ends = {label: (sorted(t), sorted(h)) for label, (t, h) in ends.items()}  # per label: tails, heads
-        self.incident = incident  # edges touching each node, in edge order
+            self.out_edges[edge.tail].append(n)
+            self.in_edges[edge.head].append(n)
+            self.labelled_edges.setdefault(self.edge_labels[n], []).append(n)
+        self._sorted: dict[Any, list[int]] = {}
+
+    def candidates(self, source: str, key: Any) -> Any:
+        """Target nodes by one of Pattern.sources, ascending without repeats."""
+        if source == "labelled":
+            return self.labelled.get(key, ())
+        if source == "all":
+            return range(len(self.nodes))
+        if (source, key) not in self._sorted:
+            if source == "successors":
+                found = {self.heads[n] for n in self.out_edges[key]}
+            elif source == "predecessors":
+                found = {self.tails[n] for n in self.in_edges[key]}
+            else:
+                ends = self.tails if source == "tails" else self.heads
+                found = {ends[n] for n in self.labelled_edges.get(key, ())}
+            self._sorted[source, key] = sorted(found)
+        return self._sorted[source, key]
 
     def covered(self, tail: int, head: int, label: str) -> tuple[int, ...]:
-        """Target edges from tail to head with the required label (any label if none is required)."""
-        edges = self.between.get((tail, head), ())
-        return tuple(n for n in edges if self.edge_labels[n] == label) if label else edges
+        """Target edges from tail to head (with the required label, if any), in edge order."""
+        heads, labels = self.heads, self.edge_labels
+        return tuple(n for n in self.out_edges[tail] if heads[n] == head and (not label or labels[n] == label))
 
 
 def _index(graph: Graph) -> _Index:
