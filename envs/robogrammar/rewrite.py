@@ -186,14 +186,14 @@ class Pattern:
             )
             return match if accept(target, match) else None
         source, key = self.sources[i]
-        label = self.labels[i]
+        label, checks, node_label = self.labels[i], self.checks[i], index.node_label
         for j in index.candidates(source, mapping[key] if source in ("successors", "predecessors") else key):
-            if j in mapping or (label and target.nodes[j].attrs.label != label):
+            if j in mapping or (label and node_label[j] != label):
                 continue
-            if all(
-                index.covered(j if t == i else mapping[t], j if h == i else mapping[h], lab)
-                for t, h, lab in self.checks[i]
-            ):
+            for t, h, edge_label in checks:
+                if not index.linked(j if t == i else mapping[t], j if h == i else mapping[h], edge_label):
+                    break
+            else:
                 mapping.append(j)
                 found = self._extend(target, index, mapping, accept)
                 mapping.pop()
@@ -207,9 +207,10 @@ class _Index:
 
     def __init__(self, graph: Graph) -> None:
         self.nodes = graph.nodes
+        self.node_label = [node.attrs.label for node in graph.nodes]
         self.labelled: dict[str, list[int]] = {}  # nodes carrying each label, ascending
-        for i, node in enumerate(graph.nodes):
-            self.labelled.setdefault(node.attrs.label, []).append(i)
+        for i, label in enumerate(self.node_label):
+            self.labelled.setdefault(label, []).append(i)
         self.tails = [e.tail for e in graph.edges]
         self.heads = [e.head for e in graph.edges]
         self.edge_labels = [e.attrs.label for e in graph.edges]
@@ -238,6 +239,14 @@ class _Index:
                 found = {ends[n] for n in self.labelled_edges.get(key, ())}
             self._sorted[source, key] = sorted(found)
         return self._sorted[source, key]
+
+    def linked(self, tail: int, head: int, label: str) -> bool:
+        """Whether an edge goes from tail to head (with the required label, if any)."""
+        heads, labels = self.heads, self.edge_labels
+        for n in self.out_edges[tail]:
+            if heads[n] == head and (not label or labels[n] == label):
+                return True
+        return False
 
     def covered(self, tail: int, head: int, label: str) -> tuple[int, ...]:
         """Target edges from tail to head (with the required label, if any), in edge order."""
