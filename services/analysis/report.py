@@ -39,12 +39,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 from matplotlib import pyplot as plt  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
@@ -356,14 +358,16 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
     row = {worker: i for i, worker in enumerate(workers)}
     palette = plt.get_cmap("tab10")
     phases = sorted(timed["phase"].unique(), key=lambda phase: (phase != "search", phase))
-    for worker, rows in timed.sort_values("started_at").groupby("worker", sort=False):
+    shade = {phase: phases.index(phase) % 10 for phase in phases}
+    timed = timed.sort_values("started_at")
+    # every bar's colour in one call to the palette (one call per bar was most of the report's time)
+    timed = timed.assign(_colour=timed["phase"].map(shade).astype(int))
+    for worker, rows in timed.groupby("worker", sort=False):
         start = (rows["started_at"] - busy.start).to_numpy()
         width = (rows["finished_at"] - rows["started_at"]).to_numpy()
         # consecutive tasks alternate in shade, so back-to-back bars stay apart without a fake gap
-        colours = [
-            palette(phases.index(phase) % 10, alpha=1.0 - 0.35 * (i % 2)) for i, phase in enumerate(rows["phase"])
-        ]
-        ax.broken_barh(list(zip(start, width)), (row[worker] - 0.4, 0.8), facecolors=colours, linewidth=0)
+        colours = palette(rows["_colour"].to_numpy(), alpha=1.0 - 0.35 * (np.arange(len(rows)) % 2))
+        _bars(ax, start, width, row[worker] - 0.4, 0.8, colours)
     nodes = busy.table["node_id"].to_numpy()
     edges = [i for i in range(1, len(workers)) if nodes[i] != nodes[i - 1]]
     for edge in edges:
@@ -384,6 +388,20 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
         handles=handles, title="phase", fontsize=8, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0)
     )
     return fig
+
+
+def _bars(ax: Axes, start: np.ndarray, width: np.ndarray, bottom: float, height: float, colours: np.ndarray) -> None:
+    """``ax.broken_barh(zip(start, width), (bottom, height), facecolors=colours, linewidth=0)``, the same
+    rectangles built in one array rather than bar by bar, and without updating the data limits (the
+    timeline sets its limits itself): at a paper's 155,000 tasks, broken_barh took seconds."""
+    top = bottom + height
+    x0, x1 = start, start + width
+    vertices = np.stack(
+        [np.stack([x0, np.full_like(x0, bottom)], -1), np.stack([x0, np.full_like(x0, top)], -1)]
+        + [np.stack([x1, np.full_like(x1, top)], -1), np.stack([x1, np.full_like(x1, bottom)], -1)],
+        axis=1,
+    )
+    ax.add_collection(PolyCollection(vertices, facecolors=colours, linewidth=0), autolim=False)
 
 
 def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
