@@ -76,3 +76,31 @@ def test_bad_options_are_report_errors(experiment: Path):
         write_report(experiment, coverage=1.5, resamples=10)
     with pytest.raises(ReportError, match="confidence"):
         write_report(experiment, confidence=0.0, resamples=10)
+
+
+def test_the_timelines_bars_draw_as_broken_barh_drew_them():
+    # the workers' timeline builds its rectangles itself (broken_barh bar by bar took seconds at a paper's
+    # scale): the same rectangles, colours and pixels as ax.broken_barh
+    import numpy as np
+    from matplotlib import pyplot as plt
+
+    from coopt.services.analysis.report import _bars
+
+    rng = np.random.default_rng(0)
+    start, width = np.cumsum(rng.uniform(0.0, 2.0, 50)), rng.uniform(0.1, 1.5, 50)
+    colours = plt.get_cmap("tab10")(rng.integers(0, 3, 50), alpha=1.0 - 0.35 * (np.arange(50) % 2))
+    pixels = []
+    for draw in ("broken_barh", "_bars"):
+        fig, ax = plt.subplots(figsize=(4, 2))
+        if draw == "broken_barh":
+            ax.broken_barh(list(zip(start, width)), (2.6, 0.8), facecolors=colours, linewidth=0)
+        else:
+            _bars(ax, start, width, 2.6, 0.8, colours)
+        ax.set_xlim(0.0, start[-1] + 2)
+        ax.set_ylim(4.0, 2.0)
+        (collection,) = ax.collections
+        paths = [path.vertices.tolist() for path in collection.get_paths()]
+        fig.canvas.draw()
+        pixels.append((paths, collection.get_facecolors().tolist(), np.asarray(fig.canvas.buffer_rgba()).tobytes()))
+        plt.close(fig)
+    assert pixels[0] == pixels[1]
