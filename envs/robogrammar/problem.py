@@ -27,6 +27,7 @@ result as the design's fitness (``above_bound="keep"``).
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from functools import lru_cache
 from typing import Any, Literal
@@ -234,11 +235,13 @@ class RoboGrammarProblem(Problem):
 
 _DERIVATIONS: OrderedDict[tuple[str, ...], Derivation] = OrderedDict()  # the most recent, by rule sequence
 _KEPT = 4096
+_LOCK = threading.Lock()  # the service's threads may check designs while its dispatcher searches
 
 
 def _derive(rules: tuple[str, ...]) -> Derivation:
     """The shipped grammar's derivation of ``rules``, kept among the most recent few thousand."""
-    derivation = _DERIVATIONS.get(rules)
+    with _LOCK:
+        derivation = _DERIVATIONS.get(rules)
     if derivation is None:
         derivation = shipped_grammar().derive(rules)
     _remember(derivation)
@@ -246,10 +249,11 @@ def _derive(rules: tuple[str, ...]) -> Derivation:
 
 
 def _remember(derivation: Derivation) -> None:
-    _DERIVATIONS[derivation.rules] = derivation
-    _DERIVATIONS.move_to_end(derivation.rules)
-    if len(_DERIVATIONS) > _KEPT:
-        _DERIVATIONS.popitem(last=False)
+    with _LOCK:
+        _DERIVATIONS[derivation.rules] = derivation
+        _DERIVATIONS.move_to_end(derivation.rules)
+        if len(_DERIVATIONS) > _KEPT:
+            _DERIVATIONS.popitem(last=False)
 
 
 @lru_cache(maxsize=1024)
