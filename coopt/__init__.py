@@ -121,19 +121,21 @@ def render(
     *,
     run: str | None = None,
     design: int | None = None,
+    phase: str | None = None,
     out: str | os.PathLike | None = None,
     fps: float = 25,
     size: tuple[int, int] = (480, 320),
 ) -> list[Path]:
     """Replay logged designs with their logged controllers and write their episodes, as ``coopt
     render`` does; return the files written. ``design`` (a ``design_id``, with ``run`` if several runs
-    have it), else the best quality design of ``run``, else of each configuration; ``out`` (one
+    have it; ``phase`` "search" or "retrain" picks its row of that phase), else the best quality
+    design of ``run``, else of each configuration; ``out`` (one
     design; ``.gif`` or ``.png``) or ``folder/renders/`` (with ``best-designs.png``, stills of each
     configuration's best, when neither run nor design is named). Raises ``RenderError`` (a ValueError) for
     bad input and for a replay whose fitness is not the logged one (then nothing is written)."""
     from coopt.services.render import render as render_designs  # the simulators are imported only to render
 
-    return render_designs(folder, run=run, design=design, out=out, fps=fps, size=size).paths
+    return render_designs(folder, run=run, design=design, phase=phase, out=out, fps=fps, size=size).paths
 
 
 def make_env(

@@ -96,6 +96,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     which.add_argument("--best", action="store_true", help="the best quality design (the default)")
     render.add_argument(
+        "--phase",
+        default=None,
+        help="search or retrain: the design's row of that phase (default: its quality row, else its last)",
+    )
+    render.add_argument(
         "--out",
         type=Path,
         default=None,
@@ -248,7 +253,13 @@ def _render(args: argparse.Namespace) -> int:
 
     try:
         written = render(
-            args.experiment_dir, run=args.run, design=args.design, out=args.out, fps=args.fps, size=args.size
+            args.experiment_dir,
+            run=args.run,
+            design=args.design,
+            phase=args.phase,
+            out=args.out,
+            fps=args.fps,
+            size=args.size,
         )
     except RenderError as err:
         raise SpecError(str(err)) from None

@@ -14,13 +14,18 @@ does not show what was scored is worse than none, so nothing is written
 then (:class:`RenderError` with both numbers). A design whose simulation
 failed renders up to the failure, and says so.
 
-Which rows: ``design`` (a ``design_id``; with ``run`` when several runs have
-it) or else the best quality row - of ``run``, or of every configuration
-(strategy at a budget per design) when no run is named. Quality is the
-analysis's (:func:`~coopt.strategies.budget.on_quality_curve`): the search's
-fitness for ``single_phase``, the full-budget retrain's otherwise.
+Which rows: ``design`` (a ``design_id``; with ``run`` when several runs
+have it; with ``phase``, its last row of that phase) or else the best quality
+row - of ``run``, or of every configuration (strategy at a budget per design)
+when no run is named. Quality is the analysis's
+(:func:`~coopt.services.analysis.statistics.quality_rows`): the search's
+fitness for ``single_phase``, the full-budget retrain's otherwise. The rows
+are the Parquet log's, or, before it is written (an experiment still running,
+or one stopped early), the rows the store has committed so far.
 
 Rendering runs only on request, in the calling process: training never draws.
+A still (``.png``) draws only the first and the last state, since it shows
+the last (the episode is still played whole: its fitness is checked).
 """
 
 from __future__ import annotations
@@ -40,18 +45,20 @@ from pydantic import ValidationError
 
 from coopt.envs.registry import make_problem
 from coopt.envs.render import DEFAULT_SIZE, MAX_SIDE, MIN_SIDE, check_size
-from coopt.services.analysis import LOG_NAME
+from coopt.services.analysis import LOG_NAME, RENDERS_FOLDER
+from coopt.services.analysis.statistics import best_designs, quality_rows
 from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
-from coopt.services.storage.store import STORE_NAME, stored_spec
-from coopt.strategies.budget import configuration_label, on_quality_curve, quality_phase
+from coopt.services.storage.store import STORE_NAME, evaluations_table, open_read_only, stored_spec
+from coopt.strategies.budget import configuration_label
+from coopt.strategies.tasks import RETRAIN, SEARCH
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import Policy
 
 DEFAULT_FPS = 25
-RENDERS_FOLDER = "renders"  # where the files go in the experiment's folder unless told
 SHEET_NAME = "best-designs.png"
 CAPTION_HEIGHT = 22
 FORMATS = (".gif", ".png")
+PHASES = (SEARCH, RETRAIN)
 COLUMNS = (
     "run_id",
     "strategy",
@@ -141,13 +148,15 @@ def render(
     *,
     run: str | None = None,
     design: int | None = None,
+    phase: str | None = None,
     out: str | Path | None = None,
     fps: float = DEFAULT_FPS,
     size: tuple[int, int] = DEFAULT_SIZE,
 ) -> Written:
     """Render the chosen rows of the experiment in ``folder`` (see the module docstring) and write
     each to ``out`` (one row only) or ``folder/renders/<run_id>-design<id>.gif``; return what was
-    written. ``out``'s suffix picks the format: ``.gif`` the episode, ``.png`` its last frame.
+    written. ``out``'s suffix picks the format: ``.gif`` the episode, ``.png`` its last frame
+    (``fps`` is then not used).
     Drawing each configuration's best (no run, design or out named) also writes
     ``folder/renders/best-designs.png``, :func:`sheet`'s stills of them all."""
     folder = Path(folder)
@@ -159,14 +168,19 @@ def render(
         raise RenderError(f"--size: must be WIDTHxHEIGHT, each {MIN_SIDE} to {MAX_SIDE} pixels, got {size!r}") from None
     if out is not None and Path(out).suffix.lower() not in FORMATS:
         raise RenderError(f"--out: {out} must end in {' or '.join(FORMATS)}")
+    if phase is not None and phase not in PHASES:
+        raise RenderError(f"--phase: must be {' or '.join(PHASES)}, got {phase!r}")
+    if phase is not None and design is None:
+        raise RenderError("--phase: names one row of a design, so it needs --design")
     experiment = experiment_of(folder)
-    rows = chosen_rows(read_log(folder), run, design)
+    rows = chosen_rows(read_log(folder), run, design, phase)
     if out is not None and len(rows) > 1:
         raise RenderError(
             f"--out: {len(rows)} designs to render (the best of each configuration); name one with --run or"
             " --design, or leave --out out to write them into the experiment's renders/"
         )
-    renderings = [replay(experiment, row, fps, size) for row in rows]
+    still = out is not None and Path(out).suffix.lower() == ".png"
+    renderings = [replay(experiment, row, None if still else fps, size) for row in rows]
     wrong = [r for r in renderings if not r.matches]
     if wrong:
         raise RenderError(
@@ -230,14 +244,22 @@ def experiment_of(folder: Path) -> Experiment:
 
 
 def read_log(folder: Path) -> pd.DataFrame:
-    """The log's rows with the columns a rendering needs; RenderError naming the file if it has none."""
+    """The log's rows with the columns a rendering needs: the Parquet log's, or the store's rows so
+    far while there is none yet (as the server serves the log); RenderError naming the file if it
+    has none."""
     path = folder / LOG_NAME
-    if not path.is_file():
-        raise RenderError(f"no evaluation log: {path} does not exist (it is written as the runs finish)")
-    try:
-        frame = pd.read_parquet(path)
-    except (OSError, ValueError) as error:
-        raise RenderError(f"{path} is not a readable Parquet file: {error}") from None
+    if path.is_file():
+        try:
+            frame = pd.read_parquet(path)
+        except (OSError, ValueError) as error:
+            raise RenderError(f"{path} is not a readable Parquet file: {error}") from None
+    else:
+        path = folder / STORE_NAME
+        conn = open_read_only(path)
+        try:
+            frame = evaluations_table(conn).to_pandas()
+        finally:
+            conn.close()
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise RenderError(f"{path} lacks column(s) {', '.join(missing)}")
@@ -248,47 +270,42 @@ def read_log(folder: Path) -> pd.DataFrame:
     return frame
 
 
-def _quality(frame: pd.DataFrame) -> pd.Series:
-    """Which rows count for their run's quality (the analysis's rule)."""
-    phases = frame["strategy"].map({name: quality_phase(name) for name in frame["strategy"].unique()})
-    return pd.Series(on_quality_curve(phases, frame["phase"], frame["rung_budget"]), index=frame.index)
-
-
-def chosen_rows(frame: pd.DataFrame, run: str | None, design: int | None) -> list[pd.Series]:
-    """The rows to render: ``design`` of ``run``, or the best quality row of ``run`` or of each configuration."""
+def chosen_rows(frame: pd.DataFrame, run: str | None, design: int | None, phase: str | None = None) -> list[pd.Series]:
+    """The rows to render: ``design`` of ``run`` (its last row of ``phase``), or the best quality
+    row of ``run`` or of each configuration."""
     if run is not None:
         runs = list(dict.fromkeys(frame["run_id"]))
         if run not in runs:
             raise RenderError(f"--run: no run {run!r} in the log; its runs: {', '.join(runs)}")
         frame = frame[frame["run_id"] == run]
-    quality = _quality(frame)
+    where = f"run {run}" if run is not None else "the log"
+    quality = quality_rows(frame)
     if design is not None:
         rows = frame[frame["design_id"] == design]
         if rows.empty:
-            where = f"run {run}" if run is not None else "the log"
             raise RenderError(f"--design: no design {design} in {where}")
         runs = list(dict.fromkeys(rows["run_id"]))
         if len(runs) > 1:
             raise RenderError(
                 f"--design: design {design} is in {len(runs)} runs ({', '.join(runs)}); name one with --run"
             )
+        if phase is not None:
+            rows = rows[rows["phase"] == phase]
+            if rows.empty:
+                raise RenderError(f"--phase: design {design} of {runs[0]} has no {phase} row")
+            return [rows.iloc[-1]]
         # its quality row if it has one (a retrained design: the retrain), else its last row
         best = rows[quality[rows.index]] if quality[rows.index].any() else rows
         return [best.iloc[-1]]
-    candidates = frame[quality]
-    if candidates.empty:
-        where = f"run {run}" if run is not None else "the log"
+    if not quality.any():
         raise RenderError(f"{where} has no quality rows yet (a two-phase run's quality is its retrains)")
-    groups = (
-        [candidates]
-        if run is not None
-        else [g for _, g in candidates.groupby(["strategy", "budget_per_design"], sort=False)]
-    )
-    return [group.loc[group["fitness"].idxmax()] for group in groups]
+    # the best of each configuration; of the run's one when a run is named
+    return [row for _, row in best_designs(frame).iterrows()]
 
 
-def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, int]) -> Rendering:
-    """Play ``row``'s controller on its design in the problem's view, drawing a frame every stride."""
+def replay(experiment: Experiment, row: pd.Series, fps: float | None, size: tuple[int, int]) -> Rendering:
+    """Play ``row``'s controller on its design in the problem's view, drawing a frame every stride
+    (``fps`` None: the first and the last state only, for a still)."""
     problem = make_problem(experiment.spec.problem, experiment.problem_params)
     learner = make_learner(str(row["learner"]), experiment.learner_params)
     design: dict[str, Any] = json.loads(row["design"])
@@ -308,12 +325,13 @@ def replay(experiment: Experiment, row: pd.Series, fps: float, size: tuple[int, 
     )
 
 
-def play(env: gym.Env, policy: Policy, fps: float) -> Playback:
+def play(env: gym.Env, policy: Policy, fps: float | None) -> Playback:
     """Play ``policy`` in ``env`` (made with ``render_mode="rgb_array"``) from its reset, for at most
-    ``policy.length`` steps, drawing a frame every stride and at the end; closes ``env``. The
-    fitness is the view's last ``info["fitness"]``, or the episode's return where it has none."""
+    ``policy.length`` steps, drawing a frame every stride and at the end (``fps`` None: at the
+    start and the end only); closes ``env``. The fitness is the view's last ``info["fitness"]``,
+    or the episode's return where it has none."""
     render_fps = float(env.metadata["render_fps"])
-    stride = max(1, round(render_fps / fps))
+    stride = max(1, round(render_fps / fps)) if fps is not None else max(1, policy.length)
     try:
         observation, _ = env.reset(seed=0)
         frames = [env.render()]

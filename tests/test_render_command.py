@@ -180,12 +180,39 @@ def test_one_design_as_a_still_or_a_smaller_gif(folder, tmp_path):
         (["--fps", "0"], "--fps: must be a positive number"),
         (["--size", "4x4"], "--size: must be WIDTHxHEIGHT, each 16 to 4096 pixels, got (4, 4)"),
         (["--size", "wide"], "--size: must be WIDTHxHEIGHT in pixels, e.g. 480x320"),
+        (["--design", "0", "--phase", "later"], "--phase: must be search or retrain, got 'later'"),
+        (["--phase", "search"], "--phase: names one row of a design, so it needs --design"),
+        (
+            ["--run", "single_phase-1-s1", "--design", "0", "--phase", "retrain"],
+            "--phase: design 0 of single_phase-1-s1 has no retrain row",
+        ),
     ],
 )
 def test_bad_input_is_exit_2_naming_it_and_writes_nothing(folder, tmp_path, args, message):
     done = coopt_cli("render", str(folder), *args, cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert not (tmp_path / "one.gif").exists() and not (tmp_path / "one.mp4").exists()
+
+
+def test_a_retrained_designs_search_row_and_a_log_not_written_yet_render_too(folder, tmp_path):
+    log = coopt.load(folder)
+    retrained = log[log.phase == "retrain"].iloc[0]
+    searched = log[(log.run_id == retrained.run_id) & (log.design_id == retrained.design_id)].iloc[0]
+    assert searched.phase == "search"
+    copy = tmp_path / "seen"  # as a running experiment's folder is: its store, no Parquet log yet
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("renders", "*.lock", "evaluations.parquet"))
+    for phase, row in (("search", searched), ("retrain", retrained), (None, retrained)):
+        written = coopt.render(
+            copy, run=row.run_id, design=int(row.design_id), phase=phase, out=tmp_path / f"{phase}.png"
+        )
+        assert written == [tmp_path / f"{phase}.png"]
+    done = coopt_cli(
+        "render", str(copy), "--run", row.run_id, "--design", str(row.design_id), "--phase", "search", cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    logged = float(searched.fitness)
+    assert f"replayed fitness {logged!r}, logged {logged!r}" in done.stdout
+    assert f"{row.run_id} design {row.design_id} (search" in done.stdout
 
 
 def test_a_folder_without_an_experiment_is_named(tmp_path):

@@ -9,3 +9,4 @@ LOG_NAME = "evaluations.parquet"  # an experiment's log in its folder, as coopt 
 FIGURES_FOLDER = "figures"
 SUMMARY_NAME = "summary.md"
 SUMMARY_TABLE_NAME = "summary.csv"
+RENDERS_FOLDER = "renders"  # what coopt render (services/render.py) writes beside them, which the server serves too

@@ -268,16 +268,39 @@ def _prepare(frame: pd.DataFrame, short_run_fraction: float | None) -> pd.DataFr
 # ------------------------------------------------------------------ measures
 
 
-def _quality_events(frame: pd.DataFrame) -> pd.DataFrame:
-    """Best-so-far quality: the rows on their run's quality curve (``on_quality_curve``), search
-    rows for single phase, retrain rows at the full budget otherwise (successive_halving's top
-    rung; its lower rungs are not a quality). A log written before rungs existed has no
-    ``rung_budget``: its retrains were all at the full budget."""
+def quality_rows(frame: pd.DataFrame) -> pd.Series:
+    """Which rows are on their run's quality curve (``on_quality_curve``): search rows for single
+    phase, retrain rows at the full budget otherwise (successive_halving's top rung; its lower
+    rungs are not a quality). A log written before rungs existed has no ``rung_budget``: its
+    retrains were all at the full budget."""
     strategies = frame["strategy"]
     quality_from = strategies.map({name: quality_phase(name) for name in strategies.unique()})
     rung_budget = frame["rung_budget"] if "rung_budget" in frame else 1.0
-    rows = frame[on_quality_curve(quality_from, frame["phase"], rung_budget)]
-    return _events(rows, "steps_total", "best_fitness")
+    return pd.Series(on_quality_curve(quality_from, frame["phase"], rung_budget), index=frame.index, dtype=bool)
+
+
+def best_designs(frame: pd.DataFrame) -> pd.DataFrame:
+    """Each configuration's best quality row (its first, where several tie), in the report's
+    configuration order: what each configuration found, as ``coopt render`` draws it."""
+    candidates = frame[quality_rows(frame)]
+    best = candidates.loc[candidates.groupby(["strategy", "budget_per_design"], sort=False)["fitness"].idxmax()]
+    order = sorted(
+        range(len(best)),
+        key=lambda i: configuration_order(best["strategy"].iloc[i], False, float(best["budget_per_design"].iloc[i])),
+    )
+    return best.iloc[order]
+
+
+def search_new_bests(frame: pd.DataFrame, run_id: str) -> pd.DataFrame:
+    """The designs ``run_id``'s search took for its best as it went (its new-best search rows, in
+    order): the rows :func:`complexity_curves` follows, one run's way to Experiment 3's answer."""
+    rows = frame[(frame["run_id"] == run_id) & (frame["phase"] == "search")]
+    return rows[rows["is_new_best"].astype(bool)]
+
+
+def _quality_events(frame: pd.DataFrame) -> pd.DataFrame:
+    """Best-so-far quality: the best fitness so far of the rows on the quality curve."""
+    return _events(frame[quality_rows(frame)], "steps_total", "best_fitness")
 
 
 def _reconstructed_events(frame: pd.DataFrame) -> pd.DataFrame:
