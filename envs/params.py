@@ -7,23 +7,47 @@ fails where the spec is checked, naming the field, not later inside a worker),
 the model's field descriptions are the options' documentation, and the service
 publishes its JSON Schema beside the spec's (so every option shows in ``/docs``).
 
-Strict, as the spec itself is: ``true`` is no number and ``4.0`` no int (a
-float field takes an int, as JSON does), and an unknown key is refused rather
-than silently ignored. A plug-in may declare a model the same way, or take
-plain keyword arguments.
+Strict, as the spec itself is: ``true`` is no number and ``"4"`` no int, but
+``4.0`` is the int 4, as JSON Schema counts it (the schema the service
+publishes says ``integer``, which ``4.0`` is); a float field takes an int, as
+JSON does; and an unknown key is refused rather than silently ignored. A
+plug-in may declare a model the same way, or take plain keyword arguments.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import types
+from typing import Any, ClassVar, Union, get_args, get_origin
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+
+def whole(value: Any) -> Any:
+    """A float with no fractional part as the int it is (JSON Schema counts 3.0 an integer); anything else as given."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+def _takes_int(annotation: Any) -> bool:
+    """An ``int`` field, or one that may be an int and not a float (``int | None``)."""
+    if get_origin(annotation) in (Union, types.UnionType):
+        options = get_args(annotation)
+        return int in options and float not in options
+    return annotation is int
 
 
 class Params(BaseModel):
     """Base of every parameter model: strict, closed, frozen (a built object's options do not change)."""
 
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _whole_numbers(cls, data: Any) -> Any:
+        """An int field's whole float as its int (see the module docstring)."""
+        if not isinstance(data, dict):
+            return data
+        fields = cls.model_fields
+        return {k: whole(v) if k in fields and _takes_int(fields[k].annotation) else v for k, v in data.items()}
 
 
 class NoParams(Params):

@@ -54,8 +54,10 @@ def test_built_params_are_frozen_and_strict():
     assert params.engine == "pymunk" and type(params.motor_gain) is float  # an int is a number, as in JSON
     with pytest.raises(ValidationError):
         params.engine = "box2d"  # type: ignore[misc]
-    with pytest.raises(ValidationError):
-        Rem2DProblem(solver_iterations=30.0)  # a float is no int (the spec's own integers take 30.0)
+    assert type(Rem2DProblem(solver_iterations=30.0).params.solver_iterations) is int  # JSON Schema's integer
+    for no_int in (30.5, "30", True):
+        with pytest.raises(ValidationError):
+            Rem2DProblem(solver_iterations=no_int)
 
 
 def test_the_registry_names_the_field_for_a_model_and_for_a_plain_constructor():

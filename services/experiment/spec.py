@@ -19,7 +19,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Dis
 
 from coopt.envs.base import Problem
 from coopt.envs.contract import ContractError, check_problem, check_view
-from coopt.envs.params import describe
+from coopt.envs.params import describe, whole
 from coopt.envs.plugins import Registry, names_a_class
 from coopt.envs.registry import PROBLEMS, make_problem, problem_class
 from coopt.strategies.budget import STRATEGY_NAMES, Strategy, configuration_label
@@ -54,15 +54,10 @@ class SpecError(ValueError):
 STRICT = ConfigDict(extra="forbid", strict=True)
 
 
-def _whole(value: Any) -> Any:
-    """A float with no fractional part as the int it is (JSON Schema counts 3.0 an integer); anything else as given."""
-    return int(value) if isinstance(value, float) and value.is_integer() else value
-
-
 def integer(**bounds: int) -> Any:
     """An int field's type: strict, but a whole float is the int it is. The bounds go on the int itself, so
     the JSON Schema says them (``minimum``; on the validator they would be pydantic's own ``ge``)."""
-    return Annotated[int, Field(**bounds), BeforeValidator(_whole)]
+    return Annotated[int, Field(**bounds), BeforeValidator(whole)]
 
 
 # What Strategy checks across one strategy's own fields, said in its schema too: eta is
@@ -403,7 +398,7 @@ def build_problem(name: str, problem_params: dict[str, Any]) -> tuple[Problem, d
 def split_knobs(problem_params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, int]]:
     """The problem's constructor params and the budget knobs (``quantity``, ``length``) a spec sets beside them."""
     params = dict(problem_params)
-    knobs = {k: _whole(params.pop(k)) for k in KNOB_PARAMS if k in params}
+    knobs = {k: whole(params.pop(k)) for k in KNOB_PARAMS if k in params}
     for k, v in knobs.items():
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             raise SpecError(f"problem_params.{k}: must be a positive integer")
@@ -452,7 +447,7 @@ MAX_POPULATION = 100_000  # the study's largest is 100; a generation is sampled 
 
 def _check_population(spec: ExperimentSpec) -> None:
     """A population beyond any sensible size is a typo, and would exhaust memory at the first ask."""
-    population = spec.search_params.get("population")
+    population = whole(spec.search_params.get("population"))  # 4.0 is the int 4, as the params models take it
     if isinstance(population, int) and population > MAX_POPULATION:
         raise SpecError(
             f"search_params.population: {population} is more than {MAX_POPULATION:,} designs per generation"
