@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import io
 import re
 import time
 
 import pytest
+from PIL import Image, ImageSequence
 
+from coopt.services.analysis.statistics import best_designs
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.strategies.budget import configuration_label
 from tests.gate import Gate
-from tests.service_harness import TINY, Server, spec, wait_for
+from tests.service_harness import TINY, Server, rows, spec, wait_for
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
@@ -262,3 +266,79 @@ def test_cancel_on_a_guarded_coordinator_asks_for_the_token_once_and_sends_it(pa
     finally:
         gate.open()
         server.stop()
+
+
+# The images of a section of the page that have loaded.
+LOADED = """(selector) => [...document.querySelectorAll(selector)]
+  .filter((image) => image.complete && image.naturalWidth > 0).map((image) => image.getAttribute('src'))"""
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A server holding a finished TINY experiment (gym-rem 2D, two configurations x two seeds)."""
+    server = Server(tmp_path_factory.mktemp("designs") / "data", "--workers", "1").start()
+    try:
+        assert server.submit(spec("shown")).status_code == 201
+        server.wait_status("shown", "finished", 300)
+        yield server
+    finally:
+        server.stop()
+
+
+def test_the_dashboard_plays_each_configurations_best_design_and_shows_a_clicked_rows_still(finished, page):
+    failures = record_failures(page)
+    page.goto(finished.url + "/")
+    log = rows(finished.http.get("/experiments/shown/evaluations.parquet").content)
+    expected = {
+        f"/experiments/shown/designs/{r.run_id}/{r.design_id}.gif": (
+            f"{configuration_label(r.strategy, r.budget_per_design)}: {r.run_id} design {r.design_id} ({r.phase})"
+        )
+        for r in best_designs(log).itertuples()
+    }
+    # each drawn by `coopt render` in a child process of the coordinator, the first time it is asked for
+    wait_for(lambda: sorted(page.evaluate(LOADED, "#designs img")) == sorted(expected), 240, "the best designs")
+    for figure in page.locator("#designs figure").all():
+        caption = figure.locator("figcaption").text_content()
+        assert caption.startswith(expected[figure.locator("img").get_attribute("src")]), caption
+
+    row = page.locator("#latest tbody tr").nth(1)
+    run_id, phase, design_id = (row.locator("td").nth(k).text_content() for k in range(3))
+    row.click()
+    still = f"/experiments/shown/designs/{run_id}/{design_id}.png?phase={phase}"
+    wait_for(lambda: page.evaluate(LOADED, "#still img") == [still], 120, "the clicked row's still")
+    assert f"{run_id} design {design_id} ({phase})" in page.locator("#still figcaption").text_content()
+    assert failures == []
+
+
+def test_a_design_is_drawn_once_as_coopt_render_draws_it_and_an_unknown_one_is_a_404_naming_it(finished):
+    http = finished.http
+    first = rows(http.get("/experiments/shown/evaluations.parquet").content).iloc[0]
+    url = f"/experiments/shown/designs/{first.run_id}/{first.design_id}.gif"
+    response = http.get(url, timeout=120)
+    assert response.status_code == 200 and response.headers["content-type"] == "image/gif"
+    with Image.open(io.BytesIO(response.content)) as gif:
+        frames = [frame.convert("RGB") for frame in ImageSequence.Iterator(gif)]
+    assert len(frames) == 51 and frames[0].size == (480, 320)  # 100 steps of 1/50 s at 25 fps, and the first
+    drawn = finished.data / "shown" / "renders" / f"{first.run_id}-design{first.design_id}.gif"
+    made = drawn.stat().st_mtime_ns
+    assert http.get(url).content == response.content and drawn.stat().st_mtime_ns == made  # kept, not drawn again
+    still = http.get(url.replace(".gif", ".png"), params={"phase": "search"}, timeout=120)
+    assert still.status_code == 200 and still.headers["content-type"] == "image/png"
+    with Image.open(io.BytesIO(still.content)) as image:
+        assert image.size == (480, 320)
+
+    runs = "single_phase-1-s1, single_phase-1-s2, retrain_every_new_best-0.5-s1, retrain_every_new_best-0.5-s2"
+    for path, status, detail in [
+        ("nope/0.gif", 404, f"run_id: no run 'nope' in experiment 'shown'; its runs: {runs}"),
+        ("single_phase-1-s1/999.gif", 404, "design_id: no design 999 in run 'single_phase-1-s1'"),
+        (
+            "single_phase-1-s1/0.png?phase=retrain",
+            404,
+            "design_id: no design 0 with a retrain row in run 'single_phase-1-s1'",
+        ),
+        ("single_phase-1-s1/0.jpg", 422, "format: "),
+        ("single_phase-1-s1/0.png?phase=later", 422, "phase: "),
+    ]:
+        refused = http.get(f"/experiments/shown/designs/{path}")
+        assert refused.status_code == status and refused.json()["detail"].startswith(detail), refused.text
+    assert http.get("/experiments/gone/designs/single_phase-1-s1/0.gif").json()["detail"] == "id: no experiment 'gone'"

@@ -9,18 +9,20 @@ import json
 import sys
 
 import jsonschema
+import numpy as np
 import pytest
 
-from coopt.envs.registry import PROBLEMS
+from coopt.envs.registry import PROBLEMS, make_problem
 from coopt.envs.rem2d.problem import Rem2DParams
 from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, CLASS_PATTERN, PluginPolicy, SpecError, validate
 from coopt.services.server.admission import admit
 from coopt.services.server.app import create_app
-from coopt.services.server.coordinator import Coordinator, ServiceError
+from coopt.services.server.coordinator import Coordinator
+from coopt.services.server.errors import ServiceError
 from coopt.services.server.schemas import Limits
-from coopt.strategies.search import SEARCHES
+from coopt.strategies.search import SEARCHES, make_search
 from coopt.strategies.search.mcts import MCTSParams
-from coopt.workers.learners import LEARNERS
+from coopt.workers.learners import LEARNERS, make_learner
 from coopt.workers.learners.ppo import PPOParams
 from tests.test_plugins import installed  # noqa: F401 - a fixture
 from tests.test_spec import with_
@@ -200,10 +202,23 @@ def test_what_the_schema_accepts_of_a_strategy_the_server_accepts(tmp_path, stra
 
 def test_a_whole_number_written_as_a_float_is_the_integer_json_schema_says_it_is(tmp_path):
     spec = with_(total_steps=100_000.0, seeds=[1.0, 2.0], problem_params={"quantity": 8.0, "length": 100})
-    assert spec_validator(document(tmp_path)).is_valid(spec)
+    schema = spec_validator(document(tmp_path))
+    assert schema.is_valid(spec)
     experiment = validate(spec)
     assert experiment.spec.model_dump(include={"total_steps", "seeds"}) == {"total_steps": 100_000, "seeds": [1, 2]}
     assert type(experiment.spec.total_steps) is int and experiment.runs[0].retrain_allowance.quantity == 8
+    # the params models' ints too (schemathesis' stateful phase found population 555115254180030.0 refused as no
+    # integer, where the schema says it is one: it is refused for its size, as 555115254180030 is)
+    params = {"search_params": {"population": 8.0}, "learner_params": {"popsize": 4.0}}
+    assert schema.is_valid(with_(**params))
+    problem = make_problem("rem2d", {})
+    learner = make_learner("cmaes", validate(with_(**params)).learner_params)
+    assert learner.params.popsize == 4 and type(learner.params.popsize) is int
+    assert make_search("tournament_ga", problem, np.random.default_rng(0), {"population": 8.0}).params.population == 8
+    with pytest.raises(SpecError, match=r"^search_params.population: 555115254180030 is more than 100,000"):
+        validate(with_(search_params={"population": 555115254180030.0}))
+    with pytest.raises(SpecError, match=r"^search_params.population: Input should be a valid integer"):
+        validate(with_(search_params={"population": 8.5}))
 
 
 def test_a_submission_links_to_every_route_of_the_experiment_it_created(tmp_path):
@@ -218,7 +233,7 @@ def test_a_submission_links_to_every_route_of_the_experiment_it_created(tmp_path
     assert (
         set(links)
         == on_an_experiment
-        == {"experiment", "delete", "cancel", "events", "evaluations", "figure", "summary"}
+        == {"experiment", "delete", "cancel", "events", "evaluations", "figure", "design", "summary"}
     )
     assert all(link["parameters"] == {"experiment_id": "$response.body#/id"} for link in links.values())
 

@@ -20,7 +20,7 @@ from coopt.services.experiment.spec import (
     parse_spec_text,
     validate,
 )
-from coopt.services.server.coordinator import ServiceError
+from coopt.services.server.errors import ServiceError
 from coopt.services.server.schemas import Limits
 
 JSON_TYPES = ("application/json", "text/json")

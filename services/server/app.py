@@ -32,8 +32,9 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from coopt.envs.params import describe
 from coopt.services.experiment.spec import PluginPolicy
 from coopt.services.server import openapi
-from coopt.services.server.coordinator import Coordinator, ServiceError
+from coopt.services.server.coordinator import Coordinator
 from coopt.services.server.dependencies import ServerSettings
+from coopt.services.server.errors import ServiceError
 from coopt.services.server.routers import experiments, results, service
 
 

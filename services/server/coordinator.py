@@ -60,6 +60,8 @@ from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.runner import open_store
 from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
+from coopt.services.server.designs import DesignPictures, Format, Phase
+from coopt.services.server.errors import ServiceError
 from coopt.services.server.events import (
     EVENT_COLUMNS,
     StreamEvent,
@@ -98,15 +100,6 @@ TERMINAL = frozenset(TERMINAL_STATES)
 STOPPED = TERMINAL | {"incomplete"}  # what may be deleted
 
 
-class ServiceError(Exception):
-    """A request the coordinator refuses; ``detail`` starts with the field it is about."""
-
-    def __init__(self, status_code: int, detail: str) -> None:
-        super().__init__(detail)
-        self.status_code = status_code
-        self.detail = detail
-
-
 class Coordinator:
     def __init__(
         self,
@@ -136,6 +129,7 @@ class Coordinator:
         self._dispatcher: Dispatcher | None = None
         self._report_lock = threading.Lock()  # one report at a time, and the live report folders
         self._live_rows: dict[str, int] = {}
+        self._pictures = DesignPictures()
 
     # ---- life cycle ----------------------------------------------------------------
 
@@ -227,8 +221,9 @@ class Coordinator:
             del self._records[name]
             self._live_rows.pop(name, None)
         try:
-            with self._report_lock:  # no report is being drawn into it
+            with self._report_lock, self._pictures.lock:  # no report, no picture is being drawn into it
                 shutil.rmtree(record.folder)
+                self._pictures.forget(record.folder)
         finally:
             lock.release()
 
@@ -313,6 +308,11 @@ class Coordinator:
         if figure not in FIGURES:
             raise ServiceError(404, f"figure: unknown figure {figure!r}; known: {', '.join(FIGURES)}")
         return self._report_folder(self._record(name)) / FIGURES_FOLDER / f"{figure}.png"
+
+    def design(self, name: str, run_id: str, design_id: int, phase: Phase | None, format: Format) -> Path:
+        """A logged design as ``coopt render`` draws it: a GIF of its episode or a PNG of its last frame
+        (:mod:`coopt.services.server.designs`)."""
+        return self._pictures.picture(self._record(name), run_id, design_id, phase, format)
 
     def summary(self, name: str) -> Summary:
         record = self._record(name)

@@ -3,7 +3,7 @@
 from typing import Annotated, Any, Literal
 
 from fastapi import Path as PathParameter
-from fastapi import Response
+from fastapi import Query, Response
 
 from coopt.services.analysis.figures import FIGURES
 from coopt.services.experiment.spec import NAME_PATTERN
@@ -11,6 +11,17 @@ from coopt.services.server.schemas import Problem
 
 ExperimentId = Annotated[str, PathParameter(pattern=NAME_PATTERN, description="the experiment's id: its spec's name")]
 Figure = Annotated[Literal[FIGURES], PathParameter(description="a figure of the report")]  # type: ignore[valid-type]
+RunId = Annotated[str, PathParameter(pattern=r"^[A-Za-z0-9_.+-]+$", description="a run of the experiment (its run_id)")]
+DesignId = Annotated[
+    int, PathParameter(ge=0, le=2**63 - 1, description="a design of the run (its design_id, in search order)")
+]
+ImageFormat = Annotated[
+    Literal["gif", "png"], PathParameter(description="gif: the design's episode; png: a still of its last frame")
+]
+DesignPhase = Annotated[
+    Literal["search", "retrain"] | None,
+    Query(description="the design's row of this phase (default: its quality row, else its last)"),
+]
 
 
 def errors(*codes: int) -> dict[int | str, dict[str, Any]]:

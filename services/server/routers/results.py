@@ -1,4 +1,5 @@
-"""An experiment's results, so far or final: the evaluation log, the report's figures and its summary."""
+"""An experiment's results, so far or final: the evaluation log, the report's figures, its summary,
+and its designs as ``coopt render`` draws them."""
 
 from pathlib import Path
 
@@ -7,7 +8,15 @@ from fastapi.responses import FileResponse
 
 from coopt.services.analysis import LOG_NAME
 from coopt.services.server.dependencies import CoordinatorDep
-from coopt.services.server.routers.params import ExperimentId, Figure, errors
+from coopt.services.server.routers.params import (
+    DesignId,
+    DesignPhase,
+    ExperimentId,
+    Figure,
+    ImageFormat,
+    RunId,
+    errors,
+)
 from coopt.services.server.schemas import Summary
 
 PARQUET = "application/vnd.apache.parquet"
@@ -37,6 +46,29 @@ def evaluations(experiment_id: ExperimentId, coordinator: CoordinatorDep) -> Res
 def figure(experiment_id: ExperimentId, figure: Figure, coordinator: CoordinatorDep) -> FileResponse:
     """A figure of the study's report, drawn from the rows so far."""
     return FileResponse(coordinator.figure(experiment_id, figure), media_type="image/png")
+
+
+@router.get(
+    "/designs/{run_id}/{design_id}.{format}",
+    response_class=Response,
+    responses={
+        200: {"content": {"image/gif": {}, "image/png": {}}, "description": "the design's episode, or a still"},
+        **errors(404, 409, 422),
+    },
+)
+def design(
+    experiment_id: ExperimentId,
+    run_id: RunId,
+    design_id: DesignId,
+    format: ImageFormat,
+    coordinator: CoordinatorDep,
+    phase: DesignPhase = None,
+) -> FileResponse:
+    """A logged design replayed with its logged controller, as ``coopt render --run RUN --design ID``
+    draws it: a GIF of its episode, or a PNG of its last frame; drawn when first asked for, in a
+    child process, then kept. 409 when the replay does not score what was logged."""
+    path = coordinator.design(experiment_id, run_id, design_id, phase, format)
+    return FileResponse(path, media_type=f"image/{format}")
 
 
 @router.get("/summary", response_model=Summary, responses=errors(404, 409, 422))

@@ -25,6 +25,11 @@ const state = {
   figures: [],           // names of the report's figures shown for the selected experiment
   figuresAt: 0,          // when the figures were last requested (0: not yet for this experiment)
   figuresPending: 0,     // drawings asked for and not loaded yet
+  bests: new Map(),      // configuration -> its best quality row so far (an evaluation event's data)
+  designsShown: new Map(), // configuration -> "run_id/design_id" of the design asked for
+  designsAt: 0,          // when the designs were last asked for (0: not yet for this experiment)
+  designsPending: 0,     // designs asked for and not loaded yet
+  still: null,           // task_id of the latest evaluation whose still is shown
   selectedStatus: null,
 };
 
@@ -111,7 +116,7 @@ function updateExperimentRow(row, x) {
   row.querySelector(".best").replaceChildren(
     ...Object.entries(x.best).map(([label, value]) => el("span", {}, `${label}: ${number(value)}`)));
   if (x.id === state.selected) {
-    if (state.selectedStatus === "running" && x.status !== "running") state.figuresAt = 0;  // draw the final ones
+    if (state.selectedStatus === "running" && x.status !== "running") state.figuresAt = state.designsAt = 0;  // the final ones
     state.selectedStatus = x.status;
   }
 }
@@ -185,10 +190,13 @@ function select(x) {
   const id = x.id;
   const runTotalSteps = x.steps_total / Math.max(x.runs.length, 1);
   if (state.source) state.source.close();
-  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figures: shownFigures(x), figuresAt: 0, figuresPending: 0, selectedStatus: null });
+  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figures: shownFigures(x), figuresAt: 0, figuresPending: 0, bests: new Map(), designsShown: new Map(), designsAt: 0, designsPending: 0, still: null, selectedStatus: null });
   document.getElementById("chart-title").textContent = id;
   document.getElementById("figures-title").textContent = id;
+  document.getElementById("designs-title").textContent = id;
   document.getElementById("figures").replaceChildren();
+  document.getElementById("designs").replaceChildren();
+  document.getElementById("still").hidden = true;
   for (const row of document.querySelectorAll("#experiments tbody tr")) row.classList.toggle("selected", row.dataset.id === id);
   const source = new EventSource(`/experiments/${encodeURIComponent(id)}/events`);
   source.addEventListener("evaluation", (message) => onEvaluation(JSON.parse(message.data).data));
@@ -210,6 +218,8 @@ function onEvaluation(row) {
   const current = runState(row.run_id, row.configuration);
   current.upTo = Math.max(current.upTo, row.steps_total);  // a curve goes no further than its run has
   if (row.quality) current.points.push([row.steps_total, row.best_fitness]);
+  const best = state.bests.get(row.configuration);
+  if (row.quality && row.fitness !== null && (!best || row.fitness > best.fitness)) state.bests.set(row.configuration, row);
   state.latest.unshift(row);
   state.latest.length = Math.min(state.latest.length, LATEST_ROWS);
   scheduleRedraw();
@@ -231,6 +241,7 @@ function redraw() {
   renderLatest();
   drawCurves();
   refreshFigures();
+  refreshDesigns();
 }
 
 // The report's figures exist once the experiment has rows; while it runs they are asked
@@ -266,8 +277,79 @@ function refreshFigures() {
   }
 }
 
+// A design's URL: its episode (gif) or a still of its last frame (png; of its row of that phase).
+function designURL(row, format, phase) {
+  const design = `${encodeURIComponent(row.run_id)}/${row.design_id}.${format}${phase ? `?phase=${phase}` : ""}`;
+  return `/experiments/${encodeURIComponent(state.selected)}/designs/${design}`;
+}
+
+function designCaption(row) {
+  return `${row.configuration}: ${row.run_id} design ${row.design_id} (${row.phase}), fitness ${number(row.fitness)}, complexity ${row.complexity}`;
+}
+
+// An image that replaces the placeholder (or the image) in ``link`` once it has loaded, or says it failed.
+function loadInto(link, url, alt, done) {
+  const selected = state.selected;
+  const image = new Image();
+  image.alt = alt;
+  image.onload = () => { if (state.selected === selected) link.replaceChildren(image); done(); };
+  image.onerror = () => {
+    if (state.selected === selected) link.replaceChildren(el("div", { class: "placeholder" }, "could not be drawn (see the link)"));
+    done();
+  };
+  link.href = url;
+  image.src = url;
+}
+
+// Each configuration's best design as an animation. Drawing one replays its episode in a child
+// process of the coordinator, so while the experiment runs a configuration's design is asked for
+// again only when its best changed, at most every 30 s, and not while others are being drawn.
+function refreshDesigns() {
+  if (!state.selected || state.designsPending) return;
+  const designKey = (row) => `${row.run_id}/${row.design_id}`;
+  const changed = [...state.bests.entries()].sort().filter(([c, row]) => state.designsShown.get(c) !== designKey(row));
+  if (!changed.length) return;
+  const now = Date.now();
+  if (state.selectedStatus === "running" && state.designsAt && now - state.designsAt < FIGURE_REFRESH_MS) return;
+  state.designsAt = now;
+  state.designsPending = changed.length;
+  const selected = state.selected;
+  const done = () => { if (state.selected === selected) state.designsPending -= 1; };
+  const container = document.getElementById("designs");
+  for (const [configuration, row] of changed) {
+    state.designsShown.set(configuration, designKey(row));
+    let figure = container.querySelector(`figure[data-configuration="${CSS.escape(configuration)}"]`);
+    if (!figure) {
+      figure = el("figure", { "data-configuration": configuration },
+        el("a", { target: "_blank" }, el("div", { class: "placeholder" }, "drawing…")), el("figcaption"));
+      container.append(figure);
+    }
+    figure.querySelector("figcaption").textContent = designCaption(row);
+    loadInto(figure.querySelector("a"), designURL(row, "gif"), configuration, done);
+  }
+}
+
+// A still of the design of a row of the latest evaluations (its row of that phase).
+function showStill(row) {
+  const figure = document.getElementById("still");
+  figure.hidden = false;
+  const link = figure.querySelector("a");
+  link.replaceChildren(el("div", { class: "placeholder" }, "drawing…"));
+  figure.querySelector("figcaption").textContent = designCaption(row);
+  loadInto(link, designURL(row, "png", row.phase), `${row.run_id} design ${row.design_id}`, () => {});
+  state.still = row.task_id;
+  for (const tr of document.querySelectorAll("#latest tbody tr")) tr.classList.toggle("selected", tr.dataset.task === row.task_id);
+}
+
+// Rows are replaced as evaluations come in: a press on one picks it (a click could end on its successor).
+document.querySelector("#latest tbody").addEventListener("pointerdown", (event) => {
+  const tr = event.target.closest("tr");
+  const row = tr && state.latest.find((r) => r.task_id === tr.dataset.task);
+  if (event.button === 0 && row) showStill(row);
+});
+
 function renderLatest() {
-  document.querySelector("#latest tbody").replaceChildren(...state.latest.map((r) => el("tr", {},
+  document.querySelector("#latest tbody").replaceChildren(...state.latest.map((r) => el("tr", { "data-task": r.task_id, title: "a still of this design", class: r.task_id === state.still ? "selected" : "" },
     el("td", {}, r.run_id),
     el("td", {}, r.phase),
     el("td", { class: "num" }, r.design_id),
