@@ -100,11 +100,21 @@ def report(
     formats: Sequence[str] = ("png",),
     reconstruct_retrain_end: bool = False,
     as_study: bool = False,
+    designs: bool = False,
+    designs_run: str | None = None,
 ) -> list[Path]:
     """Redraw an experiment's figures and summary from its log, as ``coopt report`` does; return the
-    files written. ``as_study`` draws them the study's way, into ``folder/as_study/``."""
+    files written. ``as_study`` draws them the study's way, into ``folder/as_study/``. ``designs``
+    also draws ``figures/designs``: stills of each configuration's best design and of the new bests
+    of ``designs_run``'s search (default: the run that found the best design), each replayed in its
+    simulator, as ``coopt render`` replays it."""
     from coopt.services.analysis.report import write_report  # matplotlib is imported only for a report
 
+    stills = None
+    if designs:
+        from coopt.services.render import stills as replayed  # the simulators are imported only to draw designs
+
+        stills = replayed(folder)
     return write_report(
         folder,
         confidence=confidence,
@@ -113,6 +123,8 @@ def report(
         formats=formats,
         reconstruct_retrain_end=reconstruct_retrain_end,
         as_study=as_study,
+        stills=stills,
+        designs_run=designs_run,
     )
 
 

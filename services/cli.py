@@ -82,6 +82,15 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="draw the figures and summary as the study's plot_src.py computed them, into DIR/as_study/",
     )
+    report.add_argument(
+        "--designs",
+        action="store_true",
+        help="also draw figures/designs: stills of each configuration's best design and of one run's new bests,"
+        " each replayed in its simulator (seconds per design)",
+    )
+    report.add_argument(
+        "--designs-run", default=None, help="the run whose new bests --designs shows (default: the best design's)"
+    )
     report.set_defaults(command=_report)
 
     render = sub.add_parser(
@@ -230,6 +239,12 @@ def _report(args: argparse.Namespace) -> int:
     for name, value in given.items():
         if not 0.0 < value <= 1.0:
             raise SpecError(f"--{name}: must be in (0, 1]")
+    refusals: tuple[type[Exception], ...] = (ReportError,)
+    if args.designs:  # the designs figure draws with coopt render's replays; the simulators are imported only then
+        from coopt.services.render import RenderError
+        from coopt.services.render import stills as replayed
+
+        refusals += (RenderError,)
     try:
         paths = write_report(
             args.experiment_dir,
@@ -238,8 +253,10 @@ def _report(args: argparse.Namespace) -> int:
             formats=formats,
             reconstruct_retrain_end=args.reconstruct_retrain_end,
             as_study=args.as_study,
+            stills=replayed(args.experiment_dir) if args.designs else None,
+            designs_run=args.designs_run,
         )
-    except ReportError as err:
+    except refusals as err:
         raise SpecError(str(err)) from None
     for path in paths:
         print(path)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +55,7 @@ from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import Policy
 
 DEFAULT_FPS = 25
+STILL_SIZE = (300, 200)  # a still in the report's designs figure
 SHEET_NAME = "best-designs.png"
 CAPTION_HEIGHT = 22
 FORMATS = (".gif", ".png")
@@ -180,13 +181,7 @@ def render(
             " --design, or leave --out out to write them into the experiment's renders/"
         )
     still = out is not None and Path(out).suffix.lower() == ".png"
-    renderings = [replay(experiment, row, None if still else fps, size) for row in rows]
-    wrong = [r for r in renderings if not r.matches]
-    if wrong:
-        raise RenderError(
-            "the replay does not score what was logged, so nothing was written: "
-            + "; ".join(r.describe() for r in wrong)
-        )
+    renderings = _checked([replay(experiment, row, None if still else fps, size) for row in rows])
     written = []
     for rendering in renderings:
         path = (
@@ -201,6 +196,32 @@ def render(
         sheet(renderings, path)
         return Written(written, path)
     return Written(written)
+
+
+def stills(folder: str | Path, size: tuple[int, int] = STILL_SIZE) -> Callable[[pd.DataFrame], list[np.ndarray]]:
+    """What ``coopt report --designs`` hands the report (:data:`coopt.services.analysis.report.Stills`):
+    for rows of the experiment in ``folder`` (each named by its run_id, design_id and phase, as
+    ``--run --design --phase`` names it), each replayed with its logged controller, its last frame;
+    RenderError, and no figure, when a replay does not score what was logged."""
+    folder = Path(folder)
+    experiment, log = experiment_of(folder), read_log(folder)
+
+    def draw(rows: pd.DataFrame) -> list[np.ndarray]:
+        chosen = [chosen_rows(log, r.run_id, int(r.design_id), r.phase)[0] for r in rows.itertuples()]
+        return [r.playback.frames[-1] for r in _checked([replay(experiment, row, None, size) for row in chosen])]
+
+    return draw
+
+
+def _checked(renderings: list[Rendering]) -> list[Rendering]:
+    """``renderings`` if each replay scored its logged fitness; RenderError with both numbers otherwise."""
+    wrong = [r for r in renderings if not r.matches]
+    if wrong:
+        raise RenderError(
+            "the replay does not score what was logged, so nothing was written: "
+            + "; ".join(r.describe() for r in wrong)
+        )
+    return renderings
 
 
 def sheet(renderings: Sequence[Rendering], path: Path, stills: int = 4) -> None:

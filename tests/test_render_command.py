@@ -21,8 +21,10 @@ import coopt
 from coopt.envs.gym_view import Advance
 from coopt.envs.registry import make_problem
 from coopt.envs.rem2d.gym_env import Rem2DEnv
+from coopt.services.analysis.report import write_report
+from coopt.services.analysis.statistics import best_designs
 from coopt.services.experiment.spec import validate
-from coopt.services.render import Rendering, play, replay
+from coopt.services.render import Rendering, play, replay, stills
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import Policy
 from tests.service_harness import TINY
@@ -213,6 +215,48 @@ def test_a_retrained_designs_search_row_and_a_log_not_written_yet_render_too(fol
     logged = float(searched.fitness)
     assert f"replayed fitness {logged!r}, logged {logged!r}" in done.stdout
     assert f"{row.run_id} design {row.design_id} (search" in done.stdout
+
+
+def test_coopt_report_designs_shows_each_configurations_best_and_one_runs_new_bests(folder, tmp_path):
+    copy = tmp_path / "seen"
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("renders", "figures", "*.lock"))
+    done = coopt_cli("report", str(copy), "--resamples", "50", cwd=tmp_path)
+    assert done.returncode == 0 and not (copy / "figures" / "designs.png").exists()  # only when asked for
+    done = coopt_cli("report", str(copy), "--resamples", "50", "--designs", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    with Image.open(copy / "figures" / "designs.png") as image:
+        assert image.format == "PNG" and image.width > 1000
+    assert "`figures/designs.png`: a still of each configuration's best design" in (copy / "summary.md").read_text()
+
+    # the rows it shows: the best of each configuration, then a run's new bests (the best design's run unless named)
+    log = coopt.load(folder)
+    shown: list[list[tuple]] = []
+    replayed = stills(copy)
+
+    def recorded(rows):
+        shown.append(list(zip(rows.run_id, rows.design_id, rows.phase)))
+        return replayed(rows)
+
+    best = best_designs(log)
+    for run in (None, "retrain_every_new_best-0.5-s1"):
+        shown.clear()
+        write_report(copy, resamples=50, stills=recorded, designs_run=run)
+        searched = log[(log.run_id == (run or best.loc[best.fitness.idxmax(), "run_id"])) & (log.phase == "search")]
+        new_bests = searched[searched.is_new_best]
+        assert len(new_bests) <= 6  # all of them, then (more are thinned evenly to 6)
+        assert shown == [
+            list(zip(best.run_id, best.design_id, best.phase)),
+            [(r.run_id, r.design_id, "search") for r in new_bests.itertuples()],
+        ]
+        assert len(shown[1]) >= 1 and shown[0][1][2] == "retrain"  # a two-phase configuration's best: its retrain
+
+    for args, message in [
+        (["--designs", "--designs-run", "nope"], "designs_run: no run 'nope' in the log; its runs: single_phase-1-s1"),
+        (["--designs-run", "single_phase-1-s1"], "designs_run: names the run of the designs figure, so it needs"),
+        (["--designs", "--as-study"], "designs: the designs figure is coopt's, not the study's"),
+    ]:
+        done = coopt_cli("report", str(copy), *args, cwd=tmp_path)
+        assert done.returncode == 2 and message in done.stderr, done.stderr
 
 
 def test_a_folder_without_an_experiment_is_named(tmp_path):

@@ -7,3 +7,8 @@ P_BEST_IDENTIFIED = "p_best_identified"
 COMPLEXITY = "complexity"
 WORKERS = "workers"
 FIGURES = (BEST_SO_FAR, EVERY_NEW_BEST_MINUS_END, P_BEST_IDENTIFIED, COMPLEXITY, WORKERS)  # in the order drawn
+# Drawn only when asked for (coopt report --designs): its stills replay designs in their simulators,
+# seconds each, which the server's reports (redrawn as rows come in) do not pay; its dashboard shows
+# the designs themselves, animated, through /experiments/{id}/designs/.
+DESIGNS = "designs"
+ON_REQUEST = (DESIGNS,)

@@ -13,6 +13,10 @@ and writes, into ``experiment_dir/figures/``:
 - ``complexity.<fmt>`` (Experiment 3): complexity of the best design so far;
 - ``workers.<fmt>``: the workers' timeline, one bar per task per worker,
   grouped by node, from the rows' ``started_at`` / ``finished_at``;
+- ``designs.<fmt>`` (Experiment 3, seen), only when the caller hands in
+  ``stills``: a still of the best design of each configuration, and of the
+  designs one run's search took for its best as it went, each with its
+  fitness and complexity;
 
 and ``summary.md`` / ``summary.csv`` in ``experiment_dir`` (the summary also
 gives each worker's busy fraction: its tasks' time over the dispatch span). A figure whose
@@ -27,11 +31,21 @@ Every curve is a mean over seeds with a shaded percentile-bootstrap band; see
 and the summary the way the study's ``src/plot_src.py`` computed them
 (``services/analysis/as_study.py``), into ``experiment_dir/as_study/``, every title
 saying so; coopt's own figures are left as they are.
+
+Why ``stills`` is handed in: a still is a logged design replayed with its
+logged controller in its problem's simulator (``services/render.py``), which
+needs the spec in the experiment's store and the simulators, learners and
+their system libraries; the analysis reads a Parquet log anywhere and imports
+nothing of the service. So the report picks the rows and lays the figure out,
+and its caller (``coopt report --designs``, ``coopt.report(designs=True)``)
+hands in the function that draws a row. It is asked for, not drawn by default:
+a replay costs a simulated episode per design (seconds for a long gym-rem 3D
+episode), which every report would otherwise pay, the server's live ones too.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +53,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
@@ -53,11 +68,13 @@ from coopt.services.analysis import as_study as study  # noqa: E402
 from coopt.services.analysis.figures import (  # noqa: E402
     BEST_SO_FAR,
     COMPLEXITY,
+    DESIGNS,
     EVERY_NEW_BEST_MINUS_END,
     P_BEST_IDENTIFIED,
     WORKERS,
 )
 from coopt.services.analysis.statistics import Band, Curve  # noqa: E402
+from coopt.strategies.budget import configuration_label  # noqa: E402
 
 POINTS = 100
 STEPS_LABEL = "steps (search + retraining)"
@@ -68,6 +85,10 @@ LINESTYLES = {
     statistics.EVERY_NEW_BEST: "-.",
 }
 RECONSTRUCTED_LINESTYLE = ":"
+NEW_BESTS_SHOWN = 6  # of one run's new bests, evenly along its search, the first and the last among them
+
+# Log rows (with run_id, design_id and phase) -> each row's design replayed, its last frame (H x W x 3 uint8).
+Stills = Callable[[pd.DataFrame], Sequence[np.ndarray]]
 
 
 class ReportError(ValueError):
@@ -333,6 +354,59 @@ def _figures(result: _Analysis, confidence: float, as_study_text: bool) -> dict[
     }
 
 
+def _designs_run(frame: pd.DataFrame, best: pd.DataFrame, run: str | None) -> str:
+    """The run whose new bests are shown: ``run``, or the one that found the best design of all."""
+    if run is None:
+        return str(best.loc[best["fitness"].idxmax(), "run_id"])
+    runs = list(dict.fromkeys(frame["run_id"]))
+    if run not in runs:
+        raise ReportError(f"designs_run: no run {run!r} in the log; its runs: {', '.join(runs)}")
+    return run
+
+
+def _evenly(rows: pd.DataFrame, count: int) -> pd.DataFrame:
+    """At most ``count`` of ``rows``, evenly spaced, the first and the last among them."""
+    if len(rows) <= count:
+        return rows
+    return rows.iloc[sorted({round(k) for k in np.linspace(0, len(rows) - 1, count)})]
+
+
+def _designs_figure(best: pd.DataFrame, run: str, new_bests: pd.DataFrame, stills: Stills) -> Figure:
+    """Two rows of stills: each configuration's best design, then ``run``'s new bests along its search."""
+    rows = [
+        (
+            "Best design of each configuration (its quality: retrained fitness for two-phase strategies)",
+            best,
+            [
+                f"{configuration_label(r.strategy, r.budget_per_design)}: {r.run_id} design {r.design_id}"
+                for r in best.itertuples()
+            ],
+        ),
+        (
+            f"The new bests of {run}'s search, in order (search fitness)",
+            new_bests,
+            [f"design {r.design_id}, at {r.steps_total:,.0f} steps" for r in new_bests.itertuples()],
+        ),
+    ]
+    columns = max(len(best), len(new_bests), 1)
+    fig = plt.figure(figsize=(2.8 * max(columns, 3), 5.4), layout="constrained")
+    fig.suptitle(
+        "Designs found, each replayed with its logged controller to its last frame"
+        " (Experiment 3: do smaller budgets find simpler designs?)",
+        fontsize=10,
+    )
+    for subfigure, (title, chosen, captions) in zip(fig.subfigures(2, 1), rows):
+        subfigure.suptitle(title, fontsize=9, x=0.01, ha="left")
+        images = stills(chosen) if len(chosen) else []
+        for k, ax in enumerate(subfigure.subplots(1, columns, squeeze=False)[0]):
+            ax.set_axis_off()
+            if k < len(images):
+                row = chosen.iloc[k]
+                ax.imshow(images[k])
+                ax.set_title(f"{captions[k]}\nfitness {row['fitness']:.4g}, complexity {row['complexity']}", fontsize=7)
+    return fig
+
+
 NO_TIMESTAMPS = "no started_at / finished_at in this log (written before coopt logged them): no timeline"
 LABELLED_WORKERS = 48  # above this many, the y axis names the nodes instead of every worker
 
@@ -497,7 +571,7 @@ def _settings_notes(result: _Analysis, settings: _Settings) -> list[str]:
     ]
 
 
-def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> list[str]:
+def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool, designs_run: str | None) -> list[str]:
     """What each figure shows in this experiment, including absent comparisons."""
     ext = "/".join(formats)
     difference = ", ".join(b.label for b in result.differences) if result.differences else f"not drawn: {NO_DIFFERENCE}"
@@ -511,6 +585,11 @@ def _figure_notes(result: _Analysis, formats: Sequence[str], as_study: bool) -> 
     ]
     if not as_study:
         notes.append(f"- `{FIGURES_FOLDER}/{WORKERS}.{ext}`: the workers' timeline, one bar per task (see Workers).")
+    if designs_run is not None:
+        notes.append(
+            f"- `{FIGURES_FOLDER}/{DESIGNS}.{ext}`: a still of each configuration's best design, and of the new bests"
+            f" of {designs_run}'s search, each replayed with its logged controller to its last frame."
+        )
     return notes
 
 
@@ -554,6 +633,7 @@ def _summary_markdown(
     settings: _Settings,
     formats: Sequence[str],
     busy: statistics.WorkerBusy | None,
+    designs_run: str | None,
 ) -> str:
     """The human-readable summary: settings, tables, figure notes."""
     problems = ", ".join(sorted(map(str, frame["problem"].unique())))
@@ -585,7 +665,7 @@ def _summary_markdown(
         "",
         "## Figures",
         "",
-        *_figure_notes(result, formats, settings.as_study),
+        *_figure_notes(result, formats, settings.as_study, designs_run),
         "",
     ]
     if busy is not None:
@@ -631,6 +711,8 @@ def write_report(
     seed: int = 0,
     short_run_fraction: float | None = None,
     as_study: bool = False,
+    stills: Stills | None = None,
+    designs_run: str | None = None,
 ) -> list[Path]:
     """Write the figures and summaries of one experiment; return the paths written.
 
@@ -639,14 +721,20 @@ def write_report(
     the study's code did, into ``experiment_dir/as_study/``, with the study's
     fixed settings (passing ``confidence``, ``coverage``,
     ``reconstruct_retrain_end`` or ``short_run_fraction`` with it is an
-    error). Raises ``ReportError`` naming the file or option when the log or
-    the options are unusable; nothing is written then.
+    error). ``stills`` draws ``designs`` too (see the module docstring), with
+    the new bests of ``designs_run`` (default: the run that found the best
+    design of all). Raises ``ReportError`` naming the file or option when the
+    log or the options are unusable; nothing is written then.
     """
     directory = Path(experiment_dir)
     names = _check_formats(formats)
     if as_study:
         _check_as_study_options(confidence, coverage, reconstruct_retrain_end, short_run_fraction)
+        if stills is not None:
+            raise ReportError("designs: the designs figure is coopt's, not the study's; draw it without --as-study")
         confidence = study.CONFIDENCE
+    if designs_run is not None and stills is None:
+        raise ReportError("designs_run: names the run of the designs figure, so it needs designs (--designs)")
     settings = _Settings(confidence, resamples, coverage, reconstruct_retrain_end, seed, short_run_fraction, as_study)
     frame = _read_log(directory)
     try:
@@ -662,10 +750,17 @@ def write_report(
     if not as_study:  # the timeline is about this experiment's workers, not the study's curves
         busy = statistics.worker_busy(frame)
         figures[WORKERS] = _workers_figure(frame, busy)
+    if stills is not None:
+        best = statistics.best_designs(frame)
+        if best.empty:
+            raise ReportError(f"{directory / LOG_NAME}: no quality rows yet, so no designs to show")
+        designs_run = _designs_run(frame, best, designs_run)
+        new_bests = _evenly(statistics.search_new_bests(frame, designs_run), NEW_BESTS_SHOWN)
+        figures[DESIGNS] = _designs_figure(best, designs_run, new_bests, stills)
     for stem, fig in figures.items():
         written += _save(fig, figures_dir / stem, names)
     markdown = out / SUMMARY_NAME
-    markdown.write_text(_summary_markdown(directory, frame, result, settings, names, busy))
+    markdown.write_text(_summary_markdown(directory, frame, result, settings, names, busy, designs_run))
     table = out / SUMMARY_TABLE_NAME
     result.table.to_csv(table)
     return [*written, markdown, table]
