@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import io
 import re
+import shutil
+import sqlite3
 import time
+from contextlib import closing
 
 import pytest
 from PIL import Image, ImageSequence
 
 from coopt.services.analysis.statistics import best_designs
-from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS
+from coopt.services.experiment.spec import ALLOW_MODULE_PLUGINS, validate
+from coopt.services.server.designs import DesignPictures
+from coopt.services.server.record import ExperimentRecord
 from coopt.strategies.budget import configuration_label
 from tests.gate import Gate
 from tests.service_harness import TINY, Server, rows, spec, wait_for
@@ -342,3 +347,23 @@ def test_a_design_is_drawn_once_as_coopt_render_draws_it_and_an_unknown_one_is_a
         refused = http.get(f"/experiments/shown/designs/{path}")
         assert refused.status_code == status and refused.json()["detail"].startswith(detail), refused.text
     assert http.get("/experiments/gone/designs/single_phase-1-s1/0.gif").json()["detail"] == "id: no experiment 'gone'"
+
+
+def test_a_running_experiments_design_is_drawn_again_once_it_has_more_rows(finished, tmp_path):
+    folder = tmp_path / "shown"  # as a running experiment's folder is: its store, no exported log yet
+    shutil.copytree(
+        finished.data / "shown", folder, ignore=shutil.ignore_patterns("*.lock", "evaluations.parquet", "renders")
+    )
+    record = ExperimentRecord("shown", folder, validate(spec("shown")), "running")
+    pictures = DesignPictures()
+    path = pictures.picture(record, "single_phase-1-s1", 0, None, "png")
+    assert path == folder / "live" / "renders" / "single_phase-1-s1-design0.png"
+    drawn = path.stat().st_mtime_ns
+    assert pictures.picture(record, "single_phase-1-s1", 0, None, "png") == path and path.stat().st_mtime_ns == drawn
+    with closing(sqlite3.connect(folder / "state.sqlite")) as conn, conn:  # the design gets a row more
+        columns = [c for (_, c, *_) in conn.execute("PRAGMA table_info(evaluations)") if c not in ("seq", "task_id")]
+        conn.execute(
+            f"INSERT INTO evaluations (seq, task_id, {', '.join(columns)}) SELECT 1000000, task_id || '-again',"
+            f" {', '.join(columns)} FROM evaluations WHERE run_id = 'single_phase-1-s1' AND design_id = 0"
+        )
+    assert pictures.picture(record, "single_phase-1-s1", 0, None, "png") == path and path.stat().st_mtime_ns > drawn
