@@ -30,6 +30,7 @@ const state = {
   designsAt: 0,          // when the designs were last asked for (0: not yet for this experiment)
   designsPending: 0,     // designs asked for and not loaded yet
   still: null,           // task_id of the latest evaluation whose still is shown
+  stopped: false,        // the selected experiment's stream ended: every evaluation is in
   selectedStatus: null,
 };
 
@@ -190,7 +191,7 @@ function select(x) {
   const id = x.id;
   const runTotalSteps = x.steps_total / Math.max(x.runs.length, 1);
   if (state.source) state.source.close();
-  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figures: shownFigures(x), figuresAt: 0, figuresPending: 0, bests: new Map(), designsShown: new Map(), designsAt: 0, designsPending: 0, still: null, selectedStatus: null });
+  Object.assign(state, { selected: id, runs: new Map(), seen: new Set(), latest: [], totalSteps: runTotalSteps, figures: shownFigures(x), figuresAt: 0, figuresPending: 0, bests: new Map(), designsShown: new Map(), designsAt: 0, designsPending: 0, still: null, stopped: false, selectedStatus: null });
   document.getElementById("chart-title").textContent = id;
   document.getElementById("figures-title").textContent = id;
   document.getElementById("designs-title").textContent = id;
@@ -201,7 +202,11 @@ function select(x) {
   const source = new EventSource(`/experiments/${encodeURIComponent(id)}/events`);
   source.addEventListener("evaluation", (message) => onEvaluation(JSON.parse(message.data).data));
   source.addEventListener("run_finished", (message) => onRunFinished(JSON.parse(message.data).data));
-  source.addEventListener("status", () => source.close());  // the experiment stopped: nothing more will come
+  source.addEventListener("status", () => {  // the experiment stopped: nothing more will come
+    source.close();
+    state.stopped = true;
+    scheduleRedraw();
+  });
   state.source = source;
   scheduleRedraw();
 }
@@ -302,10 +307,12 @@ function loadInto(link, url, alt, done) {
 }
 
 // Each configuration's best design as an animation. Drawing one replays its episode in a child
-// process of the coordinator, so while the experiment runs a configuration's design is asked for
-// again only when its best changed, at most every 30 s, and not while others are being drawn.
+// process of the coordinator, so a stopped experiment's are asked for once its stream has
+// replayed every evaluation, and while one runs a configuration's design is asked for again
+// only when its best changed, at most every 30 s, and not while others are being drawn.
 function refreshDesigns() {
   if (!state.selected || state.designsPending) return;
+  if (state.selectedStatus !== "running" && !state.stopped) return;
   const designKey = (row) => `${row.run_id}/${row.design_id}`;
   const changed = [...state.bests.entries()].sort().filter(([c, row]) => state.designsShown.get(c) !== designKey(row));
   if (!changed.length) return;
