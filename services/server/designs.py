@@ -18,6 +18,7 @@ once), in a thread of the API's pool, never on its event loop.
 
 from __future__ import annotations
 
+import sqlite3
 import subprocess
 import sys
 import threading
@@ -50,7 +51,10 @@ class DesignPictures:
             raise ServiceError(
                 404, f"run_id: no run {run_id!r} in experiment {record.name!r}; its runs: {', '.join(runs)}"
             )
-        rows = design_rows(record.folder / STORE_NAME, run_id, design_id, phase)
+        try:
+            rows = design_rows(record.folder / STORE_NAME, run_id, design_id, phase)
+        except sqlite3.OperationalError:  # its folder was deleted since the experiment was looked up
+            raise ServiceError(404, f"id: no experiment {record.name!r}") from None
         if not rows:
             of = f" with a {phase} row" if phase is not None else ""
             raise ServiceError(404, f"design_id: no design {design_id}{of} in run {run_id!r}")
