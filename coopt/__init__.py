@@ -100,11 +100,21 @@ def report(
     formats: Sequence[str] = ("png",),
     reconstruct_retrain_end: bool = False,
     as_study: bool = False,
+    designs: bool = False,
+    designs_run: str | None = None,
 ) -> list[Path]:
     """Redraw an experiment's figures and summary from its log, as ``coopt report`` does; return the
-    files written. ``as_study`` draws them the study's way, into ``folder/as_study/``."""
+    files written. ``as_study`` draws them the study's way, into ``folder/as_study/``. ``designs``
+    also draws ``figures/designs``: stills of each configuration's best design and of the new bests
+    of ``designs_run``'s search (default: the run that found the best design), each replayed in its
+    simulator, as ``coopt render`` replays it."""
     from coopt.services.analysis.report import write_report  # matplotlib is imported only for a report
 
+    stills = None
+    if designs:
+        from coopt.services.render import stills as replayed  # the simulators are imported only to draw designs
+
+        stills = replayed(folder)
     return write_report(
         folder,
         confidence=confidence,
@@ -113,6 +123,8 @@ def report(
         formats=formats,
         reconstruct_retrain_end=reconstruct_retrain_end,
         as_study=as_study,
+        stills=stills,
+        designs_run=designs_run,
     )
 
 
@@ -121,19 +133,21 @@ def render(
     *,
     run: str | None = None,
     design: int | None = None,
+    phase: str | None = None,
     out: str | os.PathLike | None = None,
     fps: float = 25,
     size: tuple[int, int] = (480, 320),
 ) -> list[Path]:
     """Replay logged designs with their logged controllers and write their episodes, as ``coopt
     render`` does; return the files written. ``design`` (a ``design_id``, with ``run`` if several runs
-    have it), else the best quality design of ``run``, else of each configuration; ``out`` (one
+    have it; ``phase`` "search" or "retrain" picks its row of that phase), else the best quality
+    design of ``run``, else of each configuration; ``out`` (one
     design; ``.gif`` or ``.png``) or ``folder/renders/`` (with ``best-designs.png``, stills of each
     configuration's best, when neither run nor design is named). Raises ``RenderError`` (a ValueError) for
     bad input and for a replay whose fitness is not the logged one (then nothing is written)."""
     from coopt.services.render import render as render_designs  # the simulators are imported only to render
 
-    return render_designs(folder, run=run, design=design, out=out, fps=fps, size=size).paths
+    return render_designs(folder, run=run, design=design, phase=phase, out=out, fps=fps, size=size).paths
 
 
 def make_env(

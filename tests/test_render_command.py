@@ -21,8 +21,10 @@ import coopt
 from coopt.envs.gym_view import Advance
 from coopt.envs.registry import make_problem
 from coopt.envs.rem2d.gym_env import Rem2DEnv
+from coopt.services.analysis.report import write_report
+from coopt.services.analysis.statistics import best_designs
 from coopt.services.experiment.spec import validate
-from coopt.services.render import Rendering, play, replay
+from coopt.services.render import Rendering, play, replay, stills
 from coopt.workers.learners import make_learner
 from coopt.workers.learners.base import Policy
 from tests.service_harness import TINY
@@ -182,12 +184,81 @@ def test_one_design_as_a_still_or_a_smaller_gif(folder, tmp_path):
         (["--fps", "0"], "--fps: must be a positive number"),
         (["--size", "4x4"], "--size: must be WIDTHxHEIGHT, each 16 to 4096 pixels, got (4, 4)"),
         (["--size", "wide"], "--size: must be WIDTHxHEIGHT in pixels, e.g. 480x320"),
+        (["--design", "0", "--phase", "later"], "--phase: must be search or retrain, got 'later'"),
+        (["--phase", "search"], "--phase: names one row of a design, so it needs --design"),
+        (
+            ["--run", "single_phase-1-s1", "--design", "0", "--phase", "retrain"],
+            "--phase: design 0 of single_phase-1-s1 has no retrain row",
+        ),
     ],
 )
 def test_bad_input_is_exit_2_naming_it_and_writes_nothing(folder, tmp_path, args, message):
     done = coopt_cli("render", str(folder), *args, cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert not (tmp_path / "one.gif").exists() and not (tmp_path / "one.mp4").exists()
+
+
+def test_a_retrained_designs_search_row_and_a_log_not_written_yet_render_too(folder, tmp_path):
+    log = coopt.load(folder)
+    retrained = log[log.phase == "retrain"].iloc[0]
+    searched = log[(log.run_id == retrained.run_id) & (log.design_id == retrained.design_id)].iloc[0]
+    assert searched.phase == "search"
+    copy = tmp_path / "seen"  # as a running experiment's folder is: its store, no Parquet log yet
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("renders", "*.lock", "evaluations.parquet"))
+    for phase, row in (("search", searched), ("retrain", retrained), (None, retrained)):
+        written = coopt.render(
+            copy, run=row.run_id, design=int(row.design_id), phase=phase, out=tmp_path / f"{phase}.png"
+        )
+        assert written == [tmp_path / f"{phase}.png"]
+    done = coopt_cli(
+        "render", str(copy), "--run", row.run_id, "--design", str(row.design_id), "--phase", "search", cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    logged = float(searched.fitness)
+    assert f"replayed fitness {logged!r}, logged {logged!r}" in done.stdout
+    assert f"{row.run_id} design {row.design_id} (search" in done.stdout
+
+
+def test_coopt_report_designs_shows_each_configurations_best_and_one_runs_new_bests(folder, tmp_path):
+    copy = tmp_path / "seen"
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("renders", "figures", "*.lock"))
+    done = coopt_cli("report", str(copy), "--resamples", "50", cwd=tmp_path)
+    assert done.returncode == 0 and not (copy / "figures" / "designs.png").exists()  # only when asked for
+    done = coopt_cli("report", str(copy), "--resamples", "50", "--designs", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    with Image.open(copy / "figures" / "designs.png") as image:
+        assert image.format == "PNG" and image.width > 1000
+    assert "`figures/designs.png`: a still of each configuration's best design" in (copy / "summary.md").read_text()
+
+    # the rows it shows: the best of each configuration, then a run's new bests (the best design's run unless named)
+    log = coopt.load(folder)
+    shown: list[list[tuple]] = []
+    replayed = stills(copy)
+
+    def recorded(rows):
+        shown.append(list(zip(rows.run_id, rows.design_id, rows.phase)))
+        return replayed(rows)
+
+    best = best_designs(log)
+    for run in (None, "retrain_every_new_best-0.5-s1"):
+        shown.clear()
+        write_report(copy, resamples=50, stills=recorded, designs_run=run)
+        searched = log[(log.run_id == (run or best.loc[best.fitness.idxmax(), "run_id"])) & (log.phase == "search")]
+        new_bests = searched[searched.is_new_best]
+        assert len(new_bests) <= 6  # all of them, then (more are thinned evenly to 6)
+        assert shown == [
+            list(zip(best.run_id, best.design_id, best.phase)),
+            [(r.run_id, r.design_id, "search") for r in new_bests.itertuples()],
+        ]
+        assert len(shown[1]) >= 1 and shown[0][1][2] == "retrain"  # a two-phase configuration's best: its retrain
+
+    for args, message in [
+        (["--designs", "--designs-run", "nope"], "designs_run: no run 'nope' in the log; its runs: single_phase-1-s1"),
+        (["--designs-run", "single_phase-1-s1"], "designs_run: names the run of the designs figure, so it needs"),
+        (["--designs", "--as-study"], "designs: the designs figure is coopt's, not the study's"),
+    ]:
+        done = coopt_cli("report", str(copy), *args, cwd=tmp_path)
+        assert done.returncode == 2 and message in done.stderr, done.stderr
 
 
 def test_a_folder_without_an_experiment_is_named(tmp_path):
