@@ -57,6 +57,9 @@ def test_the_server_keeps_every_promise_of_its_openapi_document(tmp_path, token,
             sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
             "run", f"{server.url}/openapi.json", "--checks", "all", "--max-examples", "15", "--seed", "1",
             "--generation-database", "none", "--request-timeout", "30",
+            # hypothesis' too_slow health check times data generation: on a loaded machine it fails
+            # a run that is otherwise right, so it would test the machine's speed, not the contract
+            "--suppress-health-check", "too_slow",
         ]  # fmt: skip
         if token:
             command += ["--header", f"Authorization: Bearer {token}"]
