@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test image-test lint bench clean
 
 run: $(STAMP)
 	$(VENV)/bin/coopt run examples/quick-rem2d.yaml
@@ -14,6 +14,11 @@ run: $(STAMP)
 # for a server, a Ray or a held run, and no test depends on the machine's speed.
 test: $(STAMP)
 	$(PY) -m pytest -n auto --dist loadfile
+
+# docker/Dockerfile built with podman, a run inside it and compose's roles as containers (tests/test_image.py):
+# about 15 minutes from nothing, so not part of `make test`; podman's layer cache makes a rerun quick.
+image-test: $(STAMP)
+	$(PY) -m pytest -m image -p no:xdist tests/test_image.py
 
 # ruff's lint and format check (rules and their exceptions in pyproject.toml); CI runs it before the tests.
 lint: $(STAMP)
@@ -24,7 +29,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
 $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/apt-install.sh \
-          scripts/install-chromium.sh scripts/install-render-libs.sh \
+          scripts/install-chromium.sh scripts/install-render-libs.sh scripts/install-podman.sh \
           envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
@@ -34,6 +39,7 @@ $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scri
 	$(PY) -m pip install --quiet --no-deps -e .
 	bash scripts/install-chromium.sh
 	bash scripts/install-render-libs.sh
+	bash scripts/install-podman.sh
 	touch $@
 
 clean:

@@ -2,10 +2,15 @@
 # Build from the repository root:  docker build -f docker/Dockerfile -t coopt .
 # The same set-up steps run outside Docker in `make test` (requirements.lock,
 # scripts/build_evogym.py); docker/compose.yaml starts the three roles.
+# Without a registry (the project's machines): scripts/build_image.py builds it with
+# podman on a stand-in base, pip reading a folder of wheels (docs/cluster.md).
 
 ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 
 FROM ${PYTHON_IMAGE} AS base
+# Unset here, so pip uses the registries; scripts/build_image.py points it at a
+# pip.conf that installs from a mounted folder of wheels instead (no index).
+ARG PIP_CONFIG_FILE
 ENV PIP_NO_CACHE_DIR=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
@@ -22,12 +27,14 @@ RUN pip install --upgrade pip==25.3 \
 # evogym 2.0.0 has no Python 3.11 wheel: build it once, in its own stage, with
 # the same script the local set-up uses (it installs its own apt build deps).
 FROM base AS evogym
+ARG PIP_CONFIG_FILE
 COPY scripts/build_evogym.py scripts/
 RUN python scripts/build_evogym.py
 
 # coopt's own wheel, in a stage with a C compiler: pip compiles rem2d's episode
 # loop (setup.py, envs/rem2d/native.py), and the runtime stage has no compiler.
 FROM base AS coopt
+ARG PIP_CONFIG_FILE
 # hadolint ignore=DL3008
 RUN apt-get update \
  && apt-get install -y --no-install-recommends gcc libc6-dev \

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # apt-install.sh WHAT PACKAGE...: install those of Debian's PACKAGEs that are missing, as root, once
 # per machine; does nothing when all are there. WHAT says what they are for, in the error a non-root
-# user gets. The set-up's system packages go through here (install-chromium.sh, install-render-libs.sh).
+# user gets. The set-up's system packages go through here (install-chromium.sh, install-render-libs.sh, install-podman.sh).
 set -euo pipefail
 what=$1
 shift
