@@ -139,12 +139,14 @@ def dpkg_installed(package: str) -> bool:
 
 
 def download_sdist(work: Path) -> Path:
-    # evogym declares Python < 3.11, so pip must be told to fetch it anyway.
+    # evogym declares Python < 3.11, so pip must be told to fetch it anyway. Only evogym's
+    # source: its build back-end (setuptools, wheel) comes as wheels, so a wheels-only
+    # folder serves it too (scripts/build_image.py's).
     pip(
         "download",
         "--no-deps",
         "--no-binary",
-        ":all:",
+        "evogym",
         "--ignore-requires-python",
         "--dest",
         str(work),
@@ -160,8 +162,11 @@ def download_sdist(work: Path) -> Path:
 
 
 def unpack(sdist: Path, work: Path) -> Path:
+    # The archive's digest is checked first; tarfile's "data" filter guards the paths too where
+    # Python has it (3.11.4 and later: not Debian's 3.11.2, which the stand-in base image has).
+    safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
     with tarfile.open(sdist) as archive:
-        archive.extractall(work, filter="data")
+        archive.extractall(work, **safe)
     return work / f"evogym-{UPSTREAM_VERSION}"
 
 

@@ -88,7 +88,7 @@ def fill_wheelhouse() -> None:
     packages = [*WHEELS_PINNED, *build_evogym.BUILD_REQUIRES]
     run([*pip, *packages, "--requirement", str(ROOT / "requirements.lock")], what="the wheelhouse")
     evogym = f"evogym=={build_evogym.UPSTREAM_VERSION}"
-    run([*pip, "--no-binary", ":all:", "--ignore-requires-python", evogym], what="evogym's source")
+    run([*pip, "--no-binary", "evogym", "--ignore-requires-python", evogym], what="evogym's source")
     (WHEELS / "pip.conf").write_text("[global]\nno-index = true\nfind-links = /wheelhouse\n")
 
 
