@@ -39,12 +39,19 @@ services:
 
   coordinator:
     <<: *image
-    command: ["coopt", "serve", "--host", "0.0.0.0", "--port", "8000", "--data", "/data", "--ray-address", "ray-head:6379"]
+    # A Ray driver needs a Ray node on its own host (a raylet and an object store beside it):
+    # the coordinator's container joins the cluster with no CPUs, then serves.
+    command:
+      - sh
+      - -c
+      - >-
+        ray start --address=ray-head:6379 --num-cpus=0 --disable-usage-stats
+        && exec coopt serve --host 0.0.0.0 --port 8000 --data /data --ray-address ray-head:6379
     environment:
       <<: *ray-auth
       COOPT_TOKEN: ${COOPT_TOKEN:?set COOPT_TOKEN to a secret}
     ports:
-      - "127.0.0.1:8000:8000"
+      - "127.0.0.1:${COOPT_PORT:-8000}:8000"
     volumes:
       - coopt-data:/data
     depends_on:

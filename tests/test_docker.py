@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -52,6 +53,8 @@ def test_compose_has_head_scalable_workers_and_a_guarded_coordinator():
     assert all(p.startswith("127.0.0.1:") for p in coordinator["ports"])
     assert coordinator["environment"]["COOPT_TOKEN"].startswith("${COOPT_TOKEN")
     assert any(v.endswith(":/data") for v in coordinator["volumes"])
+    # a Ray driver needs a node on its own host: the coordinator's container joins with no CPUs first
+    assert coordinator["command"][2].startswith("ray start --address=ray-head:6379 --num-cpus=0")
     for name in ("ray-head", "coordinator"):
         assert SERVICES[name]["healthcheck"]["test"][0] == "CMD"
 
@@ -75,6 +78,16 @@ def test_every_role_joins_the_ray_cluster_with_one_shared_token():
         env = service["environment"]
         assert env["RAY_AUTH_MODE"] == "token", name
         assert env["RAY_AUTH_TOKEN"].startswith("${RAY_AUTH_TOKEN:?"), name  # required, never a default
+
+
+def role(service: str) -> list[str]:
+    """A role's command; of the coordinator's ``sh -c "ray start ... && exec coopt serve ..."``, the
+    last step only: here the head's node is on the coordinator's machine, so it joins no node of its own
+    (tests/test_image.py runs the whole command, in containers)."""
+    argv = SERVICES[service]["command"]
+    if argv[:2] == ["sh", "-c"]:
+        argv = shlex.split(argv[2].rsplit("&& exec ", 1)[1])
+    return argv
 
 
 def local(argv: list[str], ray_port: int, api_port: int, data: Path) -> list[str]:
@@ -144,9 +157,9 @@ def test_the_compose_roles_run_outside_docker(tmp_path):
     env.update({k: str(v) for k, v in SERVICES["coordinator"]["environment"].items() if not str(v).startswith("${")})
     # Ray's socket paths must stay short (unix sockets), so not under tmp_path.
     temp = [f"--temp-dir={tempfile.mkdtemp(prefix='coopt-compose-')}"]
-    head = local(SERVICES["ray-head"]["command"], ray_port, api_port, tmp_path)
-    worker = local(SERVICES["ray-worker"]["command"], ray_port, api_port, tmp_path)
-    coordinator = local(SERVICES["coordinator"]["command"], ray_port, api_port, tmp_path / "data")
+    head = local(role("ray-head"), ray_port, api_port, tmp_path)
+    worker = local(role("ray-worker"), ray_port, api_port, tmp_path)
+    coordinator = local(role("coordinator"), ray_port, api_port, tmp_path / "data")
     started: list[subprocess.Popen] = []
 
     def start(argv):
