@@ -16,7 +16,7 @@ test: $(STAMP)
 	$(PY) -m pytest -n auto --dist loadfile
 
 # docker/Dockerfile built with podman, a run inside it and compose's roles as containers (tests/test_image.py):
-# about 15 minutes from nothing, so not part of `make test`; podman's layer cache makes a rerun quick.
+# about 25 minutes from nothing, so not part of `make test`; with podman's layer cache a rerun takes about 3 minutes.
 image-test: $(STAMP)
 	$(PY) -m pytest -m image -p no:xdist tests/test_image.py
 

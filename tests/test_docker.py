@@ -1,8 +1,9 @@
 """docker/: the Dockerfile lints clean, compose has the roles it promises, and
 every command in compose runs here, outside Docker, as a real cluster.
 
-There is no Docker engine on these machines, so the compose roles are started
-as plain processes with per-machine substitutions only: loopback instead of
+There is no Docker engine on these machines, so here the compose roles are
+started as plain processes (tests/test_image.py, outside ``make test``, runs them
+as containers with podman), with per-machine substitutions only: loopback instead of
 0.0.0.0, free ports instead of 6379/8000, a temp folder instead of /data.
 """
 

@@ -7,7 +7,7 @@ it, and docker/compose.yaml's three roles run as containers on this host (a
 Ray head, one worker, the coordinator; Ray's token authentication on, the API
 on 127.0.0.1) and finish a spec submitted over REST, whose log is read back.
 
-Not part of ``make test``: a build from nothing takes about 15 minutes on 2
+Not part of ``make test``: a build from nothing took about 25 minutes on 2
 cores (evogym and rem2d's loop are compiled in the image), more than the whole
 suite. ``make image-test`` runs it (the ``image`` marker, deselected by
 pyproject.toml's addopts); a second run reuses podman's layers. Skipped, with
