@@ -17,7 +17,9 @@ test: $(STAMP)
 
 # docker/Dockerfile built with podman, a run inside it and compose's roles as containers (tests/test_image.py):
 # about 25 minutes from nothing, so not part of `make test`; with podman's layer cache a rerun takes about 3 minutes.
+# It installs podman and what the build needs first (scripts/install-podman.sh), which `make test` does not need.
 image-test: $(STAMP)
+	bash scripts/install-podman.sh
 	$(PY) -m pytest -m image -p no:xdist tests/test_image.py
 
 # ruff's lint and format check (rules and their exceptions in pyproject.toml); CI runs it before the tests.
@@ -29,7 +31,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
 $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scripts/apt-install.sh \
-          scripts/install-chromium.sh scripts/install-render-libs.sh scripts/install-podman.sh \
+          scripts/install-chromium.sh scripts/install-render-libs.sh \
           envs/rem2d/native.py envs/rem2d/drive.c envs/rem2d/drive.h
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==25.3
@@ -39,7 +41,6 @@ $(STAMP): pyproject.toml setup.py requirements.lock scripts/build_evogym.py scri
 	$(PY) -m pip install --quiet --no-deps -e .
 	bash scripts/install-chromium.sh
 	bash scripts/install-render-libs.sh
-	bash scripts/install-podman.sh
 	touch $@
 
 clean:
