@@ -24,6 +24,7 @@ def in_process_rows(spec: dict[str, Any], folder: Path) -> pd.DataFrame:
         engine.flush()  # the reservation is durable before the task runs
         engine.on_result(list(trainer.train(task))[-1])
         engine.flush()
+    engine.flush()  # what asking for the last task wrote (the runs finished)
     assert engine.done
     store.export_parquet(folder / "evaluations.parquet")
     store.close()
