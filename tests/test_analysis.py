@@ -155,6 +155,14 @@ def test_successive_halving_quality_is_its_top_rung_by_the_one_rule_for_a_row_an
     assert sum(each_row) == 7 + 5 + 1 + 1  # single phase's search rows, the two-phase retrains, the top rung
 
 
+def test_an_early_stop_variant_label_takes_its_strategy_s_quality_phase():
+    """benchmarks/strategies.py labels a strategy's early-stop variant ``strategy+rule``: a single-phase
+    variant's quality is its search's (it has no retrains), a two-phase one's its retrains'."""
+    assert quality_phase("single_phase+gesp") == quality_phase("single_phase") == "search"
+    assert quality_phase("retrain_end+median") == quality_phase("retrain_end") == "retrain"
+    assert quality_phase("someone_elses_strategy") == "retrain"
+
+
 def test_coverage_rule_keeps_points_where_enough_seeds_have_data():
     strict = by_label(statistics.curves(hand_log(), points=POINTS, coverage=0.75))["single_phase @ 0.5"]
     loose = by_label(statistics.curves(hand_log(), points=POINTS, coverage=0.5))["single_phase @ 0.5"]

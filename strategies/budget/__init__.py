@@ -122,8 +122,11 @@ def counts_for_quality(phase: str, rung_budget: float) -> bool:
 def quality_phase(strategy: str) -> str:
     """The phase a run of ``strategy`` (its name) takes its quality from: the search's for a
     strategy that never retrains, the retrains' otherwise; a name the registry does not know
-    (a log from elsewhere) retrains, as :class:`BudgetStrategy` does unless told otherwise."""
-    return RETRAIN if STRATEGIES.get(strategy, BudgetStrategy).retrains else SEARCH
+    (a log from elsewhere) retrains, as :class:`BudgetStrategy` does unless told otherwise. A
+    variant's label ``strategy+early_stop`` (benchmarks/strategies.py keeps a strategy's early-stop
+    variants apart that way) is its strategy's."""
+    name = strategy.split("+", 1)[0]
+    return RETRAIN if STRATEGIES.get(name, BudgetStrategy).retrains else SEARCH
 
 
 def on_quality_curve(quality_from: str, phase: str, rung_budget: float) -> bool:
