@@ -25,13 +25,19 @@ an independent seed: a retrain is then a new training, and the question is
 "how good is this design when trained again", which exposes the winner's
 curse of picking the best of many noisy reduced-budget trainings. Promotions
 always use the design's search seed (whatever ``retrain_seed`` says).
+
+A slow search (``Search.slow``) may run apart from the scheduler, in another
+process (:class:`SearchApart`): the scheduler then asks it in two steps, the
+request when the last batch is told in full and the answer when it is in, and
+``next_task`` returns None meanwhile (``waiting_for_search``). It asks with the
+same arguments in the same order, so the designs, and every row, are the same.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -51,11 +57,40 @@ def derive_seed(run_seed: int, *path: int) -> int:
     return int(np.random.SeedSequence(run_seed, spawn_key=path).generate_state(1)[0])
 
 
+class SearchApart(Protocol):
+    """A search run apart from the scheduler (a slow one, where asking it delays no other run): asked
+    in one call, answered in a later one."""
+
+    def request(self, told: list[float] | None, budget_used: float) -> None:
+        """Tell ``told`` (the last batch's fitnesses in order; None before the first batch), then ask
+        the next batch, as ``Search.tell`` and ``Search.ask`` do."""
+
+    def answer(self) -> list[Design] | None:
+        """The batch last requested once it is in, then None until the next request."""
+
+
+class _SearchHere:
+    """A search asked in the scheduler's own process: the answer is in as soon as it is requested."""
+
+    def __init__(self, search: Search) -> None:
+        self.search = search
+        self._batch: list[Design] | None = None
+
+    def request(self, told: list[float] | None, budget_used: float) -> None:
+        if told is not None:
+            self.search.tell(told)
+        self._batch = self.search.ask(budget_used)
+
+    def answer(self) -> list[Design] | None:
+        batch, self._batch = self._batch, None
+        return batch
+
+
 class RunScheduler:
     def __init__(
         self,
         strategy: Strategy,
-        search: Search,
+        search: Search | SearchApart,
         total_steps: int,
         search_allowance: Allowance,
         retrain_allowance: Allowance,
@@ -71,6 +106,8 @@ class RunScheduler:
             raise ValueError(f"retrain_seed must be one of {', '.join(RETRAIN_SEEDS)}, not {retrain_seed!r}")
         self.strategy = strategy
         self.search = search
+        self._asker: SearchApart = _SearchHere(search) if isinstance(search, Search) else search
+        self._asking = False  # a batch is requested and its answer not yet in
         self.total_steps = total_steps
         self.search_allowance = search_allowance
         self.retrain_allowance = retrain_allowance
@@ -103,6 +140,11 @@ class RunScheduler:
         return self._search_over and not self._planned and self._final_retrain_settled()
 
     @property
+    def waiting_for_search(self) -> bool:
+        """Whether the next design waits for a search running apart to answer (nothing else does)."""
+        return self._asking
+
+    @property
     def steps_used(self) -> int:
         return self._steps
 
@@ -118,7 +160,7 @@ class RunScheduler:
             return self._maybe_final_retrain()
         design = self._next_design()
         if design is None:
-            return self._maybe_final_retrain()
+            return None if self._asking else self._maybe_final_retrain()
         upper, uncertain = self._charge_bound()
         if upper + self._budget.one_design > self.total_steps:
             if not uncertain:
@@ -150,9 +192,15 @@ class RunScheduler:
             return self._batch[offset]
         if len(self._batch_fitness) < len(self._batch):
             return None  # wait: the batch must be told in full before the next is asked
-        if self._batch:
-            self.search.tell([self._batch_fitness[i] for i in range(len(self._batch))])
-        self._batch = self.search.ask(self._search_steps / self.total_steps)
+        if not self._asking:
+            told = [self._batch_fitness[i] for i in range(len(self._batch))] if self._batch else None
+            self._asker.request(told, self._search_steps / self.total_steps)
+            self._asking = True
+        batch = self._asker.answer()
+        if batch is None:
+            return None  # wait: the search (running apart) has not answered yet
+        self._asking = False
+        self._batch = batch
         self._batch_start = self._next_design_id
         self._batch_fitness = {}
         self._early_stop.new_batch()  # every earlier batch is committed: what it tells is final

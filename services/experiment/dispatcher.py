@@ -7,24 +7,35 @@ back are routed to the engine that owns the task. The engines' writes are
 committed once per round (``engine.flush``): the results of one poll together,
 the reservations of one fill together and before any of those tasks is submitted.
 
-An engine that raises (or stalls: nothing in flight, nothing to dispatch,
-not done) is taken out, and ``on_failure`` decides what that means: by
+A run whose slow search thinks in a search host
+(:mod:`coopt.services.experiment.search_hosts`) has nothing to dispatch until
+it answers; meanwhile ``route`` waits on the hosts' pipes as well as on the
+workers, so the answer is taken up at once and nobody else waited for it.
+
+An engine that raises (or stalls: nothing in flight, no search thinking,
+nothing to dispatch, not done) is taken out, and ``on_failure`` decides what that means: by
 default the error propagates, which is what ``coopt run`` wants; the service
 marks that one experiment failed and keeps serving the others.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
+from multiprocessing.connection import wait
 from typing import TypeVar
 
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.fairness import fewest_in_flight_first
 from coopt.workers.pool import WorkerPool
-from coopt.workers.protocol import Result, Task
+from coopt.workers.protocol import Progress, Result, Task
 
 T = TypeVar("T")
 FailureHandler = Callable[[ExperimentEngine, Exception], None]
+
+# While a search host thinks, the workers are polled this often (their messages wait at most this
+# long) and the hosts' pipes waited on in between (an answer is taken at once).
+SEARCH_SLICE_S = 0.001
 
 
 class SchedulerStalled(RuntimeError):
@@ -82,8 +93,10 @@ class Dispatcher:
             self.pool.balance()
 
     def route(self, timeout: float = 0.2) -> None:
-        """Route whatever the workers send back within ``timeout`` to its engine, then commit."""
-        for message in self.pool.poll(timeout):
+        """Route whatever the workers send back within ``timeout`` to its engine, then commit;
+        return sooner if a search host answers."""
+        searching = [conn for engine in self.engines for conn in engine.searching]
+        for message in self._poll_beside(searching, timeout) if searching else self.pool.poll(timeout):
             engine = self._owner.get(message.task_id)
             if engine is None:  # its experiment was removed (cancelled) meanwhile
                 continue
@@ -93,6 +106,16 @@ class Dispatcher:
             else:
                 self._guarded(engine, engine.on_progress, message)
         self._flush()
+
+    def _poll_beside(self, searching: list, timeout: float) -> list[Progress | Result]:
+        """The workers' messages, polled every ``SEARCH_SLICE_S`` until some come, a search host's
+        pipe in ``searching`` is readable or ``timeout`` has passed."""
+        deadline = time.monotonic() + timeout
+        while True:
+            messages = self.pool.poll(0.0)
+            left = deadline - time.monotonic()
+            if messages or left <= 0 or wait(searching, timeout=min(SEARCH_SLICE_S, left)):
+                return messages
 
     def _flush(self) -> None:
         for engine in list(self.engines):
@@ -108,7 +131,7 @@ class Dispatcher:
     @staticmethod
     def _next_task(engine: ExperimentEngine) -> Task | None:
         task = engine.next_task()
-        if task is None and engine.in_flight == 0 and not engine.done:
+        if task is None and engine.in_flight == 0 and not engine.searching and not engine.done:
             raise SchedulerStalled(f"{engine.experiment.name}: no task in flight and none to dispatch")
         return task
 

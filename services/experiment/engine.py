@@ -17,6 +17,13 @@ asked for, so every reservation is durable before its task is dispatched; the
 listener hears of the rows, new bests and finished runs only after the
 commit, so nothing is announced that a crash could take back. (A commit is
 most of what storing a row costs: one per batch instead of one per write.)
+
+Given search hosts (the dispatcher's loops: ``coopt run`` and the service),
+a run whose search is slow (``Search.slow``: MCTS) asks it in a host process
+(:mod:`coopt.services.experiment.search_hosts`), so its thinking delays no
+other run; ``searching`` names what the dispatcher then waits on beside the
+workers. Without them (drivers that run one task at a time in this process)
+every search is asked here. Both ask the same designs.
 """
 
 from __future__ import annotations
@@ -26,17 +33,19 @@ import logging
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 
 from coopt.envs.registry import make_problem
 from coopt.services.experiment.fairness import fewest_in_flight_first
+from coopt.services.experiment.search_hosts import RemoteSearch, SearchHosts, SearchSpec
 from coopt.services.experiment.spec import Experiment, RunConfig
 from coopt.services.storage.store import ExperimentStore
 from coopt.strategies.budget import counts_for_quality
 from coopt.strategies.run import RunScheduler, derive_seed
-from coopt.strategies.search import make_search
+from coopt.strategies.search import SEARCHES, make_search
 from coopt.strategies.tasks import Committed, PlannedTask
 from coopt.workers.protocol import Progress, Result, Task
 
@@ -55,13 +64,21 @@ class RunState:
     best: dict[str, float] = field(default_factory=dict)
     finished: bool = False
     in_flight: int = 0
+    apart: RemoteSearch | None = None  # its search, when it runs in a search host
 
 
 class ExperimentEngine:
-    def __init__(self, experiment: Experiment, store: ExperimentStore, listener: Listener | None = None) -> None:
+    def __init__(
+        self,
+        experiment: Experiment,
+        store: ExperimentStore,
+        listener: Listener | None = None,
+        search_hosts: SearchHosts | None = None,
+    ) -> None:
         self.experiment = experiment
         self.store = store
         self.listener = listener or (lambda kind, data: None)
+        self.search_hosts = search_hosts
         spec = experiment.spec
         self.problem = make_problem(spec.problem, experiment.problem_params)
         self.runs: list[RunState] = [self._new_run(config) for config in experiment.runs]
@@ -74,15 +91,14 @@ class ExperimentEngine:
 
     def _new_run(self, config: RunConfig) -> RunState:
         self.store.open_run(config.run_id, config.index, self.experiment.spec.total_steps)
-        search = make_search(
-            self.experiment.search,
-            self.problem,
-            np.random.default_rng(derive_seed(config.seed, 0)),
-            self.experiment.search_params,
-        )
+        seed, name, params = derive_seed(config.seed, 0), self.experiment.search, self.experiment.search_params
+        apart = None
+        if self.search_hosts is not None and SEARCHES.load(name).slow:
+            spec = SearchSpec(name, params, self.experiment.spec.problem, self.experiment.problem_params, seed)
+            apart = self.search_hosts.open(spec, f"{self.experiment.name}/{config.run_id}")
         scheduler = RunScheduler(
             config.strategy,
-            search,
+            apart or make_search(name, self.problem, np.random.default_rng(seed), params),
             self.experiment.spec.total_steps,
             config.search_allowance,
             config.retrain_allowance,
@@ -91,7 +107,7 @@ class ExperimentEngine:
             config.rung_allowances,
             config.resumes,
         )
-        return RunState(config, scheduler)
+        return RunState(config, scheduler, apart=apart)
 
     @property
     def done(self) -> bool:
@@ -100,6 +116,11 @@ class ExperimentEngine:
     @property
     def in_flight(self) -> int:
         return len(self._in_flight)
+
+    @property
+    def searching(self) -> list[Connection]:
+        """The pipes of the search hosts whose answer a run waits for (empty when none does)."""
+        return [run.apart.waitable for run in self.runs if run.apart is not None and run.scheduler.waiting_for_search]
 
     def next_task(self) -> Task | None:
         """A task from the run with the fewest tasks in flight that has one, ties in turn.
@@ -124,6 +145,8 @@ class ExperimentEngine:
         self.store.release_unsettled()
         for run in self.runs:
             run.in_flight = 0
+            if run.apart is not None:
+                run.apart.close()
             if not run.finished:
                 self.store.set_run_status(run.config.run_id, status)
 
@@ -233,6 +256,8 @@ class ExperimentEngine:
         if run.finished or not run.scheduler.done:
             return
         run.finished = True
+        if run.apart is not None:
+            run.apart.close()
         self.store.set_run_status(run.config.run_id, "finished")
         self._outbox.append(
             (

@@ -18,6 +18,7 @@ from coopt.services.analysis import LOG_NAME
 from coopt.services.client.progress import ProgressBar
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
+from coopt.services.experiment.search_hosts import SearchHosts
 from coopt.services.experiment.spec import Experiment, SpecError
 from coopt.services.storage.store import STORE_NAME, ExperimentStore
 from coopt.workers.pool import WorkerPool
@@ -115,8 +116,9 @@ def run_experiment(
     try:
         runs = len(experiment.runs)
         if has_work(store, experiment):
-            with closing(ProgressBar(experiment.name, runs, experiment.spec.total_steps, progress)) as bar:
-                engine = ExperimentEngine(experiment, store, listener=bar.on_event)
+            bar = ProgressBar(experiment.name, runs, experiment.spec.total_steps, progress)
+            with closing(bar), SearchHosts() as hosts:  # slow searches think there, off the dispatch loop
+                engine = ExperimentEngine(experiment, store, listener=bar.on_event, search_hosts=hosts)
                 drive(engine, workers=workers, ray_address=ray_address)
         elif progress:
             which = "its run is" if runs == 1 else f"all {runs} runs are"

@@ -59,6 +59,7 @@ from coopt.services.analysis.figures import FIGURES
 from coopt.services.experiment.dispatcher import Dispatcher
 from coopt.services.experiment.engine import ExperimentEngine
 from coopt.services.experiment.runner import open_store
+from coopt.services.experiment.search_hosts import SearchHosts
 from coopt.services.experiment.spec import Experiment, ExperimentSpec, SpecError, validate
 from coopt.services.server.designs import DesignPictures, Format, Phase
 from coopt.services.server.errors import ServiceError
@@ -127,6 +128,7 @@ class Coordinator:
         self._thread: threading.Thread | None = None
         self._pool: WorkerPool | None = None
         self._dispatcher: Dispatcher | None = None
+        self._search_hosts = SearchHosts()  # slow searches think there, off the dispatcher thread
         self._report_lock = threading.Lock()  # one report at a time, and the live report folders
         self._live_rows: dict[str, int] = {}
         self._pictures = DesignPictures()
@@ -395,6 +397,7 @@ class Coordinator:
         finally:
             if self._pool is not None:
                 self._pool.shutdown()  # and the Ray it started, from this thread, which started it
+            self._search_hosts.close()
             with self._lock:
                 for record in self._records.values():
                     if record.store is not None:
@@ -441,7 +444,12 @@ class Coordinator:
             self._stop_experiment(record, "failed", f"workers: {self.pool_error or err}")
             return
         try:
-            record.engine = ExperimentEngine(record.experiment, record.store, listener=partial(self._on_event, record))
+            record.engine = ExperimentEngine(
+                record.experiment,
+                record.store,
+                listener=partial(self._on_event, record),
+                search_hosts=self._search_hosts,
+            )
         except Exception as err:
             log.exception("cannot start %s", record.name)
             self._stop_experiment(record, "failed", f"{type(err).__name__}: {err}")

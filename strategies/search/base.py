@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -22,6 +22,10 @@ class Search(Configurable, ABC):
     """Its keyword parameters (a spec's ``search_params``) are its ``Params`` model."""
 
     name: str
+    # Whether one ask/tell costs more than the coordinator's dispatch of a task (about 0.6 ms): the
+    # coordinator then runs the search in a process apart from its loop, so asking it delays no other
+    # run's dispatch (services/experiment/search_hosts.py). Its answers are the same either way.
+    slow: ClassVar[bool] = False
 
     def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
         super().__init__(**params)

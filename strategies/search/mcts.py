@@ -106,6 +106,7 @@ class MCTSParams(Params):
 
 class MCTS(Search):
     name = "mcts"
+    slow = True  # milliseconds of rollouts per design (benchmarks/mcts.py)
 
     Params = MCTSParams
     params: MCTSParams
