@@ -16,8 +16,9 @@ The gate is a folder (shared by the test and the workers, on one machine):
 many were taken, and ``holders`` one line per ticket: number, Ray node id and
 pid of the worker that took it. ``lock`` serialises the lot (``flock``).
 
-Problems: ``tests.gate:GatedRem2D`` (gym-rem 2D, ``problem_params: {gate: DIR}``);
-:func:`gated` turns a gym-rem 2D spec into one whose episodes pass a gate.
+Problems: ``tests.gate:GatedRem2D`` (gym-rem 2D, ``problem_params: {gate: DIR}``) and
+``tests.gate:GatedRoboGrammar`` (RoboGrammar: a training takes its ticket as MPPI builds
+its model); :func:`gated` turns a gym-rem 2D or RoboGrammar spec into one whose episodes pass a gate.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ import numpy as np
 
 from coopt.envs.base import Design, EpisodeResult
 from coopt.envs.rem2d.problem import Rem2DProblem
+from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar.simulation import RolloutModel
 
 POLL_S = 0.01
 
@@ -155,11 +158,12 @@ def _node_id() -> str:
 
 
 def gated(spec: dict[str, Any], gate: Gate) -> dict[str, Any]:
-    """A gym-rem 2D ``spec`` whose episodes pass ``gate`` (everything else, and so every row, the same)."""
-    assert spec["problem"] == "rem2d", spec["problem"]
+    """A gym-rem 2D or RoboGrammar ``spec`` whose episodes pass ``gate`` (everything else, and so every row, the same)."""
+    problems = {"rem2d": "tests.gate:GatedRem2D", "robogrammar": "tests.gate:GatedRoboGrammar"}
+    assert spec["problem"] in problems, spec["problem"]
     return {
         **spec,
-        "problem": "tests.gate:GatedRem2D",
+        "problem": problems[spec["problem"]],
         "problem_params": {**spec.get("problem_params", {}), "gate": str(gate.folder)},
     }
 
@@ -181,3 +185,15 @@ class GatedRem2D(Rem2DProblem):
     def episode(self, design: Design, params: np.ndarray, length: int, seed: int) -> EpisodeResult:
         self.gate.enter()
         return super().episode(design, params, length, seed)
+
+
+class GatedRoboGrammar(RoboGrammarProblem):
+    """RoboGrammar whose every training (MPPI asks for the design's model once) first passes ``gate``."""
+
+    def __init__(self, *, gate: str, **params: Any) -> None:
+        super().__init__(**params)
+        self.gate = Gate(gate)
+
+    def rollout_model(self, design: Design) -> RolloutModel:
+        self.gate.enter()
+        return super().rollout_model(design)

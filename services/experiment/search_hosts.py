@@ -126,6 +126,11 @@ class RemoteSearch:
         self._open = True
 
     @property
+    def pid(self) -> int:
+        """The process id of its host."""
+        return self._host.process.pid
+
+    @property
     def waitable(self) -> Connection:
         """What becomes readable when the answer may be in (``multiprocessing.connection.wait``)."""
         return self._host.conn
