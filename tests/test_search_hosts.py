@@ -157,7 +157,7 @@ def inline(tmp_path_factory) -> pd.DataFrame:
 
 def test_mcts_runs_in_hosts_write_the_rows_asked_inline(inline, tmp_path):
     store = ExperimentStore(tmp_path / "state.sqlite")
-    with SearchHosts() as hosts:
+    with SearchHosts(processes=1) as hosts:  # both runs' searches in one host
         engine = ExperimentEngine(validate(SPEC), store, search_hosts=hosts)
         assert all(run.apart is not None for run in engine.runs)
         drive_here(engine)

@@ -95,7 +95,7 @@ class Dispatcher:
     def route(self, timeout: float = 0.2) -> None:
         """Route whatever the workers send back within ``timeout`` to its engine, then commit;
         return sooner if a search host answers."""
-        searching = [conn for engine in self.engines for conn in engine.searching]
+        searching = list(dict.fromkeys(conn for engine in self.engines for conn in engine.searching))
         for message in self._poll_beside(searching, timeout) if searching else self.pool.poll(timeout):
             engine = self._owner.get(message.task_id)
             if engine is None:  # its experiment was removed (cancelled) meanwhile

@@ -119,8 +119,9 @@ class ExperimentEngine:
 
     @property
     def searching(self) -> list[Connection]:
-        """The pipes of the search hosts whose answer a run waits for (empty when none does)."""
-        return [run.apart.waitable for run in self.runs if run.apart is not None and run.scheduler.waiting_for_search]
+        """The pipes of the search hosts whose answer a run waits for, each once (empty when none does)."""
+        waiting = [run.apart for run in self.runs if run.apart is not None and run.scheduler.waiting_for_search]
+        return list(dict.fromkeys(search.waitable for search in waiting))
 
     def next_task(self) -> Task | None:
         """A task from the run with the fewest tasks in flight that has one, ties in turn.
