@@ -24,9 +24,11 @@ pool queues nothing: every task waits for its dispatch, as RoboGrammar's
 SQLite stores, the schedulers, the searches (the study's MCTS on the real
 grammar), the dispatcher, the pool and the Ray actors are the real ones.
 Printed: p50 and p99 of the other runs' dispatch latency per condition, their
-ratio to alone's, the MCTS designs asked and the coordinator process's CPU.
+ratio to alone's, the MCTS designs trained (both after the first ``WARMUP_S``) and the coordinator process's CPU per task
+(the MCTS runs' ask/tell included when it runs on the loop; the hosts' own CPU is not
+the coordinator's).
 
-    .venv/bin/python benchmarks/dispatch_latency.py [--seconds 60] [--repeats 2] [--workers 16] [--mcts-runs 6]
+    .venv/bin/python benchmarks/dispatch_latency.py [--seconds 60] [--repeats 2] [--workers 16] [--mcts-runs 4]
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ from coopt.workers.pool import WorkerPool  # noqa: E402
 from coopt.workers.protocol import Result  # noqa: E402
 
 NAP = "benchmarks.dispatch_latency:Nap"
-WARMUP_S = 5.0  # the first seconds of a condition are not measured (actors warm, hosts started)
+WARMUP_S = 10.0  # the first seconds of a condition are not measured (a host's interpreter starts then)
 
 
 class NapParams(Params):
@@ -98,6 +100,7 @@ def specs(other_runs: int, mcts_runs: int) -> tuple[dict[str, Any], dict[str, An
         "total_steps": 10**7,
         "seeds": other_runs,
         "strategies": [{"name": "single_phase", "budget_per_design": 1.0}],
+        "search_params": {"population": 1000},  # no generation's barrier inside a condition: always a task to give
     }
     mcts = {
         "name": "mcts",
@@ -127,8 +130,8 @@ class Timed(ExperimentEngine):
 class Measured:
     latencies_ms: list[float] = field(default_factory=list)
     mcts_designs: int = 0
+    tasks: int = 0  # every result the coordinator took, the MCTS runs' too
     cpu_s: float = 0.0
-    seconds: float = 0.0
 
 
 def gaps_ms(others: list, mcts: list, since: float, until: float) -> list[float]:
@@ -156,7 +159,6 @@ def condition(pool: WorkerPool, where: str | None, seconds: float, args: argpars
         start, cpu = time.time(), time.process_time()
         dispatcher.run_until_done(should_stop=lambda: time.time() - start > seconds)
         into.cpu_s += time.process_time() - cpu
-        into.seconds += time.time() - start
         for engine in engines:
             dispatcher.remove(engine)
             engine.stop("cancelled")
@@ -166,7 +168,8 @@ def condition(pool: WorkerPool, where: str | None, seconds: float, args: argpars
             store.close()
     mcts = engines[1].timeline if len(engines) > 1 else []
     into.latencies_ms += gaps_ms(engines[0].timeline, mcts, start + WARMUP_S, start + seconds)
-    into.mcts_designs += len(mcts)
+    into.mcts_designs += sum(start + WARMUP_S <= finished <= start + seconds for _, _, finished in mcts)
+    into.tasks += len(engines[0].timeline) + len(mcts)
 
 
 CONDITIONS = {"alone": None, "beside MCTS on the loop": "loop", "beside MCTS in a search host": "host"}
@@ -177,14 +180,16 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="each condition's length, per repeat")
     parser.add_argument("--repeats", type=int, default=2, help="the conditions, interleaved, this many times")
     parser.add_argument("--workers", type=int, default=16, help="trainer actors (they sleep: more than the cores)")
-    parser.add_argument("--other-runs", type=int, default=4, help="the other runs (tournament_ga, population 100)")
-    parser.add_argument("--mcts-runs", type=int, default=6, help="MCTS runs beside them (one task in flight each)")
+    parser.add_argument("--other-runs", type=int, default=4, help="the other runs (tournament_ga, population 1000)")
+    parser.add_argument("--mcts-runs", type=int, default=4, help="MCTS runs beside them (one task in flight each)")
     args = parser.parse_args()
     start_ray(args.workers)
     measured = {name: Measured() for name in CONDITIONS}
     try:
         pool = WorkerPool(args.workers)
         try:
+            while pool.size < args.workers:  # every actor up before anything is measured
+                pool.poll(0.2)
             for _ in range(args.repeats):
                 for name, where in CONDITIONS.items():
                     condition(pool, where, args.seconds, args, measured[name])
@@ -199,14 +204,14 @@ def main() -> None:
     )
     print(
         f"{'condition':<30} {'tasks':>6} {'p50 ms':>7} {'p99 ms':>7} {'p50 / alone':>11} {'p99 / alone':>11} "
-        f"{'MCTS designs':>12} {'coordinator CPU':>15}"
+        f"{'MCTS designs':>12} {'coordinator CPU per task (ms)':>29}"
     )
     for name, m in measured.items():
         p50, p99 = np.percentile(m.latencies_ms, [50, 99])
         r50, r99 = p50 / np.percentile(alone, 50), p99 / np.percentile(alone, 99)
-        cpu = f"{m.cpu_s / m.seconds:.1%}"
         print(
-            f"{name:<30} {len(m.latencies_ms):>6} {p50:>7.2f} {p99:>7.2f} {r50:>11.2f} {r99:>11.2f} {m.mcts_designs:>12} {cpu:>15}"
+            f"{name:<30} {len(m.latencies_ms):>6} {p50:>7.2f} {p99:>7.2f} {r50:>11.2f} {r99:>11.2f} "
+            f"{m.mcts_designs:>12} {m.cpu_s / m.tasks * 1e3:>29.2f}"
         )
 
 

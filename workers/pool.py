@@ -105,7 +105,7 @@ def _ready(refs: list, at_least: int, timeout: float) -> list:
     finished must not sit idle until the timeout because others are busy.
     """
     ready, pending = ray.wait(refs, num_returns=max(1, min(at_least, len(refs))), timeout=timeout)
-    if pending:
+    if ready and pending:  # (none ready: the wait timed out, and a second look would find none either)
         ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
     return ready
 

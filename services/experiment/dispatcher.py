@@ -33,9 +33,10 @@ from coopt.workers.protocol import Progress, Result, Task
 T = TypeVar("T")
 FailureHandler = Callable[[ExperimentEngine, Exception], None]
 
-# While a search host thinks, the workers are polled this often (their messages wait at most this
-# long) and the hosts' pipes waited on in between (an answer is taken at once).
-SEARCH_SLICE_S = 0.001
+# While a search host thinks, the wait for the workers' messages is cut into slices this long and the
+# hosts' pipes looked at between two: a worker's message is taken at once, a host's answer within a
+# slice (a millisecond on a task of seconds), and each slice costs one Ray wait (about 0.1 ms of CPU).
+SEARCH_SLICE_S = 0.002
 
 
 class SchedulerStalled(RuntimeError):
@@ -108,13 +109,13 @@ class Dispatcher:
         self._flush()
 
     def _poll_beside(self, searching: list, timeout: float) -> list[Progress | Result]:
-        """The workers' messages, polled every ``SEARCH_SLICE_S`` until some come, a search host's
-        pipe in ``searching`` is readable or ``timeout`` has passed."""
+        """The workers' messages within ``timeout``, waited for a slice at a time (``SEARCH_SLICE_S``);
+        returns sooner, empty, once a search host's pipe in ``searching`` is readable."""
         deadline = time.monotonic() + timeout
         while True:
-            messages = self.pool.poll(0.0)
             left = deadline - time.monotonic()
-            if messages or left <= 0 or wait(searching, timeout=min(SEARCH_SLICE_S, left)):
+            messages = self.pool.poll(max(0.0, min(SEARCH_SLICE_S, left)))
+            if messages or left <= SEARCH_SLICE_S or wait(searching, timeout=0):
                 return messages
 
     def _flush(self) -> None:
