@@ -128,7 +128,7 @@ def drive_here(engine: ExperimentEngine, results: int | None = None) -> int:
         engine.flush()
         if task is None:
             assert engine.searching, "stalled: no task and no search thinking"
-            assert wait(engine.searching, timeout=ANSWER_S), "the host did not answer"
+            assert wait({s.waitable for s in engine.searching}, timeout=ANSWER_S), "the host did not answer"
             continue
         engine.on_result(list(trainer.train(task))[-1])
         engine.flush()

@@ -9,8 +9,13 @@ the reservations of one fill together and before any of those tasks is submitted
 
 A run whose slow search thinks in a search host
 (:mod:`coopt.services.experiment.search_hosts`) has nothing to dispatch until
-it answers; meanwhile ``route`` waits on the hosts' pipes as well as on the
-workers, so the answer is taken up at once and nobody else waited for it.
+it answers; meanwhile ``route`` looks at the hosts' pipes as well as the
+workers (``SEARCH_SLICE_S``), so the answer is taken up within milliseconds
+and no other run's results waited for the search. A worker slot is held for
+each such run (``fill``), so the task its answer brings goes out at once, as
+it did when the search was asked on the loop, instead of waiting for a worker
+that another run's task took meanwhile (it is a chain: MCTS asks one design
+at a time).
 
 An engine that raises (or stalls: nothing in flight, no search thinking,
 nothing to dispatch, not done) is taken out, and ``on_failure`` decides what that means: by
@@ -73,12 +78,15 @@ class Dispatcher:
         nobody has work, a worker left with nothing takes a task queued behind a busy one."""
         asked: list[tuple[ExperimentEngine, Task]] = []
         idle = self.pool.idle
-        while len(asked) < idle and self.engines:
+        while len(asked) < idle - self._held() and self.engines:
             self._turn += 1
+            held = self._held()
             for engine in fewest_in_flight_first(self.engines, self._turn):
                 task = self._guarded(engine, self._next_task, engine)
                 if task is not None:
                     asked.append((engine, task))
+                    break
+                if self._held() > held:  # a search began to think: its run's worker is held, count again
                     break
             else:
                 break
@@ -90,13 +98,13 @@ class Dispatcher:
                 tasks.append(task)
         if tasks:
             self.pool.submit(tasks)
-        if len(asked) < idle:
+        if len(asked) < idle - self._held():
             self.pool.balance()
 
     def route(self, timeout: float = 0.2) -> None:
         """Route whatever the workers send back within ``timeout`` to its engine, then commit;
         return sooner if a search host answers."""
-        searching = list(dict.fromkeys(conn for engine in self.engines for conn in engine.searching))
+        searching = list(dict.fromkeys(search.waitable for engine in self.engines for search in engine.searching))
         for message in self._poll_beside(searching, timeout) if searching else self.pool.poll(timeout):
             engine = self._owner.get(message.task_id)
             if engine is None:  # its experiment was removed (cancelled) meanwhile
@@ -107,6 +115,11 @@ class Dispatcher:
             else:
                 self._guarded(engine, engine.on_progress, message)
         self._flush()
+
+    def _held(self) -> int:
+        """Worker slots held for runs whose search still thinks in a host (their task comes next;
+        one whose answer is in is asked first, having the fewest tasks in flight)."""
+        return sum(not search.answered for engine in self.engines for search in engine.searching)
 
     def _poll_beside(self, searching: list, timeout: float) -> list[Progress | Result]:
         """The workers' messages within ``timeout``, waited for a slice at a time (``SEARCH_SLICE_S``);

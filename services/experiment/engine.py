@@ -33,7 +33,6 @@ import logging
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
-from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
@@ -85,6 +84,7 @@ class ExperimentEngine:
         self._stored = store.results()
         self._logged = store.committed_task_ids()
         self._in_flight: dict[str, tuple[RunState, str]] = {}
+        self._thinking: dict[str, RunState] = {}  # runs waiting for their search host's answer, by run id
         self._turn = 0
         self._outbox: list[tuple[str, dict[str, Any]]] = []  # events waiting for their commit
         self._batch: ExitStack | None = None  # the open transaction flush() commits
@@ -118,10 +118,9 @@ class ExperimentEngine:
         return len(self._in_flight)
 
     @property
-    def searching(self) -> list[Connection]:
-        """The pipes of the search hosts whose answer a run waits for, each once (empty when none does)."""
-        waiting = [run.apart for run in self.runs if run.apart is not None and run.scheduler.waiting_for_search]
-        return list(dict.fromkeys(search.waitable for search in waiting))
+    def searching(self) -> list[RemoteSearch]:
+        """The searches in hosts whose answer a run waits for (empty when none does)."""
+        return [run.apart for run in self._thinking.values() if run.apart is not None]
 
     def next_task(self) -> Task | None:
         """A task from the run with the fewest tasks in flight that has one, ties in turn.
@@ -129,13 +128,18 @@ class ExperimentEngine:
         Runs that ask alike stay level (round robin), and a run that asks one
         design at a time (mcts) gets a worker as soon as its result is in,
         rather than after every other run's turn: it is the longest chain.
+        So when such a run's search begins to think in a host, None comes back
+        at once: the dispatcher holds that run a worker before it asks again.
         """
         self._turn += 1
         for run in fewest_in_flight_first(self.runs, self._turn):
             if not run.finished:
+                thinking = run.config.run_id in self._thinking
                 task = self._next_for(run)
                 if task is not None:
                     return task
+                if not thinking and run.config.run_id in self._thinking:
+                    return None
         return None
 
     def stop(self, status: str) -> None:
@@ -143,6 +147,7 @@ class ExperimentEngine:
         the unfinished runs, so the ledger again equals the committed rows."""
         self.flush()
         self._in_flight.clear()
+        self._thinking.clear()
         self.store.release_unsettled()
         for run in self.runs:
             run.in_flight = 0
@@ -200,6 +205,10 @@ class ExperimentEngine:
         with self._writing():
             while True:
                 planned = run.scheduler.next_task()
+                if run.scheduler.waiting_for_search:
+                    self._thinking[run.config.run_id] = run
+                else:
+                    self._thinking.pop(run.config.run_id, None)
                 if planned is None:
                     self._finish_if_done(run)
                     return None

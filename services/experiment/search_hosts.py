@@ -6,7 +6,7 @@ it thinks, if it ran on the coordinator's loop. So the coordinator runs such
 searches in *search hosts*: child processes, each holding the searches of some
 runs (a process of its own per run up to ``processes``, the coordinator
 machine's cores by default; beyond that runs share them, fewest searches
-first, so a grid of 240 MCTS runs costs a few interpreters, not 240). The
+first, so the RoboGrammar preset's 240 MCTS runs cost a few interpreters, not 240). The
 coordinator sends a request (the fitnesses to tell, the budget used) and
 collects the batch later; meanwhile its loop dispatches the other runs' tasks
 (:class:`~coopt.strategies.run.SearchApart`, and the dispatcher waits on the
@@ -134,6 +134,15 @@ class RemoteSearch:
     def waitable(self) -> Connection:
         """What becomes readable when the answer may be in (``multiprocessing.connection.wait``)."""
         return self._host.conn
+
+    @property
+    def answered(self) -> bool:
+        """Whether the answer is in (or the host ended: then ``answer`` raises)."""
+        try:
+            self._host.collect()
+        except SearchFailed:
+            return True
+        return self._key in self._host.answers
 
     def request(self, told: list[float] | None, budget_used: float) -> None:
         self._send("ask", told, budget_used)
