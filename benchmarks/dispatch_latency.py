@@ -24,9 +24,9 @@ pool queues nothing: every task waits for its dispatch, as RoboGrammar's
 SQLite stores, the schedulers, the searches (the study's MCTS on the real
 grammar), the dispatcher, the pool and the Ray actors are the real ones.
 Printed: p50 and p99 of the other runs' dispatch latency per condition, their
-ratio to alone's, the MCTS designs trained (both after the first ``WARMUP_S``) and the coordinator process's CPU per task
-(the MCTS runs' ask/tell included when it runs on the loop; the hosts' own CPU is not
-the coordinator's).
+ratio to alone's, the MCTS designs trained (both after the first ``WARMUP_S``)
+and the coordinator process's CPU per task (the MCTS runs' ask/tell included
+when it runs on the loop; the hosts' own CPU is not the coordinator's).
 
     .venv/bin/python benchmarks/dispatch_latency.py [--seconds 60] [--repeats 2] [--workers 16] [--mcts-runs 4]
 """
