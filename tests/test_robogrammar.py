@@ -15,7 +15,7 @@ from coopt.envs.robogrammar.dot import DotError, parse_dot
 from coopt.envs.robogrammar.geometry import quat_from_axis_angle
 from coopt.envs.robogrammar.grammar import Grammar, shipped_grammar
 from coopt.envs.robogrammar.graph import GrammarError
-from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar.problem import MIN_RULES, RoboGrammarProblem
 from coopt.envs.robogrammar.rewrite import find_matches
 
 LEGS = ["make_robot", "make_body_with_legs"]  # a body with a mirrored limb mount, one limb link, one limb
@@ -261,9 +261,20 @@ def test_random_designs_and_mutants_are_valid_and_reproducible(problem):
         assert child["rules"] != parent["rules"] and len(child["rules"]) <= problem.params.max_rules
 
 
+def test_the_shortest_complete_robot_takes_min_rules_rules(problem):
+    """Breadth-first over every rule sequence: none shorter than MIN_RULES derives a valid robot, so
+    max_rules below it is refused at the door rather than by a search that can never find a design."""
+    frontier = [problem.start()]
+    for depth in range(1, MIN_RULES + 1):
+        frontier = [problem.step(d, rule) for d in frontier for rule in problem.grammar.applicable(d.graph)]
+        valid = [d for d in frontier if d.complete and problem.is_valid(problem.design_of(d))]
+        assert bool(valid) == (depth == MIN_RULES)
+    assert make_problem("robogrammar", {"max_rules": MIN_RULES}).sample_design(np.random.default_rng(0))
+
+
 def test_problem_params_are_checked():
     with pytest.raises(ValueError, match="max_rules"):
-        make_problem("robogrammar", {"max_rules": 0})
+        make_problem("robogrammar", {"max_rules": MIN_RULES - 1})
     with pytest.raises(ValueError, match="above_bound"):
         make_problem("robogrammar", {"above_bound": "clip"})
     with pytest.raises(ValueError, match="wings"):

@@ -47,6 +47,10 @@ from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial
 from coopt.envs.robogrammar.tasks import BUILDERS, DEFAULT_TASK, task
 
 DESIGN_KEYS = {"rules", "graph"}
+# The shortest rule sequence of grammar_apr30.dot that derives a complete, valid robot (make_robot,
+# make_body_without_legs, end_tail, end_head; found breadth-first in tests/test_robogrammar.py):
+# with fewer, no design exists and a search could only fail.
+MIN_RULES = 4
 
 
 TaskName = Literal[tuple(BUILDERS)]  # upstream's task class names (examples/design_search/tasks.py)
@@ -62,7 +66,14 @@ class RoboGrammarParams(Params):
             " the study's is FlatTerrainTask"
         ),
     )
-    max_rules: int = Field(40, ge=1, description="longest rule sequence, the study's MCTS depth")
+    max_rules: int = Field(
+        40,
+        ge=MIN_RULES,
+        description=(
+            "longest rule sequence, the study's MCTS depth; the shipped grammar's shortest complete robot takes"
+            f" {MIN_RULES} rules"
+        ),
+    )
     substeps: int = Field(16, ge=1, description="physics steps per control step")
     result_bound: float = Field(
         10.0,
