@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from coopt.envs.rem3d.arena import missing_heightmap
 from coopt.services.experiment.spec import load_spec_file
 
 EXAMPLES = sorted((Path(__file__).parents[1] / "examples").rglob("*.yaml"))
@@ -22,7 +23,10 @@ def test_the_paper_presets_are_there():
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: str(p.relative_to(p.parents[1])))
 def test_example_specs_validate(path, monkeypatch):
-    if ":" in yaml.safe_load(path.read_text())["problem"]:
+    spec = yaml.safe_load(path.read_text())
+    if spec["problem"] == "rem3d" and (reason := missing_heightmap((spec.get("problem_params") or {}).get("task", ""))):
+        pytest.skip(reason)  # an arena's heightmap is fetched, not installed: scripts/fetch_gym_rem_heightmaps.py
+    if ":" in spec["problem"]:
         monkeypatch.syspath_prepend(str(path.parent))
     experiment = load_spec_file(path)
     assert experiment.runs

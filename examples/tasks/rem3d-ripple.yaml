@@ -1,0 +1,16 @@
+# gym-rem 3D's ModularRipple3D-v0 arena (a rippled heightmap, gym_rem/envs/three/ripple.py) instead
+# of the study's flat floor: the study's Experiment 1 (its three configurations) at
+# quick-rem3d.yaml's small per-design budgets (16 CMA-ES episodes of 480 steps), 3 seeds. The
+# heightmap is fetched by scripts/fetch_gym_rem_heightmaps.py. About 15 minutes on 2 cores;
+# docs/tasks.md has the measured table.
+name: tasks-rem3d-ripple
+problem: rem3d
+total_steps: 480000
+seeds: 3
+knob: quantity
+strategies:
+  - {name: single_phase, budget_per_design: 1.0}
+  - {name: single_phase, budget_per_design: 0.25}
+  - {name: retrain_end, budget_per_design: 0.25}
+problem_params: {task: ModularRipple3D-v0, quantity: 16, length: 480}
+search_params: {population: 20, select_initial: false}
