@@ -165,7 +165,7 @@ def _analyse(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
     kept = (
         frame if settings.short_run_fraction is None else statistics.drop_short_runs(frame, settings.short_run_fraction)
     )
-    dropped = sorted(set(frame["run_id"]) - set(kept["run_id"]))
+    dropped = sorted(set(frame["run_id"].unique()) - set(kept["run_id"].unique()))
     grid = {"points": POINTS, "coverage": settings.coverage}
     boot = {"confidence": settings.confidence, "resamples": settings.resamples, "seed": settings.seed}
     quality = statistics.curves(kept, reconstruct_retrain_end=settings.reconstruct_retrain_end, **grid)
@@ -192,7 +192,7 @@ def _analyse_as_study(frame: pd.DataFrame, settings: _Settings) -> _Analysis:
         p_best=study.p_best_identified(kept, **boot),
         complexity=[study.band(c, **boot) for c in study.complexity_curves(kept)],
         table=statistics.summary(kept, quality, confidence=study.CONFIDENCE, **boot),
-        dropped_runs=sorted(set(frame["run_id"]) - set(kept["run_id"])),
+        dropped_runs=sorted(set(frame["run_id"].unique()) - set(kept["run_id"].unique())),
     )
 
 

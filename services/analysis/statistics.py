@@ -35,6 +35,7 @@ import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -416,14 +417,24 @@ def _check_bootstrap(confidence: float, resamples: int) -> tuple[float, float]:
     return (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
 
 
-def _resample_counts(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
-    """How often each of n seeds is drawn in each resample (resamples x n).
+@lru_cache(maxsize=8)
+def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple[np.ndarray, ...]:
+    """How often each of n seeds is drawn in each resample (resamples x n), for
+    each n of ``sizes`` in turn, drawn from one generator seeded ``seed``.
 
     Counts instead of indices turn every resampled mean into a matrix product.
+    Cached (read-only) because the draws depend on nothing else: a report
+    draws the same counts for every band and every pair of configurations of
+    60 seeds, and drawing them again was most of its time at paper scale.
     """
-    if n == 0:
-        return np.zeros((resamples, 0))
-    return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float)
+    rng = np.random.default_rng(seed)
+    draws = tuple(
+        rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float) if n else np.zeros((resamples, 0))
+        for n in sizes
+    )
+    for counts in draws:
+        counts.setflags(write=False)
+    return draws
 
 
 def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -462,7 +473,7 @@ def bootstrap_band(
     levels = _check_bootstrap(confidence, resamples)
     values = np.asarray(values, dtype=float)
     values = values[:, None] if values.ndim == 1 else values
-    counts = _resample_counts(np.random.default_rng(seed), values.shape[0], resamples)
+    (counts,) = _resample_counts(seed, (values.shape[0],), resamples)
     low, high = _percentiles(_weighted_means(values, counts), levels)
     return _nanmean(values), low, high
 
@@ -486,9 +497,11 @@ def bootstrap_difference(
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if paired and a.shape != b.shape:
         raise ValueError(f"paired arrays must have the same shape, got {a.shape} and {b.shape}")
-    rng = np.random.default_rng(seed)
-    counts_a = _resample_counts(rng, a.shape[0], resamples)
-    counts_b = counts_a if paired else _resample_counts(rng, b.shape[0], resamples)
+    if paired:
+        (counts_a,) = _resample_counts(seed, (a.shape[0],), resamples)
+        counts_b = counts_a
+    else:
+        counts_a, counts_b = _resample_counts(seed, (a.shape[0], b.shape[0]), resamples)
     samples = _weighted_means(a, counts_a) - _weighted_means(b, counts_b)
     low, high = _percentiles(samples, levels)
     return _nanmean(a) - _nanmean(b), low, high
@@ -591,9 +604,7 @@ def probability_of_improvement(
     if len(x) == 0 or len(y) == 0:
         return (float("nan"),) * 3
     scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
-    rng = np.random.default_rng(seed)
-    counts_x = _resample_counts(rng, len(x), resamples)
-    counts_y = _resample_counts(rng, len(y), resamples)
+    counts_x, counts_y = _resample_counts(seed, (len(x), len(y)), resamples)
     samples = ((counts_x @ scores) * counts_y).sum(axis=1) / (len(x) * len(y))
     low, high = np.quantile(samples, levels)
     return float(scores.mean()), float(low), float(high)
