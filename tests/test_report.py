@@ -79,8 +79,9 @@ def test_bad_options_are_report_errors(experiment: Path):
 
 
 def test_the_timelines_bars_draw_as_broken_barh_drew_them():
-    # the workers' timeline builds its rectangles itself (broken_barh bar by bar took seconds at a paper's
-    # scale): the same rectangles, colours and pixels as ax.broken_barh
+    # the workers' timeline builds its rectangles itself, every worker's in one collection (broken_barh
+    # bar by bar and worker by worker took seconds at a paper's scale): the same rectangles, colours and
+    # pixels as ax.broken_barh once per worker
     import numpy as np
     from matplotlib import pyplot as plt
 
@@ -89,18 +90,21 @@ def test_the_timelines_bars_draw_as_broken_barh_drew_them():
     rng = np.random.default_rng(0)
     start, width = np.cumsum(rng.uniform(0.0, 2.0, 50)), rng.uniform(0.1, 1.5, 50)
     colours = plt.get_cmap("tab10")(rng.integers(0, 3, 50), alpha=1.0 - 0.35 * (np.arange(50) % 2))
+    bottom = np.repeat([0.6, 1.6, 2.6], [20, 10, 20])  # three workers' rows
     pixels = []
     for draw in ("broken_barh", "_bars"):
         fig, ax = plt.subplots(figsize=(4, 2))
         if draw == "broken_barh":
-            ax.broken_barh(list(zip(start, width)), (2.6, 0.8), facecolors=colours, linewidth=0)
+            for row in np.unique(bottom):
+                mine = bottom == row
+                ax.broken_barh(list(zip(start[mine], width[mine])), (row, 0.8), facecolors=colours[mine], linewidth=0)
         else:
-            _bars(ax, start, width, 2.6, 0.8, colours)
+            _bars(ax, start, width, bottom, 0.8, colours)
         ax.set_xlim(0.0, start[-1] + 2)
-        ax.set_ylim(4.0, 2.0)
-        (collection,) = ax.collections
-        paths = [path.vertices.tolist() for path in collection.get_paths()]
+        ax.set_ylim(4.0, 0.0)
+        paths = [path.vertices.tolist() for collection in ax.collections for path in collection.get_paths()]
+        faces = [colour for collection in ax.collections for colour in collection.get_facecolors().tolist()]
         fig.canvas.draw()
-        pixels.append((paths, collection.get_facecolors().tolist(), np.asarray(fig.canvas.buffer_rgba()).tobytes()))
+        pixels.append((paths, faces, np.asarray(fig.canvas.buffer_rgba()).tobytes()))
         plt.close(fig)
     assert pixels[0] == pixels[1]

@@ -427,20 +427,24 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
         ax.text(0.5, 0.5, NO_TIMESTAMPS, ha="center", va="center", wrap=True, transform=ax.transAxes)
         ax.set_yticks([])
         return fig
-    timed = frame.dropna(subset=["started_at", "finished_at"])
-    row = {worker: i for i, worker in enumerate(workers)}
+    timed = frame.dropna(subset=["started_at", "finished_at", "worker"])  # the rows busy.table counts
     palette = plt.get_cmap("tab10")
     phases = sorted(timed["phase"].unique(), key=lambda phase: (phase != "search", phase))
     shade = {phase: phases.index(phase) % 10 for phase in phases}
     timed = timed.sort_values("started_at")
-    # every bar's colour in one call to the palette (one call per bar was most of the report's time)
-    timed = timed.assign(_colour=timed["phase"].map(shade).astype(int))
-    for worker, rows in timed.groupby("worker", sort=False):
-        start = (rows["started_at"] - busy.start).to_numpy()
-        width = (rows["finished_at"] - rows["started_at"]).to_numpy()
-        # consecutive tasks alternate in shade, so back-to-back bars stay apart without a fake gap
-        colours = palette(rows["_colour"].to_numpy(), alpha=1.0 - 0.35 * (np.arange(len(rows)) % 2))
-        _bars(ax, start, width, row[worker] - 0.4, 0.8, colours)
+    # each worker's bars in the order it ran them (workers in the order they first started a task),
+    # drawn as one collection: one per worker cost a second at a paper's 540 workers
+    worker, first_seen = pd.factorize(timed["worker"])
+    order = np.argsort(worker, kind="stable")
+    worker = worker[order]
+    start = timed["started_at"].to_numpy()[order]
+    finish = timed["finished_at"].to_numpy()[order]
+    group_start = np.searchsorted(worker, worker)
+    # consecutive tasks alternate in shade, so back-to-back bars stay apart without a fake gap
+    alpha = 1.0 - 0.35 * ((np.arange(len(worker)) - group_start) % 2)
+    colours = palette(timed["phase"].map(shade).astype(int).to_numpy()[order], alpha=alpha)
+    bottom = pd.Index(workers).get_indexer(first_seen)[worker] - 0.4
+    _bars(ax, start - busy.start, finish - start, bottom, 0.8, colours)
     nodes = busy.table["node_id"].to_numpy()
     edges = [i for i in range(1, len(workers)) if nodes[i] != nodes[i - 1]]
     for edge in edges:
@@ -463,15 +467,17 @@ def _workers_figure(frame: pd.DataFrame, busy: statistics.WorkerBusy) -> Figure:
     return fig
 
 
-def _bars(ax: Axes, start: np.ndarray, width: np.ndarray, bottom: float, height: float, colours: np.ndarray) -> None:
-    """``ax.broken_barh(zip(start, width), (bottom, height), facecolors=colours, linewidth=0)``, the same
-    rectangles built in one array rather than bar by bar, and without updating the data limits (the
-    timeline sets its limits itself): at a paper's 155,000 tasks, broken_barh took seconds."""
+def _bars(
+    ax: Axes, start: np.ndarray, width: np.ndarray, bottom: np.ndarray, height: float, colours: np.ndarray
+) -> None:
+    """``ax.broken_barh(zip(start, width), (bottom, height), facecolors=colours, linewidth=0)`` for each
+    bar's ``bottom``, all the rectangles built in one array into one collection, and without updating the
+    data limits (the timeline sets its limits itself): at a paper's 155,000 tasks, broken_barh took seconds."""
+    bottom = np.broadcast_to(np.asarray(bottom, dtype=float), start.shape)
     top = bottom + height
     x0, x1 = start, start + width
     vertices = np.stack(
-        [np.stack([x0, np.full_like(x0, bottom)], -1), np.stack([x0, np.full_like(x0, top)], -1)]
-        + [np.stack([x1, np.full_like(x1, top)], -1), np.stack([x1, np.full_like(x1, bottom)], -1)],
+        [np.stack([x0, bottom], -1), np.stack([x0, top], -1), np.stack([x1, top], -1), np.stack([x1, bottom], -1)],
         axis=1,
     )
     ax.add_collection(PolyCollection(vertices, facecolors=colours, linewidth=0), autolim=False)
