@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -263,6 +265,25 @@ def test_bootstrap_band_is_reproducible_and_nan_aware():
     assert low[0] >= 1.0 and low[0] <= 3.0 <= high[0] <= 5.0
     assert low[1] >= 4.0 and low[1] <= high[1] <= 6.0
     assert np.isnan(mean[2]) and np.isnan(low[2]) and np.isnan(high[2])
+
+
+def test_bootstrap_band_is_the_nan_aware_percentile_of_the_resampled_means():
+    # np.quantile where every resample has a mean, np.nanquantile where some drew only seeds without data:
+    # the numbers np.nanquantile gives over all points, from the generator's multinomial counts
+    rng = np.random.default_rng(4)
+    values = rng.normal(size=(4, 30))
+    values[rng.random(values.shape) < 0.4] = NAN
+    _, low, high = statistics.bootstrap_band(values, resamples=200, seed=5)
+    counts = np.random.default_rng(5).multinomial(4, np.full(4, 0.25), size=200).astype(float)
+    present = ~np.isnan(values)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        means = (counts @ np.where(present, values, 0.0)) / (counts @ present)
+        expected = np.nanquantile(means, [(1 - 0.95) / 2, (1 + 0.95) / 2], axis=0)
+    gaps = np.isnan(means).any(axis=0)
+    assert gaps.any() and not gaps.all()  # both kinds of point
+    np.testing.assert_array_equal(low, expected[0])
+    np.testing.assert_array_equal(high, expected[1])
 
 
 def test_bootstrap_rejects_bad_settings():

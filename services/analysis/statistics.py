@@ -417,7 +417,7 @@ def _check_bootstrap(confidence: float, resamples: int) -> tuple[float, float]:
     return (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=32)
 def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple[np.ndarray, ...]:
     """How often each of n seeds is drawn in each resample (resamples x n), for
     each n of ``sizes`` in turn, drawn from one generator seeded ``seed``.
@@ -426,6 +426,8 @@ def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple
     Cached (read-only) because the draws depend on nothing else: a report
     draws the same counts for every band and every pair of configurations of
     60 seeds, and drawing them again was most of its time at paper scale.
+    32 entries hold every pair of up to five seed counts (configurations
+    with fewer finals); at 60 seeds and 2,000 resamples an entry is 2 MB.
     """
     rng = np.random.default_rng(seed)
     draws = tuple(
@@ -445,13 +447,22 @@ def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 
 def _percentiles(samples: np.ndarray, levels: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Low and high percentiles over resamples, NaN where nothing was drawn."""
+    """Low and high percentiles over resamples (resamples x points), leaving out the
+    resamples that drew no seed with data, NaN where none did.
+
+    ``np.nanquantile`` over an axis goes point by point in Python; points where
+    every resample has a mean (nearly all) take ``np.quantile`` at once, which
+    computes the same numbers."""
     if samples.shape[-1] == 0:  # no point to draw (nothing passes the coverage rule)
         return np.empty(0), np.empty(0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        low, high = np.nanquantile(samples, levels, axis=0)
-    return low, high
+    result = np.empty((2, samples.shape[1]))
+    complete = ~np.isnan(samples).any(axis=0)
+    result[:, complete] = np.quantile(samples[:, complete], levels, axis=0)
+    if not complete.all():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result[:, ~complete] = np.nanquantile(samples[:, ~complete], levels, axis=0)
+    return result[0], result[1]
 
 
 def _nanmean(values: np.ndarray) -> np.ndarray:
