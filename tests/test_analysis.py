@@ -317,6 +317,25 @@ def test_probability_of_improvement_is_mann_whitney_u_over_nm():
     assert estimate == pytest.approx(u / (len(x) * len(y)))
 
 
+def test_probability_of_improvement_draws_y_after_x_from_one_generator_however_its_counts_were_cached():
+    # the resample counts are cached per prefix of draws (a band's draw is a pair's first): the same numbers
+    # as drawing x's counts, then y's, from a fresh generator, whether the prefix was cached or not
+    rng = np.random.default_rng(6)
+    x, y = rng.normal(size=7), rng.normal(size=5)
+    draw = np.random.default_rng(9)
+    counts_x = draw.multinomial(7, np.full(7, 1 / 7), size=300).astype(float)
+    counts_y = draw.multinomial(5, np.full(5, 1 / 5), size=300).astype(float)
+    scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
+    expected = np.quantile(((counts_x @ scores) * counts_y).sum(axis=1) / 35, [(1 - 0.95) / 2, (1 + 0.95) / 2])
+    statistics._resample_counts.cache_clear()
+    cold = statistics.probability_of_improvement(x, y, resamples=300, seed=9)
+    statistics._resample_counts.cache_clear()
+    statistics.bootstrap_band(x, resamples=300, seed=9)  # caches x's draw alone
+    warm = statistics.probability_of_improvement(x, y, resamples=300, seed=9)
+    assert cold == warm
+    np.testing.assert_array_equal(cold[1:], expected)
+
+
 def test_summary_accounts_steps_designs_and_improvement():
     log = hand_log()
     quality = statistics.curves(log, points=POINTS, reconstruct_retrain_end=True)

@@ -418,25 +418,29 @@ def _check_bootstrap(confidence: float, resamples: int) -> tuple[float, float]:
 
 
 @lru_cache(maxsize=32)
-def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple[np.ndarray, ...]:
+def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple[tuple[np.ndarray, ...], dict]:
     """How often each of n seeds is drawn in each resample (resamples x n), for
-    each n of ``sizes`` in turn, drawn from one generator seeded ``seed``.
+    each n of ``sizes`` in turn, drawn from one generator seeded ``seed``; and
+    that generator's state after them.
 
     Counts instead of indices turn every resampled mean into a matrix product.
     Cached (read-only) because the draws depend on nothing else: a report
     draws the same counts for every band and every pair of configurations of
     60 seeds, and drawing them again was most of its time at paper scale.
-    32 entries hold every pair of up to five seed counts (configurations
-    with fewer finals); at 60 seeds and 2,000 resamples an entry is 2 MB.
+    The draws of ``sizes[:-1]`` are that prefix's, cached, and the last one
+    continues from its state, so a pair's first draw is the band's. 32
+    entries hold a report's pairs of up to four seed counts (configurations
+    with fewer finals); at 60 seeds and 2,000 resamples a draw is 1 MB.
     """
+    if not sizes:
+        return (), np.random.default_rng(seed).bit_generator.state
+    earlier, state = _resample_counts(seed, sizes[:-1], resamples)
     rng = np.random.default_rng(seed)
-    draws = tuple(
-        rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float) if n else np.zeros((resamples, 0))
-        for n in sizes
-    )
-    for counts in draws:
-        counts.setflags(write=False)
-    return draws
+    rng.bit_generator.state = state
+    n = sizes[-1]
+    counts = rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float) if n else np.zeros((resamples, 0))
+    counts.setflags(write=False)
+    return (*earlier, counts), rng.bit_generator.state
 
 
 def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -484,7 +488,7 @@ def bootstrap_band(
     levels = _check_bootstrap(confidence, resamples)
     values = np.asarray(values, dtype=float)
     values = values[:, None] if values.ndim == 1 else values
-    (counts,) = _resample_counts(seed, (values.shape[0],), resamples)
+    (counts,), _ = _resample_counts(seed, (values.shape[0],), resamples)
     low, high = _percentiles(_weighted_means(values, counts), levels)
     return _nanmean(values), low, high
 
@@ -509,10 +513,10 @@ def bootstrap_difference(
     if paired and a.shape != b.shape:
         raise ValueError(f"paired arrays must have the same shape, got {a.shape} and {b.shape}")
     if paired:
-        (counts_a,) = _resample_counts(seed, (a.shape[0],), resamples)
+        (counts_a,), _ = _resample_counts(seed, (a.shape[0],), resamples)
         counts_b = counts_a
     else:
-        counts_a, counts_b = _resample_counts(seed, (a.shape[0], b.shape[0]), resamples)
+        (counts_a, counts_b), _ = _resample_counts(seed, (a.shape[0], b.shape[0]), resamples)
     samples = _weighted_means(a, counts_a) - _weighted_means(b, counts_b)
     low, high = _percentiles(samples, levels)
     return _nanmean(a) - _nanmean(b), low, high
@@ -615,7 +619,7 @@ def probability_of_improvement(
     if len(x) == 0 or len(y) == 0:
         return (float("nan"),) * 3
     scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
-    counts_x, counts_y = _resample_counts(seed, (len(x), len(y)), resamples)
+    (counts_x, counts_y), _ = _resample_counts(seed, (len(x), len(y)), resamples)
     samples = ((counts_x @ scores) * counts_y).sum(axis=1) / (len(x) * len(y))
     low, high = np.quantile(samples, levels)
     return float(scores.mean()), float(low), float(high)
