@@ -246,6 +246,17 @@ def test_drop_short_runs_removes_crashed_runs():
     np.testing.assert_array_equal(curve.seeds, [1, 2])
 
 
+def test_a_configuration_pooling_unlike_runs_is_refused_naming_the_column():
+    rows = [(S, 0, 100, 1.0, 1)]
+    one, two = run_rows("single_phase", 0.5, 0, rows), run_rows("single_phase", 0.5, 1, rows)
+    with pytest.raises(ValueError, match=r"single_phase @ 0.5: runs with different problem values"):
+        statistics.check_configurations(pd.concat([one, two.assign(problem="other")]))
+    with pytest.raises(ValueError, match=r"single_phase @ 0.5: runs with different knob values"):
+        statistics.check_configurations(pd.concat([one, two.assign(knob="length")]))
+    full = run_rows("single_phase", 1.0, 0, rows), run_rows("single_phase", 1.0, 1, rows).assign(knob="length")
+    statistics.check_configurations(pd.concat(full))  # at the full budget the knob changes nothing
+
+
 def test_bootstrap_band_covers_true_mean_at_about_nominal_rate():
     rng = np.random.default_rng(1)
     samples = rng.normal(loc=3.0, scale=2.0, size=(40, 400))  # 400 independent trials of 40 seeds

@@ -248,10 +248,12 @@ def check_configurations(frame: pd.DataFrame) -> None:
     problems, or reduced on different knobs, must not be averaged together.
     At full budget the knob changes nothing, so it is not checked there.
     """
+    keys = ["strategy", "budget_per_design"]
     reduced = frame["budget_per_design"] < 1.0
-    checks = (("problem", frame), ("knob", frame[reduced]))
+    # only the columns checked: selecting the reduced rows of the whole frame copied every column
+    checks = (("problem", frame[[*keys, "problem"]]), ("knob", frame.loc[reduced, [*keys, "knob"]]))
     for column, rows in checks:
-        kinds = rows.groupby(["strategy", "budget_per_design"])[column].nunique()
+        kinds = rows.groupby(keys)[column].nunique()
         mixed = [configuration_label(strategy, budget) for strategy, budget in kinds.index[kinds > 1]]
         if mixed:
             raise ValueError(
