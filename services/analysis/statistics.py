@@ -431,8 +431,9 @@ def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple
     60 seeds, and drawing them again was most of its time at paper scale.
     The draws of ``sizes[:-1]`` are that prefix's, cached, and the last one
     continues from its state, so a pair's first draw is the band's. 32
-    entries hold a report's pairs of up to four seed counts (configurations
-    with fewer finals); at 60 seeds and 2,000 resamples a draw is 1 MB.
+    entries hold a report's draws for up to five seed counts (configurations
+    with fewer finals): the empty prefix, each count alone and each pair; at
+    60 seeds and 2,000 resamples a draw is 1 MB.
     """
     if not sizes:
         return (), np.random.default_rng(seed).bit_generator.state
