@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -244,6 +246,17 @@ def test_drop_short_runs_removes_crashed_runs():
     np.testing.assert_array_equal(curve.seeds, [1, 2])
 
 
+def test_a_configuration_pooling_unlike_runs_is_refused_naming_the_column():
+    rows = [(S, 0, 100, 1.0, 1)]
+    one, two = run_rows("single_phase", 0.5, 0, rows), run_rows("single_phase", 0.5, 1, rows)
+    with pytest.raises(ValueError, match=r"single_phase @ 0.5: runs with different problem values"):
+        statistics.check_configurations(pd.concat([one, two.assign(problem="other")]))
+    with pytest.raises(ValueError, match=r"single_phase @ 0.5: runs with different knob values"):
+        statistics.check_configurations(pd.concat([one, two.assign(knob="length")]))
+    full = run_rows("single_phase", 1.0, 0, rows), run_rows("single_phase", 1.0, 1, rows).assign(knob="length")
+    statistics.check_configurations(pd.concat(full))  # at the full budget the knob changes nothing
+
+
 def test_bootstrap_band_covers_true_mean_at_about_nominal_rate():
     rng = np.random.default_rng(1)
     samples = rng.normal(loc=3.0, scale=2.0, size=(40, 400))  # 400 independent trials of 40 seeds
@@ -263,6 +276,25 @@ def test_bootstrap_band_is_reproducible_and_nan_aware():
     assert low[0] >= 1.0 and low[0] <= 3.0 <= high[0] <= 5.0
     assert low[1] >= 4.0 and low[1] <= high[1] <= 6.0
     assert np.isnan(mean[2]) and np.isnan(low[2]) and np.isnan(high[2])
+
+
+def test_bootstrap_band_is_the_nan_aware_percentile_of_the_resampled_means():
+    # np.quantile where every resample has a mean, np.nanquantile where some drew only seeds without data:
+    # the numbers np.nanquantile gives over all points, from the generator's multinomial counts
+    rng = np.random.default_rng(4)
+    values = rng.normal(size=(4, 30))
+    values[rng.random(values.shape) < 0.4] = NAN
+    _, low, high = statistics.bootstrap_band(values, resamples=200, seed=5)
+    counts = np.random.default_rng(5).multinomial(4, np.full(4, 0.25), size=200).astype(float)
+    present = ~np.isnan(values)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        means = (counts @ np.where(present, values, 0.0)) / (counts @ present)
+        expected = np.nanquantile(means, [(1 - 0.95) / 2, (1 + 0.95) / 2], axis=0)
+    gaps = np.isnan(means).any(axis=0)
+    assert gaps.any() and not gaps.all()  # both kinds of point
+    np.testing.assert_array_equal(low, expected[0])
+    np.testing.assert_array_equal(high, expected[1])
 
 
 def test_bootstrap_rejects_bad_settings():
@@ -294,6 +326,25 @@ def test_probability_of_improvement_is_mann_whitney_u_over_nm():
     u = ranks[: len(x)].sum() - len(x) * (len(x) + 1) / 2
     estimate, _, _ = statistics.probability_of_improvement(x, y, resamples=10)
     assert estimate == pytest.approx(u / (len(x) * len(y)))
+
+
+def test_probability_of_improvement_draws_y_after_x_from_one_generator_however_its_counts_were_cached():
+    # the resample counts are cached per prefix of draws (a band's draw is a pair's first): the same numbers
+    # as drawing x's counts, then y's, from a fresh generator, whether the prefix was cached or not
+    rng = np.random.default_rng(6)
+    x, y = rng.normal(size=7), rng.normal(size=5)
+    draw = np.random.default_rng(9)
+    counts_x = draw.multinomial(7, np.full(7, 1 / 7), size=300).astype(float)
+    counts_y = draw.multinomial(5, np.full(5, 1 / 5), size=300).astype(float)
+    scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
+    expected = np.quantile(((counts_x @ scores) * counts_y).sum(axis=1) / 35, [(1 - 0.95) / 2, (1 + 0.95) / 2])
+    statistics._resample_counts.cache_clear()
+    cold = statistics.probability_of_improvement(x, y, resamples=300, seed=9)
+    statistics._resample_counts.cache_clear()
+    statistics.bootstrap_band(x, resamples=300, seed=9)  # caches x's draw alone
+    warm = statistics.probability_of_improvement(x, y, resamples=300, seed=9)
+    assert cold == warm
+    np.testing.assert_array_equal(cold[1:], expected)
 
 
 def test_summary_accounts_steps_designs_and_improvement():
