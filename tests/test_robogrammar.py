@@ -183,6 +183,26 @@ def test_matches_are_all_embeddings_in_lexicographic_order():
     assert total > 60  # many rules match in several places: the order is really tested
 
 
+def test_a_signature_is_what_equal_keys_share_and_is_known_before_the_rewrite():
+    # a design search builds a state's key only where a tree node shares its signature, and asks the
+    # signature after each rule without rewriting: both must hold or it would miss states it knows
+    g = shipped_grammar()
+    rng = np.random.default_rng(0)
+    by_key: dict[str, set] = {}
+    steps = 0
+    for _ in range(60):
+        derivation = g.start()
+        while (choices := g.applicable(derivation.graph)) and len(derivation.rules) < 40:
+            for name in choices:
+                child = g.step(derivation, name)
+                assert g.signature_after(derivation, name) == child.signature, (derivation.rules, name)
+                by_key.setdefault(child.key, set()).add(child.signature)
+                steps += 1
+            derivation = g.step(derivation, choices[int(rng.integers(len(choices)))])
+    assert all(len(signatures) == 1 for signatures in by_key.values())
+    assert steps > 2000 and len(by_key) < steps  # many rewrites, and transpositions among them
+
+
 def test_a_snake_derives_five_segments_on_four_swing_hinges(problem):
     robot = problem.robot({"rules": designs.SNAKE})
     assert [link.name for link in robot.links] == [f"{i}:body" for i in range(5)]

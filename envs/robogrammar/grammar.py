@@ -14,8 +14,15 @@ from functools import cache
 from importlib import resources
 
 from coopt.envs.robogrammar.dot import parse_dot
-from coopt.envs.robogrammar.graph import GrammarError, Graph, Node, NodeAttrs
-from coopt.envs.robogrammar.rewrite import Rule, apply_rule, first_applicable_match, rule_from_dot
+from coopt.envs.robogrammar.graph import GrammarError, Graph, Node, NodeAttrs, Signature
+from coopt.envs.robogrammar.rewrite import (
+    Match,
+    Rule,
+    apply_rule,
+    first_applicable_match,
+    rule_from_dot,
+    signature_after,
+)
 
 GRAMMAR_FILE = "grammar_apr30.dot"
 
@@ -39,6 +46,11 @@ class Derivation:
     def key(self) -> str:
         """The derived graph's order-independent hash (sequences giving the same graph share it)."""
         return self.graph.key
+
+    @property
+    def signature(self) -> Signature:
+        """What derivations with equal keys share, far cheaper than the key (:attr:`Graph.signature`)."""
+        return self.graph.signature
 
 
 class Grammar:
@@ -69,6 +81,15 @@ class Grammar:
 
     def step(self, derivation: Derivation, name: str) -> Derivation:
         """Apply rule ``name`` at its first applicable match."""
+        rule, match = self._first_match(derivation, name)
+        return Derivation((*derivation.rules, name), apply_rule(rule, derivation.graph, match))
+
+    def signature_after(self, derivation: Derivation, name: str) -> Signature:
+        """``step(derivation, name).signature``, without rewriting the graph."""
+        rule, match = self._first_match(derivation, name)
+        return signature_after(rule, derivation.graph, match)
+
+    def _first_match(self, derivation: Derivation, name: str) -> tuple[Rule, Match]:
         if name not in self.rules:
             raise DerivationError(
                 f"unknown rule {name!r} at position {len(derivation.rules)}; known rules: {', '.join(self.rules)}"
@@ -80,7 +101,7 @@ class Grammar:
                 f"rule {name!r} at position {len(derivation.rules)} has no applicable match "
                 f"in the graph derived by the rules before it"
             )
-        return Derivation((*derivation.rules, name), apply_rule(rule, derivation.graph, match))
+        return rule, match
 
     def derive(self, names: Sequence[str]) -> Derivation:
         derivation = self.start()

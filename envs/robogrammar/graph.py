@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
-from typing import Any
+from typing import Any, NamedTuple
 
 from coopt.envs.robogrammar.geometry import IDENTITY, Quaternion, Vector, quat_from_axis_angle
 
@@ -64,12 +64,26 @@ class Node:
     name: str
     attrs: NodeAttrs
 
+    @cached_property
+    def digest(self) -> int:
+        """This node's share of its graph's signature (its name and attributes), made once."""
+        return hash((self.name, self.attrs.token))
+
 
 @dataclass(frozen=True)
 class Edge:
     tail: int
     head: int
     attrs: EdgeAttrs
+
+
+class Signature(NamedTuple):
+    """See :attr:`Graph.signature`."""
+
+    nodes: int
+    edges: int
+    node_digests: int
+    edge_digests: int
 
 
 @dataclass(frozen=True)
@@ -101,6 +115,19 @@ class Graph:
         edges = sorted((rank[nodes[e.tail]], rank[nodes[e.head]], e.attrs.token) for e in self.edges)
         blob = repr((sorted(nodes), edges))
         return hashlib.sha1(blob.encode()).hexdigest()
+
+    @cached_property
+    def signature(self) -> Signature:
+        """What graphs with equal keys always share, cheap to compute: node and edge counts and the sums of
+        their digests (``Node.digest``, the edge attributes' ``hash(token)``, per process). A design search
+        compares keys only where signatures agree: most graphs it meets have a signature no tree node has,
+        and building one's key costs more than rewriting the graph."""
+        return Signature(
+            len(self.nodes),
+            len(self.edges),
+            sum(node.digest for node in self.nodes),
+            sum(hash(edge.attrs.token) for edge in self.edges),
+        )
 
     @cached_property
     def memo(self) -> dict[Any, Any]:

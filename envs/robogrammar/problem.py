@@ -40,7 +40,7 @@ from pydantic import Field
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
 from coopt.envs.params import Params
 from coopt.envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
-from coopt.envs.robogrammar.graph import GrammarError
+from coopt.envs.robogrammar.graph import GrammarError, Signature
 from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
 from coopt.envs.robogrammar.robot import Robot, build_robot, describe_collisions
 from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial_state
@@ -123,6 +123,9 @@ class RoboGrammarProblem(Problem):
 
     def step(self, derivation: Derivation, rule: str) -> Derivation:
         return self.grammar.step(derivation, rule)
+
+    def signature_after(self, derivation: Derivation, rule: str) -> Signature:
+        return self.grammar.signature_after(derivation, rule)
 
     def design_of(self, derivation: Derivation) -> Design:
         _remember(derivation)  # a search checks the design next: its derivation need not be derived again

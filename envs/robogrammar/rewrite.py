@@ -25,6 +25,7 @@ from coopt.envs.robogrammar.graph import (
     Graph,
     Node,
     NodeAttrs,
+    Signature,
     copy_non_defaults,
     edge_attrs_from_dot,
     node_attrs_from_dot,
@@ -43,6 +44,20 @@ class Rule:
     def pattern(self) -> Pattern:
         kept = {lhs for lhs, _, _ in self.common_nodes}
         return compile_pattern(self.lhs, tuple(i for i in range(len(self.lhs.nodes)) if i not in kept))
+
+    @cached_property
+    def added(self) -> Signature:
+        """The signature of what the rule adds to every graph it rewrites: its RHS-only nodes and edges."""
+        common_nodes = {rhs for _, rhs, _ in self.common_nodes}
+        common_edges = {rhs for _, rhs in self.common_edges}
+        nodes = [node for i, node in enumerate(self.rhs.nodes) if i not in common_nodes]
+        edges = [edge for m, edge in enumerate(self.rhs.edges) if m not in common_edges]
+        return Signature(
+            len(nodes),
+            len(edges),
+            sum(node.digest for node in nodes),
+            sum(hash(edge.attrs.token) for edge in edges),
+        )
 
 
 @dataclass(frozen=True)
@@ -288,6 +303,33 @@ def _merged(node: NodeAttrs, rule: NodeAttrs) -> NodeAttrs:
     merged = copy_non_defaults(node, rule)
     # A node the rule required by label takes the rule's label, even an empty one.
     return replace(merged, label=rule.label if rule.require_label else merged.label, require_label="")
+
+
+def signature_after(rule: Rule, target: Graph, match: Match) -> Signature:
+    """``apply_rule(rule, target, match).signature`` without building the graph: the target's, less the
+    matched nodes and edges, plus the kept nodes' merged attributes, the rerouted edges and what the rule adds.
+    A design search asks it of every rule it might take, to tell which lead to a state it knows."""
+    nodes, edges, node_digests, edge_digests = target.signature
+    for i in match.nodes:
+        node_digests -= target.nodes[i].digest
+    for lhs, _, attrs in rule.common_nodes:
+        node = target.nodes[match.nodes[lhs]]
+        node_digests += hash((node.name, _merged(node.attrs, attrs).token))
+    matched_edges = {n for covered in match.edges for n in covered}
+    edges -= len(matched_edges)
+    for n in matched_edges:
+        edge_digests -= hash(target.edges[n].attrs.token)
+    for lhs_edge, _ in rule.common_edges:
+        edges += len(match.edges[lhs_edge])
+        for n in match.edges[lhs_edge]:
+            edge_digests += hash(target.edges[n].attrs.token)
+    added = rule.added
+    return Signature(
+        nodes - len(match.nodes) + len(rule.common_nodes) + added.nodes,
+        edges + added.edges,
+        node_digests + added.node_digests,
+        edge_digests + added.edge_digests,
+    )
 
 
 def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -56,6 +56,11 @@ class Derivation(Protocol):
         """Identifies the derived graph: derivations with equal keys share a tree node."""
 
     @property
+    def signature(self) -> Hashable:
+        """Cheaper than the key and equal wherever keys are: a signature no tree node has means the state is
+        not in the tree, without building its key."""
+
+    @property
     def complete(self) -> bool:
         """Whether the derivation is a finished robot."""
 
@@ -69,6 +74,9 @@ class GrammarProblem(Protocol):
     def start(self) -> Derivation: ...
     def applicable_rules(self, derivation: Derivation) -> list[str]: ...
     def step(self, derivation: Derivation, rule: str) -> Derivation: ...
+    def signature_after(self, derivation: Derivation, rule: str) -> Hashable:
+        """``step(derivation, rule).signature``, cheaper than the step."""
+
     def design_of(self, derivation: Derivation) -> Design: ...
     def is_valid(self, design: Design) -> bool: ...
 
@@ -112,7 +120,7 @@ class MCTS(Search):
 
     def __init__(self, problem: Problem, rng: np.random.Generator, **params: Any) -> None:
         super().__init__(problem, rng, **params)
-        for method in ("start", "applicable_rules", "step", "design_of"):
+        for method in ("start", "applicable_rules", "step", "signature_after", "design_of"):
             if not callable(getattr(problem, method, None)):
                 raise ValueError(f"search mcts needs a grammar problem; {problem.name!r} has no {method}()")
         self.grammar: GrammarProblem = problem  # type: ignore[assignment]
@@ -121,6 +129,9 @@ class MCTS(Search):
         self.root_key = root.key
         self.nodes: dict[str, _Node] = {self.root_key: _Node(root)}
         self.blocked: set[str] = set()
+        # the tree's and the blocked nodes' signatures: most states a rollout meets have none of them
+        self.signatures: set[Hashable] = {root.signature}
+        self.blocked_signatures: set[Hashable] = set()
         self._iteration: _Iteration | None = None
 
     # -- ask / tell ----------------------------------------------------------------------
@@ -151,7 +162,7 @@ class MCTS(Search):
         if not math.isfinite(result) or result <= self.grammar.failure_fitness or result > self.result_bound:
             return  # a failed try: the next ask rolls out from the same node again
         for i, state in enumerate(states[:-1]):
-            node = self.nodes.get(state.key)
+            node = self._node_of(state)
             if node is not None:
                 self._update(node, actions[i:], result)
         self._iteration = None
@@ -170,17 +181,18 @@ class MCTS(Search):
             state = self._child(node, action)
             path.append(state)
             actions.append(action)
-            key = state.key
-            if key not in self.nodes:
-                leaf = self.nodes[key] = _Node(state)
+            child = self._node_of(state)
+            if child is None:
+                leaf = self.nodes[state.key] = _Node(state)
+                self.signatures.add(state.signature)
                 return _Iteration(path, actions, leaf)
-            node = self.nodes[key]
+            node = child
 
     def _rollout(self, path: list[Derivation], actions: list[str]) -> tuple[list[Derivation], list[str]]:
         """Finish the derivation: UCT at states in the tree, uniformly random rules elsewhere."""
         states, actions = list(path), list(actions)
         while True:
-            node = self.nodes.get(states[-1].key)
+            node = self._node_of(states[-1])
             choices = self._available(states[-1], node)
             if not choices:
                 return states, actions
@@ -188,7 +200,7 @@ class MCTS(Search):
                 action = max(choices, key=lambda a: self._uct(node, a))
             else:
                 action = choices[int(self.rng.integers(len(choices)))]
-            states.append(self.grammar.step(states[-1], action))
+            states.append(self.grammar.step(states[-1], action))  # this derivation's, not the node's
             actions.append(action)
 
     def _update(self, node: _Node, actions_after: list[str], result: float) -> None:
@@ -202,6 +214,7 @@ class MCTS(Search):
     def _block(self, node: _Node) -> None:
         node.blocked = True
         self.blocked.add(node.state.key)
+        self.blocked_signatures.add(node.state.signature)
         self._iteration = None
 
     # -- helpers -------------------------------------------------------------------------
@@ -214,13 +227,27 @@ class MCTS(Search):
         value = (1.0 - w) * node.action_max[action] + w * node.amaf_max[action]
         return value + math.sqrt(2.0 * math.log(node.visits) / visits)
 
+    def _node_of(self, state: Derivation) -> _Node | None:
+        """The tree's node for ``state``, if it has one (the key is built only if a tree node has its signature)."""
+        return self.nodes.get(state.key) if state.signature in self.signatures else None
+
     def _available(self, state: Derivation, node: _Node | None = None) -> list[str]:
-        """Applicable rules whose next state is not blocked."""
+        """Applicable rules whose next state is not blocked (the next state is built only if a blocked node
+        has its signature; a tree node keeps its children)."""
         choices = self.grammar.applicable_rules(state)
         if not self.blocked:
             return choices
-        step = (lambda a: self._child(node, a)) if node is not None else (lambda a: self.grammar.step(state, a))
-        return [a for a in choices if step(a).key not in self.blocked]
+        if node is not None:
+            return [a for a in choices if not self._is_blocked(self._child(node, a))]
+        return [
+            a
+            for a in choices
+            if self.grammar.signature_after(state, a) not in self.blocked_signatures
+            or self.grammar.step(state, a).key not in self.blocked
+        ]
+
+    def _is_blocked(self, state: Derivation) -> bool:
+        return state.signature in self.blocked_signatures and state.key in self.blocked
 
     def _child(self, node: _Node, action: str) -> Derivation:
         if action not in node.children:
