@@ -46,6 +46,11 @@ class Rule:
         return compile_pattern(self.lhs, tuple(i for i in range(len(self.lhs.nodes)) if i not in kept))
 
     @cached_property
+    def kept_nodes(self) -> dict[tuple[int, str, str], Node]:
+        """(common node, a target node's name and attributes' token) -> what it becomes: see :func:`_kept`."""
+        return {}
+
+    @cached_property
     def added(self) -> Signature:
         """The signature of what the rule adds to every graph it rewrites: its RHS-only nodes and edges."""
         common_nodes = {rhs for _, rhs, _ in self.common_nodes}
@@ -305,6 +310,16 @@ def _merged(node: NodeAttrs, rule: NodeAttrs) -> NodeAttrs:
     return replace(merged, label=rule.label if rule.require_label else merged.label, require_label="")
 
 
+def _kept(rule: Rule, common: int, node: Node) -> Node:
+    """What target ``node`` becomes as the rule's common node ``common``: one object per distinct node (a
+    grammar derives few), so its digest is made once and each rewrite of the node builds nothing."""
+    key = (common, node.name, node.attrs.token)
+    kept = rule.kept_nodes.get(key)
+    if kept is None:
+        kept = rule.kept_nodes[key] = Node(node.name, _merged(node.attrs, rule.common_nodes[common][2]))
+    return kept
+
+
 def signature_after(rule: Rule, target: Graph, match: Match) -> Signature:
     """``apply_rule(rule, target, match).signature`` without building the graph: the target's, less the
     matched nodes and edges, plus the kept nodes' merged attributes, the rerouted edges and what the rule adds.
@@ -312,9 +327,8 @@ def signature_after(rule: Rule, target: Graph, match: Match) -> Signature:
     nodes, edges, node_digests, edge_digests = target.signature
     for i in match.nodes:
         node_digests -= target.nodes[i].digest
-    for lhs, _, attrs in rule.common_nodes:
-        node = target.nodes[match.nodes[lhs]]
-        node_digests += hash((node.name, _merged(node.attrs, attrs).token))
+    for common, (lhs, _, _) in enumerate(rule.common_nodes):
+        node_digests += _kept(rule, common, target.nodes[match.nodes[lhs]]).digest
     matched_edges = {n for covered in match.edges for n in covered}
     edges -= len(matched_edges)
     for n in matched_edges:
@@ -342,12 +356,10 @@ def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:
         if i not in in_lhs:
             target_to_result[i] = len(nodes)
             nodes.append(node)
-    for lhs, rhs, attrs in rule.common_nodes:
+    for common, (lhs, rhs, _) in enumerate(rule.common_nodes):
         target_node = match.nodes[lhs]
-        node = target.nodes[target_node]
-        merged = _merged(node.attrs, attrs)
         target_to_result[target_node] = rhs_to_result[rhs] = len(nodes)
-        nodes.append(Node(node.name, merged))
+        nodes.append(_kept(rule, common, target.nodes[target_node]))
     common_rhs = {rhs for _, rhs, _ in rule.common_nodes}
     for i, node in enumerate(rule.rhs.nodes):
         if i not in common_rhs:
