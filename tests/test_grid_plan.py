@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchmarks.grid_plan import BatchShape, SimRun, seeds_for, simulate
+from benchmarks.grid_plan import BatchShape, SearchCost, SimRun, seeds_for, simulate
 from coopt.strategies.budget import Strategy
 from coopt.strategies.run import RunScheduler
 from coopt.strategies.tasks import Allowance
@@ -68,3 +68,27 @@ def test_a_run_asking_one_design_at_a_time_gets_the_next_free_cpu():
     mcts = SimRun("mcts", run("mcts", designs=3).scheduler, steps_per_s=10.0)
     outcome = simulate([ga, mcts], cpus=2, dispatch_s=0.0, spread=0.0)
     assert outcome.finished["mcts"] == pytest.approx(3.0)
+
+
+def test_a_search_cost_per_stretch_of_the_run():
+    cost = SearchCost((1.0, 2.0, 5.0), (2, 4))  # designs 0-1: 1 s, 2-3: 2 s, later: 5 s
+    assert [cost.of(d) for d in range(6)] == [1.0, 1.0, 2.0, 2.0, 5.0, 5.0]
+    assert [cost.total(n) for n in (0, 1, 3, 6)] == [0.0, 1.0, 4.0, 16.0]
+    assert SearchCost.stretches([0.1, 0.2]).ends == (20,)  # benchmarks/mcts.py's designs 1-20, then later ones
+    with pytest.raises(ValueError, match="one cost per stretch"):
+        SearchCost.stretches([])
+
+
+def test_a_search_on_the_coordinator_delays_every_task_and_in_its_run_only_its_own():
+    # an mcts run of three 1 s designs whose ask/tell costs 0.5 s each, beside a GA generation of two 1 s tasks
+    # on 3 CPUs: on the coordinator, each of mcts's designs holds the queue for 0.5 s before the dispatch of
+    # whatever comes next (the GA's two tasks start at 0.5 s); in its run, only mcts's own tasks wait
+    def runs():
+        mcts = SimRun("mcts", run("mcts", designs=3).scheduler, 10.0, SearchCost((0.5,)))
+        return [mcts, SimRun("ga", run("tournament_ga", designs=2, population=2).scheduler, 10.0)]
+
+    queued = simulate(runs(), cpus=3, dispatch_s=0.0, spread=0.0)
+    apart = simulate(runs(), cpus=3, dispatch_s=0.0, spread=0.0, search_on_coordinator=False)
+    assert queued.finished == pytest.approx({"mcts": 4.5, "ga": 1.5})
+    assert apart.finished == pytest.approx({"mcts": 4.5, "ga": 1.0})
+    assert (queued.coordinator_s, apart.coordinator_s) == (1.5, 0.0)
