@@ -559,8 +559,9 @@ def report_goal(
         "or a search asking several designs at once shorten it"
     )
     print(
-        f"- the work: {work / 3600:,.0f} CPU-hours / {GOAL_CPUS:,} CPUs = {hours(work / GOAL_CPUS)} at efficiency 1; "
-        f"at {GOAL_EFFICIENCY}: {hours(work / GOAL_CPUS / GOAL_EFFICIENCY)}"
+        f"- the work: {work / 3600:,.0f} CPU-hours / {GOAL_CPUS:,} CPUs = {hours(work / GOAL_CPUS)} at efficiency 1, "
+        f"{hours(work / GOAL_CPUS / GOAL_EFFICIENCY)} at {GOAL_EFFICIENCY}: under {GOAL_HOURS:g} h needs an efficiency "
+        f"of {work / (GOAL_CPUS * GOAL_HOURS * 3600):.2f} or more"
     )
     if critical > GOAL_HOURS * 3600 * 0.9:
         print(

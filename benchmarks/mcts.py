@@ -8,7 +8,8 @@ search seed 0, each design told a fitness drawn from N(0, 1) (seed 1); CPU
 seconds of the process over the designs asked, printed per stretch of the
 run, because a later design takes more rollouts (more of them self-collide
 or stop unfinished at the depth limit) and the cost per design grows.
-Target: under 2 ms per design over the first 20 (grid_plan's sample).
+Target: under 2 ms per design. ``benchmarks/grid_plan.py --mcts-ms`` takes
+the figures printed here, one per stretch.
 
 ``--against DIR`` measures another checkout too (its ``DIR/.venv/bin/python``,
 e.g. a ``git worktree`` of main before a change), alternating the two
