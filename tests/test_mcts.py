@@ -97,7 +97,10 @@ def test_a_result_above_the_problems_bound_is_a_failed_try():
 
 
 def test_dead_ends_are_blocked_until_nothing_is_left():
-    cramped = RoboGrammarProblem(max_rules=3)  # the smallest robot takes 4 rules
+    # The smallest robot takes MIN_RULES = 4 rules, so a spec may not ask for 3; here the search alone
+    # is under test, on a depth where every path is a dead end (the params copied past their check).
+    cramped = RoboGrammarProblem()
+    cramped.params = cramped.params.model_copy(update={"max_rules": 3})
     search = MCTS(cramped, np.random.default_rng(0), max_tries=5)
     assert search.ask(0.0) == []
     assert search.nodes[search.root_key].blocked and len(search.blocked) == 2

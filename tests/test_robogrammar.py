@@ -15,7 +15,7 @@ from coopt.envs.robogrammar.dot import DotError, parse_dot
 from coopt.envs.robogrammar.geometry import quat_from_axis_angle
 from coopt.envs.robogrammar.grammar import Grammar, shipped_grammar
 from coopt.envs.robogrammar.graph import GrammarError
-from coopt.envs.robogrammar.problem import RoboGrammarProblem
+from coopt.envs.robogrammar.problem import MIN_RULES, RoboGrammarProblem
 from coopt.envs.robogrammar.rewrite import find_matches
 
 LEGS = ["make_robot", "make_body_with_legs"]  # a body with a mirrored limb mount, one limb link, one limb
@@ -183,6 +183,26 @@ def test_matches_are_all_embeddings_in_lexicographic_order():
     assert total > 60  # many rules match in several places: the order is really tested
 
 
+def test_a_signature_is_what_equal_keys_share_and_is_known_before_the_rewrite():
+    # a design search builds a state's key only where a tree node shares its signature, and asks the
+    # signature after each rule without rewriting: both must hold or it would miss states it knows
+    g = shipped_grammar()
+    rng = np.random.default_rng(0)
+    by_key: dict[str, set] = {}
+    steps = 0
+    for _ in range(60):
+        derivation = g.start()
+        while (choices := g.applicable(derivation.graph)) and len(derivation.rules) < 40:
+            for name in choices:
+                child = g.step(derivation, name)
+                assert g.signature_after(derivation, name) == child.signature, (derivation.rules, name)
+                by_key.setdefault(child.key, set()).add(child.signature)
+                steps += 1
+            derivation = g.step(derivation, choices[int(rng.integers(len(choices)))])
+    assert all(len(signatures) == 1 for signatures in by_key.values())
+    assert steps > 2000 and len(by_key) < steps  # many rewrites, and transpositions among them
+
+
 def test_a_snake_derives_five_segments_on_four_swing_hinges(problem):
     robot = problem.robot({"rules": designs.SNAKE})
     assert [link.name for link in robot.links] == [f"{i}:body" for i in range(5)]
@@ -261,9 +281,20 @@ def test_random_designs_and_mutants_are_valid_and_reproducible(problem):
         assert child["rules"] != parent["rules"] and len(child["rules"]) <= problem.params.max_rules
 
 
+def test_the_shortest_complete_robot_takes_min_rules_rules(problem):
+    """Breadth-first over every rule sequence: none shorter than MIN_RULES derives a valid robot, so
+    max_rules below it is refused at the door rather than by a search that can never find a design."""
+    frontier = [problem.start()]
+    for depth in range(1, MIN_RULES + 1):
+        frontier = [problem.step(d, rule) for d in frontier for rule in problem.grammar.applicable(d.graph)]
+        valid = [d for d in frontier if d.complete and problem.is_valid(problem.design_of(d))]
+        assert bool(valid) == (depth == MIN_RULES)
+    assert make_problem("robogrammar", {"max_rules": MIN_RULES}).sample_design(np.random.default_rng(0))
+
+
 def test_problem_params_are_checked():
     with pytest.raises(ValueError, match="max_rules"):
-        make_problem("robogrammar", {"max_rules": 0})
+        make_problem("robogrammar", {"max_rules": MIN_RULES - 1})
     with pytest.raises(ValueError, match="above_bound"):
         make_problem("robogrammar", {"above_bound": "clip"})
     with pytest.raises(ValueError, match="wings"):

@@ -40,13 +40,17 @@ from pydantic import Field
 from coopt.envs.base import Complexity, Design, EpisodeResult, InvalidDesign, Problem
 from coopt.envs.params import Params
 from coopt.envs.robogrammar.grammar import Derivation, DerivationError, shipped_grammar
-from coopt.envs.robogrammar.graph import GrammarError
+from coopt.envs.robogrammar.graph import GrammarError, Signature
 from coopt.envs.robogrammar.gym_env import RoboGrammarEnv
 from coopt.envs.robogrammar.robot import Robot, build_robot, describe_collisions
 from coopt.envs.robogrammar.simulation import RolloutModel, build_model, initial_state
 from coopt.envs.robogrammar.tasks import BUILDERS, DEFAULT_TASK, task
 
 DESIGN_KEYS = {"rules", "graph"}
+# The shortest rule sequence of grammar_apr30.dot that derives a complete, valid robot (make_robot,
+# make_body_without_legs, end_tail, end_head; found breadth-first in tests/test_robogrammar.py):
+# with fewer, no design exists and a search could only fail.
+MIN_RULES = 4
 
 
 TaskName = Literal[tuple(BUILDERS)]  # upstream's task class names (examples/design_search/tasks.py)
@@ -62,7 +66,14 @@ class RoboGrammarParams(Params):
             " the study's is FlatTerrainTask"
         ),
     )
-    max_rules: int = Field(40, ge=1, description="longest rule sequence, the study's MCTS depth")
+    max_rules: int = Field(
+        40,
+        ge=MIN_RULES,
+        description=(
+            "longest rule sequence, the study's MCTS depth; the shipped grammar's shortest complete robot takes"
+            f" {MIN_RULES} rules"
+        ),
+    )
     substeps: int = Field(16, ge=1, description="physics steps per control step")
     result_bound: float = Field(
         10.0,
@@ -123,6 +134,9 @@ class RoboGrammarProblem(Problem):
 
     def step(self, derivation: Derivation, rule: str) -> Derivation:
         return self.grammar.step(derivation, rule)
+
+    def signature_after(self, derivation: Derivation, rule: str) -> Signature:
+        return self.grammar.signature_after(derivation, rule)
 
     def design_of(self, derivation: Derivation) -> Design:
         _remember(derivation)  # a search checks the design next: its derivation need not be derived again

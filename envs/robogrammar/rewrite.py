@@ -25,6 +25,7 @@ from coopt.envs.robogrammar.graph import (
     Graph,
     Node,
     NodeAttrs,
+    Signature,
     copy_non_defaults,
     edge_attrs_from_dot,
     node_attrs_from_dot,
@@ -43,6 +44,25 @@ class Rule:
     def pattern(self) -> Pattern:
         kept = {lhs for lhs, _, _ in self.common_nodes}
         return compile_pattern(self.lhs, tuple(i for i in range(len(self.lhs.nodes)) if i not in kept))
+
+    @cached_property
+    def kept_nodes(self) -> dict[tuple[int, str, str], Node]:
+        """(common node, a target node's name and attributes' token) -> what it becomes: see :func:`_kept`."""
+        return {}
+
+    @cached_property
+    def added(self) -> Signature:
+        """The signature of what the rule adds to every graph it rewrites: its RHS-only nodes and edges."""
+        common_nodes = {rhs for _, rhs, _ in self.common_nodes}
+        common_edges = {rhs for _, rhs in self.common_edges}
+        nodes = [node for i, node in enumerate(self.rhs.nodes) if i not in common_nodes]
+        edges = [edge for m, edge in enumerate(self.rhs.edges) if m not in common_edges]
+        return Signature(
+            len(nodes),
+            len(edges),
+            sum(node.digest for node in nodes),
+            sum(hash(edge.attrs.token) for edge in edges),
+        )
 
 
 @dataclass(frozen=True)
@@ -290,6 +310,42 @@ def _merged(node: NodeAttrs, rule: NodeAttrs) -> NodeAttrs:
     return replace(merged, label=rule.label if rule.require_label else merged.label, require_label="")
 
 
+def _kept(rule: Rule, common: int, node: Node) -> Node:
+    """What target ``node`` becomes as the rule's common node ``common``: one object per distinct node (a
+    grammar derives few), so its digest is made once and each rewrite of the node builds nothing."""
+    key = (common, node.name, node.attrs.token)
+    kept = rule.kept_nodes.get(key)
+    if kept is None:
+        kept = rule.kept_nodes[key] = Node(node.name, _merged(node.attrs, rule.common_nodes[common][2]))
+    return kept
+
+
+def signature_after(rule: Rule, target: Graph, match: Match) -> Signature:
+    """``apply_rule(rule, target, match).signature`` without building the graph: the target's, less the
+    matched nodes and edges, plus the kept nodes' merged attributes, the rerouted edges and what the rule adds.
+    A design search asks it of every rule it might take, to tell which lead to a state it knows."""
+    nodes, edges, node_digests, edge_digests = target.signature
+    for i in match.nodes:
+        node_digests -= target.nodes[i].digest
+    for common, (lhs, _, _) in enumerate(rule.common_nodes):
+        node_digests += _kept(rule, common, target.nodes[match.nodes[lhs]]).digest
+    matched_edges = {n for covered in match.edges for n in covered}
+    edges -= len(matched_edges)
+    for n in matched_edges:
+        edge_digests -= hash(target.edges[n].attrs.token)
+    for lhs_edge, _ in rule.common_edges:
+        edges += len(match.edges[lhs_edge])
+        for n in match.edges[lhs_edge]:
+            edge_digests += hash(target.edges[n].attrs.token)
+    added = rule.added
+    return Signature(
+        nodes - len(match.nodes) + len(rule.common_nodes) + added.nodes,
+        edges + added.edges,
+        node_digests + added.node_digests,
+        edge_digests + added.edge_digests,
+    )
+
+
 def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:
     """The rewritten graph; node and edge order as in RoboGrammar's applyRule."""
     nodes: list[Node] = []
@@ -300,12 +356,10 @@ def apply_rule(rule: Rule, target: Graph, match: Match) -> Graph:
         if i not in in_lhs:
             target_to_result[i] = len(nodes)
             nodes.append(node)
-    for lhs, rhs, attrs in rule.common_nodes:
+    for common, (lhs, rhs, _) in enumerate(rule.common_nodes):
         target_node = match.nodes[lhs]
-        node = target.nodes[target_node]
-        merged = _merged(node.attrs, attrs)
         target_to_result[target_node] = rhs_to_result[rhs] = len(nodes)
-        nodes.append(Node(node.name, merged))
+        nodes.append(_kept(rule, common, target.nodes[target_node]))
     common_rhs = {rhs for _, rhs, _ in rule.common_nodes}
     for i, node in enumerate(rule.rhs.nodes):
         if i not in common_rhs:

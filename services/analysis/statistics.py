@@ -35,6 +35,7 @@ import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -247,10 +248,12 @@ def check_configurations(frame: pd.DataFrame) -> None:
     problems, or reduced on different knobs, must not be averaged together.
     At full budget the knob changes nothing, so it is not checked there.
     """
+    keys = ["strategy", "budget_per_design"]
     reduced = frame["budget_per_design"] < 1.0
-    checks = (("problem", frame), ("knob", frame[reduced]))
+    # only the columns checked: selecting the reduced rows of the whole frame copied every column
+    checks = (("problem", frame[[*keys, "problem"]]), ("knob", frame.loc[reduced, [*keys, "knob"]]))
     for column, rows in checks:
-        kinds = rows.groupby(["strategy", "budget_per_design"])[column].nunique()
+        kinds = rows.groupby(keys)[column].nunique()
         mixed = [configuration_label(strategy, budget) for strategy, budget in kinds.index[kinds > 1]]
         if mixed:
             raise ValueError(
@@ -416,14 +419,31 @@ def _check_bootstrap(confidence: float, resamples: int) -> tuple[float, float]:
     return (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
 
 
-def _resample_counts(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
-    """How often each of n seeds is drawn in each resample (resamples x n).
+@lru_cache(maxsize=32)
+def _resample_counts(seed: int, sizes: tuple[int, ...], resamples: int) -> tuple[tuple[np.ndarray, ...], dict]:
+    """How often each of n seeds is drawn in each resample (resamples x n), for
+    each n of ``sizes`` in turn, drawn from one generator seeded ``seed``; and
+    that generator's state after them.
 
     Counts instead of indices turn every resampled mean into a matrix product.
+    Cached (read-only) because the draws depend on nothing else: a report
+    draws the same counts for every band and every pair of configurations of
+    60 seeds, and drawing them again was most of its time at paper scale.
+    The draws of ``sizes[:-1]`` are that prefix's, cached, and the last one
+    continues from its state, so a pair's first draw is the band's. 32
+    entries hold a report's draws for up to five seed counts (configurations
+    with fewer finals): the empty prefix, each count alone and each pair; at
+    60 seeds and 2,000 resamples a draw is 1 MB.
     """
-    if n == 0:
-        return np.zeros((resamples, 0))
-    return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float)
+    if not sizes:
+        return (), np.random.default_rng(seed).bit_generator.state
+    earlier, state = _resample_counts(seed, sizes[:-1], resamples)
+    rng = np.random.default_rng(seed)
+    rng.bit_generator.state = state
+    n = sizes[-1]
+    counts = rng.multinomial(n, np.full(n, 1.0 / n), size=resamples).astype(float) if n else np.zeros((resamples, 0))
+    counts.setflags(write=False)
+    return (*earlier, counts), rng.bit_generator.state
 
 
 def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -434,13 +454,22 @@ def _weighted_means(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 
 def _percentiles(samples: np.ndarray, levels: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Low and high percentiles over resamples, NaN where nothing was drawn."""
+    """Low and high percentiles over resamples (resamples x points), leaving out the
+    resamples that drew no seed with data, NaN where none did.
+
+    ``np.nanquantile`` over an axis goes point by point in Python; points where
+    every resample has a mean (nearly all) take ``np.quantile`` at once, which
+    computes the same numbers."""
     if samples.shape[-1] == 0:  # no point to draw (nothing passes the coverage rule)
         return np.empty(0), np.empty(0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        low, high = np.nanquantile(samples, levels, axis=0)
-    return low, high
+    result = np.empty((2, samples.shape[1]))
+    complete = ~np.isnan(samples).any(axis=0)
+    result[:, complete] = np.quantile(samples[:, complete], levels, axis=0)
+    if not complete.all():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result[:, ~complete] = np.nanquantile(samples[:, ~complete], levels, axis=0)
+    return result[0], result[1]
 
 
 def _nanmean(values: np.ndarray) -> np.ndarray:
@@ -462,7 +491,7 @@ def bootstrap_band(
     levels = _check_bootstrap(confidence, resamples)
     values = np.asarray(values, dtype=float)
     values = values[:, None] if values.ndim == 1 else values
-    counts = _resample_counts(np.random.default_rng(seed), values.shape[0], resamples)
+    (counts,), _ = _resample_counts(seed, (values.shape[0],), resamples)
     low, high = _percentiles(_weighted_means(values, counts), levels)
     return _nanmean(values), low, high
 
@@ -486,9 +515,11 @@ def bootstrap_difference(
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if paired and a.shape != b.shape:
         raise ValueError(f"paired arrays must have the same shape, got {a.shape} and {b.shape}")
-    rng = np.random.default_rng(seed)
-    counts_a = _resample_counts(rng, a.shape[0], resamples)
-    counts_b = counts_a if paired else _resample_counts(rng, b.shape[0], resamples)
+    if paired:
+        (counts_a,), _ = _resample_counts(seed, (a.shape[0],), resamples)
+        counts_b = counts_a
+    else:
+        (counts_a, counts_b), _ = _resample_counts(seed, (a.shape[0], b.shape[0]), resamples)
     samples = _weighted_means(a, counts_a) - _weighted_means(b, counts_b)
     low, high = _percentiles(samples, levels)
     return _nanmean(a) - _nanmean(b), low, high
@@ -591,9 +622,7 @@ def probability_of_improvement(
     if len(x) == 0 or len(y) == 0:
         return (float("nan"),) * 3
     scores = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
-    rng = np.random.default_rng(seed)
-    counts_x = _resample_counts(rng, len(x), resamples)
-    counts_y = _resample_counts(rng, len(y), resamples)
+    (counts_x, counts_y), _ = _resample_counts(seed, (len(x), len(y)), resamples)
     samples = ((counts_x @ scores) * counts_y).sum(axis=1) / (len(x) * len(y))
     low, high = np.quantile(samples, levels)
     return float(scores.mean()), float(low), float(high)
