@@ -1,11 +1,12 @@
 # gym-rem 3D's ModularRipple3D-v0 arena (a rippled heightmap, gym_rem/envs/three/ripple.py) instead
 # of the study's flat floor: the study's Experiment 1 (its three configurations) at
-# quick-rem3d.yaml's small per-design budgets (16 CMA-ES episodes of 480 steps), 3 seeds. The
-# heightmap is fetched by scripts/fetch_gym_rem_heightmaps.py. About 15 minutes on 2 cores;
-# docs/tasks.md has the measured table.
+# quick-rem3d.yaml's small per-design budgets (16 CMA-ES episodes of 480 steps, 7,680 steps a
+# design), 3 seeds, 64,000 steps per run: 8 full-budget designs, fewer than the population of
+# 20, so the GA never selects - a random search at this scale. The heightmap is fetched by
+# scripts/fetch_gym_rem_heightmaps.py. docs/tasks.md has the measured table and time.
 name: tasks-rem3d-ripple
 problem: rem3d
-total_steps: 480000
+total_steps: 64000
 seeds: 3
 knob: quantity
 strategies:
