@@ -127,6 +127,8 @@ def drive_here(engine: ExperimentEngine, results: int | None = None) -> int:
         task = engine.next_task()
         engine.flush()
         if task is None:
+            if engine.done:  # the call that found nothing left finished the last run
+                break
             assert engine.searching, "stalled: no task and no search thinking"
             assert wait({s.waitable for s in engine.searching}, timeout=ANSWER_S), "the host did not answer"
             continue
