@@ -3,7 +3,8 @@
 # quick-rem3d.yaml's small per-design budgets (16 CMA-ES episodes of 480 steps, 7,680 steps a
 # design), 3 seeds, 64,000 steps per run: 8 full-budget designs, fewer than the population of
 # 20, so the GA never selects - a random search at this scale. The heightmap is fetched by
-# scripts/fetch_gym_rem_heightmaps.py. docs/tasks.md has the measured table and time.
+# scripts/fetch_gym_rem_heightmaps.py. 32 minutes on 2 cores beside a test suite; docs/tasks.md
+# has the measured table.
 name: tasks-rem3d-ripple
 problem: rem3d
 total_steps: 64000
