@@ -5,10 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
+from PIL import Image
 
-from coopt.envs.rem3d.arena import missing_heightmap
+from coopt.envs.rem3d.arena import ARENAS, HEIGHTMAPS_VARIABLE, missing_heightmap
 from coopt.services.experiment.spec import load_spec_file
 
 EXAMPLES = sorted((Path(__file__).parents[1] / "examples").rglob("*.yaml"))
@@ -22,10 +24,15 @@ def test_the_paper_presets_are_there():
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: str(p.relative_to(p.parents[1])))
-def test_example_specs_validate(path, monkeypatch):
+def test_example_specs_validate(path, monkeypatch, tmp_path):
     spec = yaml.safe_load(path.read_text())
-    if spec["problem"] == "rem3d" and (reason := missing_heightmap((spec.get("problem_params") or {}).get("task", ""))):
-        pytest.skip(reason)  # an arena's heightmap is fetched, not installed: scripts/fetch_gym_rem_heightmaps.py
+    task = (spec.get("problem_params") or {}).get("task", "")
+    if spec["problem"] == "rem3d" and missing_heightmap(task):
+        # The heightmaps are fetched, not installed (scripts/fetch_gym_rem_heightmaps.py): where they are not
+        # here, a made-up one stands in, which validating the spec reads no differently from gym-rem's.
+        heights = np.random.default_rng(0).integers(0, 256, size=(32, 32), dtype=np.uint8)
+        Image.fromarray(np.stack([heights] * 3, axis=-1)).save(tmp_path / ARENAS[task].heightmap)
+        monkeypatch.setenv(HEIGHTMAPS_VARIABLE, str(tmp_path))
     if ":" in spec["problem"]:
         monkeypatch.syspath_prepend(str(path.parent))
     experiment = load_spec_file(path)
